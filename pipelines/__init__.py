@@ -1,0 +1,1 @@
+"""Orchestration: the CLI, compose runner, record/replay, training, evaluation and benchmarks."""

@@ -1,0 +1,30 @@
+"""The services this distribution ships, found by folder: ``services/<name>/node.py`` defines
+``NODE`` (a runtime.node.Node subclass) and ``CONFIG`` (its msgspec config struct)."""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+import services
+
+SERVICES_DIR = Path(services.__file__).resolve().parent
+
+
+def service_names() -> list[str]:
+    return sorted(p.parent.name for p in SERVICES_DIR.glob("*/node.py"))
+
+
+def load_service(name: str):
+    """(NodeClass, ConfigClass) of a service, or KeyError naming the known ones."""
+    if name not in service_names():
+        raise KeyError(f"no service {name!r}; known: {', '.join(service_names())}")
+    module = importlib.import_module(f"services.{name}.node")
+    return module.NODE, module.CONFIG
+
+
+def make_node(name: str, config: dict | None = None):
+    """Build a service's node in-process from plain config data (validated)."""
+    from runtime.config import load_struct
+
+    node_cls, config_cls = load_service(name)
+    return node_cls(load_struct(config_cls, config or {}, f"{name} config"))

@@ -1,0 +1,40 @@
+"""``gesturebot``: one entry point; each subcommand lives in pipelines/commands/<name>.py and
+exposes ``register(subparsers)`` which sets ``func(args) -> int`` on its parser."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = [
+    "service", "schema", "up", "ps", "record", "replay", "echo", "export",
+    "train", "eval", "bench", "scenarios", "demo", "view",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gesturebot", description="Command a robot arm with gesture sentences.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"pipelines.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"pipelines.commands.{name}":
+                continue  # command not built yet in this checkout
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

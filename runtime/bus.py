@@ -1,0 +1,128 @@
+"""A Zenoh session with gesturebot's conventions: topics under a namespace, reliable blocking
+publishers, callback subscribers feeding a queue, liveliness health tokens and a stats queryable.
+Always use it as a context manager: callback subscribers hang the interpreter if the session is
+left open at exit.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import time
+from typing import Callable, Iterable
+
+import zenoh
+
+from schemas.keys import health_key
+
+from .config import BusConfig, zenoh_config
+
+log = logging.getLogger("gesturebot.bus")
+
+
+def stats_key(service: str, namespace: str) -> str:
+    return f"@{namespace}/stats/{service}"
+
+
+class Bus:
+    """One Zenoh session. ``put`` takes wire bytes; subscriptions deliver ``(topic, bytes)``."""
+
+    def __init__(self, cfg: BusConfig, match_timeout: float = 1.0) -> None:
+        self.cfg = cfg
+        self.namespace = cfg.namespace
+        self.match_timeout = match_timeout
+        self.session = zenoh.open(zenoh_config(cfg))
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._matched: set[str] = set()
+        self._declared: list = []
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def key(self, topic: str) -> str:
+        return f"{self.namespace}/{topic}"
+
+    def publisher(self, topic: str) -> zenoh.Publisher:
+        pub = self._publishers.get(topic)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                self.key(topic),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                reliability=zenoh.Reliability.RELIABLE,
+            )
+            self._publishers[topic] = pub
+        return pub
+
+    def put(self, topic: str, payload: bytes) -> None:
+        pub = self.publisher(topic)
+        if topic not in self._matched:
+            # The first put waits briefly for subscribers, so a fresh pipeline loses nothing.
+            deadline = time.monotonic() + self.match_timeout
+            while not pub.matching_status.matching and time.monotonic() < deadline:
+                time.sleep(0.005)
+            self._matched.add(topic)
+        pub.put(payload)
+
+    def wait_matched(self, topics: Iterable[str], timeout: float) -> bool:
+        """Wait until every topic's publisher has a subscriber; True when all do."""
+        deadline = time.monotonic() + timeout
+        pubs = [self.publisher(t) for t in topics]
+        while time.monotonic() < deadline:
+            if all(p.matching_status.matching for p in pubs):
+                return True
+            time.sleep(0.01)
+        return False
+
+    def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
+        """Subscribe to a key expression; ``callback(key, payload)`` runs on a Zenoh thread."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        self._declared.append(self.session.declare_subscriber(key_expr, on_sample))
+
+    def subscribe_topic(self, topic: str, callback: Callable[[str, bytes], None]) -> None:
+        self.subscribe(self.key(topic), lambda _key, payload: callback(topic, payload))
+
+    def declare_health(self, service: str) -> None:
+        self._declared.append(self.session.liveliness().declare_token(health_key(service, self.namespace)))
+
+    def serve_stats(self, service: str, stats: Callable[[], dict]) -> None:
+        key = stats_key(service, self.namespace)
+
+        def on_query(query: zenoh.Query) -> None:
+            query.reply(key, json.dumps(stats()).encode())
+
+        self._declared.append(self.session.declare_queryable(key, on_query))
+
+    def alive(self, timeout: float = 1.0) -> list[str]:
+        """Names of services whose health token is alive."""
+        prefix = health_key("", self.namespace)
+        names = []
+        for reply in self.session.liveliness().get(prefix + "*", timeout=timeout):
+            if reply.ok is not None:
+                names.append(str(reply.ok.key_expr)[len(prefix):])
+        return sorted(set(names))
+
+    def query_stats(self, service: str, timeout: float = 1.0) -> dict | None:
+        for reply in self.session.get(stats_key(service, self.namespace), timeout=timeout):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_bytes())
+        return None
+
+    def close(self) -> None:
+        for entity in reversed(self._declared):
+            try:
+                entity.undeclare()
+            except Exception:  # already gone with its session: nothing left to release
+                pass
+        for pub in self._publishers.values():
+            try:
+                pub.undeclare()
+            except Exception:
+                pass
+        self._declared.clear()
+        self._publishers.clear()
+        self.session.close()

@@ -1,0 +1,158 @@
+"""The pure node: state plus typed handlers, time taken only from message stamps.
+
+A service subclasses ``Node``, marks handlers with ``@on("topic")`` and returns its outputs as
+``(topic, message)`` pairs. Sources also implement ``tick(now)``, called with the run's clock (sim
+time from ``sim/state`` stamps in simulation, the wall clock with real devices). The same node runs
+under the Zenoh adapter, in lock-step replay and in tests, through the same ``Dispatcher``.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from typing import Callable, ClassVar, Iterable, Optional
+
+import msgspec
+
+from schemas.keys import TOPICS
+
+from .codec import decode, encode
+
+Output = tuple[str, msgspec.Struct]
+log = logging.getLogger("gesturebot")
+
+
+def on(topic: str) -> Callable:
+    """Mark a Node method as the handler of ``topic`` (a key of schemas.keys.TOPICS)."""
+    if topic not in TOPICS:
+        raise KeyError(f"unknown topic {topic!r}")
+
+    def mark(fn: Callable) -> Callable:
+        fn._gb_topic = topic
+        return fn
+
+    return mark
+
+
+class Node:
+    """Base of every service's logic. Subclasses set ``name`` and ``publishes``."""
+
+    name: ClassVar[str] = "node"
+    publishes: ClassVar[tuple[str, ...]] = ()
+    handlers: ClassVar[dict[str, str]] = {}
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        found = dict(getattr(cls, "handlers", {}))
+        for attr, fn in vars(cls).items():
+            topic = getattr(fn, "_gb_topic", None)
+            if topic is not None:
+                found[topic] = attr
+        cls.handlers = found
+
+    @property
+    def subscribes(self) -> tuple[str, ...]:
+        return tuple(self.handlers)
+
+    @property
+    def ticks(self) -> bool:
+        return type(self).tick is not Node.tick
+
+    def handle(self, topic: str, msg: msgspec.Struct) -> list[Output]:
+        return getattr(self, self.handlers[topic])(msg) or []
+
+    def tick(self, now: float) -> list[Output]:
+        """Called with the run's clock; sources emit what is due up to ``now``."""
+        return []
+
+    def close(self) -> None:
+        """Release resources (files, renderers) at shutdown."""
+
+
+class Dispatcher:
+    """Feeds wire bytes to a node and encodes what it returns, counting everything.
+
+    Undecodable or invalid payloads are rejected: counted per topic, logged with key and reason
+    (the first few in full, then one line per thousand), never raised.
+    """
+
+    LOG_FIRST = 20
+
+    def __init__(self, node: Node, clock: str = "sim", max_payload_bytes: int = 1 << 20,
+                 namespace: str = "gb") -> None:
+        self.node = node
+        self.clock = clock
+        self.max_payload_bytes = max_payload_bytes
+        self.namespace = namespace
+        self.received: Counter[str] = Counter()
+        self.rejected: Counter[str] = Counter()
+        self.sent: Counter[str] = Counter()
+        self.errors: Counter[str] = Counter()
+        self.last_rejection: Optional[str] = None
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Topics to subscribe: the node's handlers, plus the sim clock for ticking sources."""
+        topics = list(self.node.subscribes)
+        if self.clock == "sim" and self.node.ticks and "sim/state" not in topics:
+            topics.append("sim/state")
+        return tuple(topics)
+
+    def deliver(self, topic: str, payload: bytes) -> list[tuple[str, bytes]]:
+        self.received[topic] += 1
+        key = f"{self.namespace}/{topic}"
+        if len(payload) > self.max_payload_bytes:
+            self._reject(topic, key, f"payload of {len(payload)} bytes exceeds {self.max_payload_bytes}")
+            return []
+        try:
+            msg = decode(payload, TOPICS[topic])
+        except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+            self._reject(topic, key, str(exc))
+            return []
+        out: list[Output] = []
+        if topic in self.node.handlers:
+            out += self._call(topic, lambda: self.node.handle(topic, msg))
+        if topic == "sim/state" and self.clock == "sim" and self.node.ticks:
+            out += self._call("tick", lambda: self.node.tick(msg.stamp))
+        return self._encode(out)
+
+    def tick(self, now: float) -> list[tuple[str, bytes]]:
+        return self._encode(self._call("tick", lambda: self.node.tick(now)))
+
+    def _call(self, what: str, fn: Callable[[], list[Output]]) -> list[Output]:
+        # A bug in a handler must not take the service down with it: count, log, carry on.
+        try:
+            return list(fn() or [])
+        except Exception:
+            self.errors[what] += 1
+            log.exception("%s: handler for %s raised", self.node.name, what)
+            return []
+
+    def _encode(self, outputs: Iterable[Output]) -> list[tuple[str, bytes]]:
+        wire = []
+        for topic, msg in outputs:
+            wire.append((topic, encode(msg)))
+            self.sent[topic] += 1
+        return wire
+
+    def _reject(self, topic: str, key: str, reason: str) -> None:
+        self.rejected[topic] += 1
+        self.last_rejection = f"{key}: {reason}"
+        n = sum(self.rejected.values())
+        if n <= self.LOG_FIRST or n % 1000 == 0:
+            log.warning("%s: rejected message #%d on %s: %s", self.node.name, n, key, reason)
+
+    def stats(self) -> dict:
+        return {
+            "service": self.node.name,
+            "received": dict(self.received),
+            "sent": dict(self.sent),
+            "rejected": dict(self.rejected),
+            "errors": dict(self.errors),
+            "last_rejection": self.last_rejection,
+        }
+
+
+def wall_clock() -> Callable[[], float]:
+    """The wall-clock time base for real devices: seconds since the epoch."""
+    return time.time

@@ -1,0 +1,135 @@
+"""The thin Zenoh adapter around a pure node, and the command line every service shares.
+
+One thread runs the node: Zenoh callbacks only enqueue wire bytes, so node state needs no locks.
+SIGTERM and SIGINT stop the loop; the session is closed before exit.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+import yaml
+
+from .bus import Bus
+from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
+from .node import Dispatcher, Node
+
+log = logging.getLogger("gesturebot")
+
+
+def setup_logging(level: str | None = None) -> None:
+    logging.basicConfig(
+        level=(level or os.environ.get("GB_LOG", "INFO")).upper(),
+        format="%(asctime)s %(levelname)-7s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+
+
+def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100.0,
+        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None) -> Dispatcher:
+    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread)."""
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: stop.set())
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    dispatcher = Dispatcher(node, clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes,
+                            namespace=bus_cfg.namespace)
+    with Bus(bus_cfg) as bus:
+        for topic in node.publishes:
+            bus.publisher(topic)
+        for topic in dispatcher.inputs:
+            bus.subscribe_topic(topic, lambda t, payload: inbox.put((t, payload)))
+        bus.serve_stats(node.name, dispatcher.stats)
+        bus.declare_health(node.name)
+        log.info("%s up: in %s, out %s, clock %s, namespace %s", node.name,
+                 list(dispatcher.inputs), list(node.publishes), clock, bus_cfg.namespace)
+        if ready is not None:
+            ready.set()
+        period = 1.0 / tick_hz
+        next_tick = time.monotonic()
+        wall_ticks = clock == "wall" and node.ticks
+        while not stop.is_set():
+            timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
+            try:
+                topic, payload = inbox.get(timeout=min(timeout, 0.1))
+                outputs = dispatcher.deliver(topic, payload)
+            except queue.Empty:
+                outputs = []
+            if wall_ticks and time.monotonic() >= next_tick:
+                next_tick += period
+                outputs += dispatcher.tick(time.time())
+            for out_topic, wire in outputs:
+                bus.put(out_topic, wire)
+        node.close()
+        log.info("%s down: %s", node.name, dispatcher.stats())
+    return dispatcher
+
+
+def parse_sets(pairs: Sequence[str]) -> dict:
+    """``key=value`` pairs (values parsed as YAML; dotted keys nest) into a mapping."""
+    out: dict = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise ConfigError(f"--set {pair!r}: expected key=value")
+        dotted, raw = pair.split("=", 1)
+        node = out
+        *parents, leaf = dotted.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = yaml.safe_load(raw)
+    return out
+
+
+def deep_merge(base: dict, extra: dict) -> dict:
+    merged = dict(base)
+    for k, v in extra.items():
+        merged[k] = deep_merge(merged[k], v) if isinstance(v, dict) and isinstance(merged.get(k), dict) else v
+    return merged
+
+
+def load_service_config(config_cls: type, path: str | None, sets: Sequence[str], name: str):
+    """A service's typed config from an optional YAML file plus ``--set`` overrides."""
+    data = read_yaml(path) if path else {}
+    data = deep_merge(data, parse_sets(sets))
+    return load_struct(config_cls, data, f"{name} config {path or ''}".strip())
+
+
+def service_parser(name: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"gesturebot service {name}")
+    p.add_argument("--config", help="YAML file with this service's settings")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one setting")
+    p.add_argument("--bus", help="bus config YAML (default: $GB_BUS_CONFIG or loopback peer)")
+    p.add_argument("--namespace", help="key namespace (default gb)")
+    p.add_argument("--clock", choices=["sim", "wall"], default="sim",
+                   help="time base for sources: sim/state stamps or the wall clock")
+    p.add_argument("--tick-hz", type=float, default=100.0, help="tick rate with --clock wall")
+    return p
+
+
+def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = None) -> int:
+    name = node_cls.name
+    args = service_parser(name).parse_args(argv)
+    setup_logging()
+    try:
+        config = load_service_config(config_cls, args.config, args.set, name)
+        bus_cfg = load_bus_config(args.bus, namespace=args.namespace)
+        node = node_cls(config)
+    except (ConfigError, ValueError, OSError) as exc:
+        print(f"{name}: refusing to start: {exc}", file=sys.stderr)
+        return 2
+    run(node, bus_cfg, clock=args.clock, tick_hz=args.tick_hz)
+    return 0
+
+
+def data_dir() -> Path:
+    """The project's data/ folder (shipped templates, weights, scenes)."""
+    return Path(os.environ.get("GB_DATA", Path(__file__).resolve().parent.parent / "data"))

@@ -1,0 +1,12 @@
+"""gesturebot's shared vocabulary: every message on the bus, its key, and its JSON Schema."""
+from .base import IDENTITY_QUAT, Message, Pose, Quat, Vec3
+from .bt import BtNode, BtStatus
+from .gesture import DYNAMIC_GESTURES, NO_GESTURE, STATIC_GESTURES, DynamicGesture, HandGesture, StaticGesture
+from .hand import BONE_NAMES, FINGER_NAMES, Bone, Finger, Hand, HandFrame
+from .intent import ACTIONS, Deixis, DeixisCandidate, Feedback, Intent, IntentAlternative, Sentence, Slot
+from .keys import DEFAULT_NAMESPACE, TOPICS, health_key, key, topic_of
+from .robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release, RobotCommand,
+                    RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+from .scene import BodyState, ObjectState, SceneObject, SceneObjects, SimState
+
+__all__ = [name for name in dir() if not name.startswith("_")]

@@ -1,0 +1,94 @@
+"""From gestures to meaning: deixis, the growing sentence, the intent, and operator feedback."""
+from __future__ import annotations
+
+from typing import Literal, Optional, Union
+
+import msgspec
+
+from .base import Finite, Message, Vec3
+
+ACTIONS = ("move", "rotate", "place", "pick", "put", "pour", "push", "open", "close", "swap",
+           "stack", "tidy", "teleop", "stop", "cancel")
+
+
+class DeixisCandidate(msgspec.Struct, kw_only=True):
+    """An object the pointing ray may mean: normalised likelihood and angle off the ray (deg)."""
+
+    object_id: str
+    likelihood: Finite
+    angle_deg: Finite
+
+
+class Deixis(Message, kw_only=True):
+    """The current pointing ray in the world frame and what it selects. ``candidates`` are sorted
+    by likelihood; ``table_point`` is where the ray meets the table plane, if it does."""
+
+    episode_id: int
+    side: Literal["left", "right"]
+    ray_origin: Vec3
+    ray_direction: Vec3
+    candidates: list[DeixisCandidate] = []
+    target_object: Optional[str] = None
+    table_point: Optional[Vec3] = None
+
+
+class Slot(msgspec.Struct, kw_only=True):
+    """One slot of a sentence. ``kind`` is object, location or parameter; ``value`` an object id,
+    a world point [x, y, z] (m) or a number in ``unit``."""
+
+    name: str
+    kind: Literal["object", "location", "parameter"]
+    filled: bool = False
+    value: Union[str, Finite, list[Finite], None] = None
+    unit: str = ""
+    optional: bool = False
+
+
+class Sentence(Message, kw_only=True):
+    """The gesture sentence of the current episode as it grows. ``complexity`` = number of
+    objects plus parameters (0..3), as in the research system."""
+
+    episode_id: int
+    state: Literal["building", "complete", "cancelled", "timeout", "rejected"]
+    action: Optional[str] = None
+    gesture: Optional[str] = None
+    slots: list[Slot] = []
+    missing: list[str] = []
+    complexity: int = 0
+
+
+class IntentAlternative(msgspec.Struct, kw_only=True):
+    """A lower-ranked reading of the same sentence."""
+
+    action: str
+    target_object: Optional[str] = None
+    confidence: Finite = 0.0
+
+
+class Intent(Message, kw_only=True):
+    """A complete command for the executor. ``id`` is unique per run and makes execution
+    idempotent. ``objects`` lists every object in sentence order (``target_object`` is the first);
+    ``target_location`` is a world point (m); ``params`` are numbers in SI units (m, rad)."""
+
+    id: str
+    action: str
+    episode_id: int = 0
+    target_object: Optional[str] = None
+    objects: list[str] = []
+    target_location: Optional[Vec3] = None
+    params: dict[str, Finite] = {}
+    confidence: Finite = 1.0
+    alternatives: list[IntentAlternative] = []
+    gestures: list[str] = []
+
+
+class Feedback(Message, kw_only=True):
+    """What the operator is told: a line of text, what is selected, what is still missing, and
+    ``request`` when the system asks something of the user (e.g. ``take_over``)."""
+
+    text: str
+    level: Literal["info", "warning", "error"] = "info"
+    episode_id: int = 0
+    selected_object: Optional[str] = None
+    missing: list[str] = []
+    request: Optional[str] = None

@@ -1,0 +1,67 @@
+"""The registry of topics: every key expression under one namespace, and its message type.
+
+A key is ``<namespace>/<topic>`` (default namespace ``gb``); health tokens are
+``@<namespace>/health/<service>`` (a verbatim ``@`` chunk, so ``gb/**`` subscribers never see them).
+"""
+from __future__ import annotations
+
+import re
+
+from .bt import BtStatus
+from .gesture import DynamicGesture, StaticGesture
+from .hand import HandFrame
+from .intent import Deixis, Feedback, Intent, Sentence
+from .robot import RobotCommand, RobotState, RobotTeleop
+from .scene import SceneObjects, SimState
+
+DEFAULT_NAMESPACE = "gb"
+
+TOPICS: dict[str, type] = {
+    "hand/frame": HandFrame,
+    "gesture/static": StaticGesture,
+    "gesture/dynamic": DynamicGesture,
+    "scene/objects": SceneObjects,
+    "deixis": Deixis,
+    "sentence": Sentence,
+    "intent": Intent,
+    "feedback": Feedback,
+    "bt/status": BtStatus,
+    "robot/cmd": RobotCommand,
+    "robot/state": RobotState,
+    "robot/teleop": RobotTeleop,
+    "sim/state": SimState,
+}
+
+_NAMESPACE_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
+
+
+def check_namespace(namespace: str) -> str:
+    """Return ``namespace`` or raise ValueError saying why it cannot prefix key expressions."""
+    if not _NAMESPACE_RE.match(namespace):
+        raise ValueError(f"namespace {namespace!r} must be slash-separated chunks of [A-Za-z0-9_-]")
+    return namespace
+
+
+def key(topic: str, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """The key expression of a registered topic."""
+    if topic not in TOPICS:
+        raise KeyError(f"unknown topic {topic!r}; known: {', '.join(TOPICS)}")
+    return f"{namespace}/{topic}"
+
+
+def topic_of(key_expr: str, namespace: str = DEFAULT_NAMESPACE) -> str | None:
+    """The topic of a concrete key, or None when it is outside the namespace or unregistered."""
+    prefix = namespace + "/"
+    if not key_expr.startswith(prefix):
+        return None
+    topic = key_expr[len(prefix):]
+    return topic if topic in TOPICS else None
+
+
+def health_key(service: str, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """Liveliness token key of a service."""
+    return f"@{namespace}/health/{service}"
+
+
+def type_name(cls: type) -> str:
+    return cls.__name__

@@ -1,0 +1,128 @@
+"""The robot command protocol, robot state and teleoperation input.
+
+A driver (sim_robot, or a real arm driver) accepts one ``RobotCommand`` at a time; a new command
+preempts the running one. Each command's life (accepted -> running -> succeeded / failed, or
+rejected at once, or preempted) is reported in ``RobotState.command`` at the state rate, with its
+id, so a client waits for the id it sent. Poses are in the world (robot base) frame, metres and
+radians. The end effector is the point between the finger pads; its identity orientation points
+the gripper straight down with the fingers closing along world y.
+"""
+from __future__ import annotations
+
+from typing import Literal, Optional, Union
+
+import msgspec
+
+from .base import Finite, Message, Pose, Quat, Vec3
+
+
+class MoveTo(msgspec.Struct, tag="move_to", kw_only=True):
+    """Cartesian move of the end effector to ``position`` with ``orientation`` (None keeps the
+    current one) at up to ``speed`` m/s, along a straight line."""
+
+    position: Vec3
+    orientation: Optional[Quat] = None
+    speed: Finite = 0.3
+
+
+class MoveJoints(msgspec.Struct, tag="move_joints", kw_only=True):
+    """Joint-space move to 7 joint angles (rad) at up to ``speed_scale`` of the velocity limits."""
+
+    q: list[Finite]
+    speed_scale: Finite = 0.5
+
+
+class SetGripper(msgspec.Struct, tag="gripper", kw_only=True):
+    """Move the fingers to an opening ``width`` (m, 0..0.08)."""
+
+    width: Finite
+
+
+class Grasp(msgspec.Struct, tag="grasp", kw_only=True):
+    """Close on an object until both pads touch; fails with a reason if nothing is held."""
+
+    object_id: Optional[str] = None
+    force: Finite = 50.0
+
+
+class Release(msgspec.Struct, tag="release", kw_only=True):
+    """Open to ``width`` (m) and let go of whatever is held."""
+
+    width: Finite = 0.08
+
+
+class Tilt(msgspec.Struct, tag="tilt", kw_only=True):
+    """Pour: rotate the held object about the horizontal axis ``axis`` (world) by ``angle`` rad,
+    keeping the grasp point in place, at ``speed`` rad/s."""
+
+    angle: Finite
+    axis: Vec3 = (1.0, 0.0, 0.0)
+    speed: Finite = 1.0
+
+
+class RotateWrist(msgspec.Struct, tag="rotate_wrist", kw_only=True):
+    """Rotate the last joint by ``angle`` rad (relative) or to ``angle`` (absolute)."""
+
+    angle: Finite
+    relative: bool = True
+
+
+class Push(msgspec.Struct, tag="push", kw_only=True):
+    """Move the closed gripper horizontally by ``distance`` m along ``direction`` (world, unit)."""
+
+    direction: Vec3
+    distance: Finite
+    speed: Finite = 0.1
+
+
+class Stop(msgspec.Struct, tag="stop", kw_only=True):
+    """Halt all motion now and hold position."""
+
+
+class Home(msgspec.Struct, tag="home", kw_only=True):
+    """Return to the ready pose."""
+
+
+Operation = Union[MoveTo, MoveJoints, SetGripper, Grasp, Release, Tilt, RotateWrist, Push, Stop, Home]
+
+
+class RobotCommand(Message, kw_only=True):
+    """One primitive for the driver; ``id`` unique per run, ``intent_id`` ties it to its intent."""
+
+    id: str
+    op: Operation
+    intent_id: Optional[str] = None
+
+
+class CommandStatus(msgspec.Struct, kw_only=True):
+    """Life of one command; ``progress`` 0..1; ``reason`` says why it failed or was rejected."""
+
+    id: str
+    state: Literal["accepted", "running", "succeeded", "failed", "rejected", "preempted"]
+    progress: Finite = 0.0
+    reason: str = ""
+
+
+class RobotState(Message, kw_only=True):
+    """The arm at ``stamp``: joints (rad, rad/s), end-effector pose, gripper opening (m), the
+    object held (if the driver knows it), the mode, and the current or last command."""
+
+    q: list[Finite]
+    dq: list[Finite] = []
+    ee_pose: Pose = msgspec.field(default_factory=Pose)
+    gripper_width: Finite = 0.0
+    holding: Optional[str] = None
+    mode: Literal["idle", "busy", "teleop", "stopped"] = "idle"
+    command: Optional[CommandStatus] = None
+    faults: list[str] = []
+
+
+class RobotTeleop(Message, kw_only=True):
+    """Direct teleoperation target: end-effector position (world, m), yaw of the 7th joint (rad),
+    optional gripper width (m). ``active`` False hands control back to the command protocol."""
+
+    seq: int
+    active: bool = True
+    ee_target: Vec3 = (0.5, 0.0, 0.3)
+    yaw: Finite = 0.0
+    gripper: Optional[Finite] = None
