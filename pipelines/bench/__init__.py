@@ -1,0 +1,1 @@
+"""Benchmarks and experiments; each module here is one `gesturebot bench NAME`."""

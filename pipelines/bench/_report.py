@@ -1,0 +1,31 @@
+"""Shared output of benchmark pipelines: a readable table, then (with --json) one JSON line."""
+from __future__ import annotations
+
+import json
+import sys
+from typing import Sequence
+
+
+def table(headers: Sequence[str], rows: Sequence[Sequence], title: str = "") -> str:
+    cells = [[str(h) for h in headers]] + [[fmt(c) for c in row] for row in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+    lines = [title] if title else []
+    for n, row in enumerate(cells):
+        lines.append("  ".join(c.rjust(w) if n else c.ljust(w) for c, w in zip(row, widths)))
+        if n == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+    return str(value)
+
+
+def emit(result: dict, as_json: bool, text: str = "") -> None:
+    """Print the human table (to stderr when --json, so stdout's last line is the JSON)."""
+    if text:
+        print(text, file=sys.stderr if as_json else sys.stdout, flush=True)
+    if as_json:
+        print(json.dumps(result, sort_keys=True), flush=True)
