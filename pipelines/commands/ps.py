@@ -1,0 +1,32 @@
+"""``gesturebot ps``: the services alive on the bus (their liveliness tokens), with their counters."""
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("ps", help="list live services (liveliness tokens) and their message counters")
+    p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for answers")
+    p.add_argument("--json", action="store_true", help="one JSON object per service")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from runtime.bus import Bus
+    from runtime.config import load_bus_config
+
+    with Bus(load_bus_config()) as bus:
+        names = bus.alive(timeout=args.timeout)
+        rows = [(name, bus.query_stats(name, timeout=args.timeout) or {}) for name in names]
+    if args.json:
+        for name, stats in rows:
+            print(json.dumps({"service": name, **stats}, sort_keys=True))
+        return 0
+    if not rows:
+        print("no live services")
+        return 0
+    print(f"{'SERVICE':20s} {'RECEIVED':>10s} {'SENT':>10s} {'REJECTED':>9s} {'ERRORS':>7s}")
+    for name, s in rows:
+        total = lambda k: sum((s.get(k) or {}).values())  # noqa: E731
+        print(f"{name:20s} {total('received'):10d} {total('sent'):10d} {total('rejected'):9d} {total('errors'):7d}")
+    return 0
