@@ -1,0 +1,73 @@
+# Gesture sentence grammar: what each action needs, and which action a gesture means in context.
+# Loaded and validated by services/intent_fuser/grammar.py; edit freely, a mistake is refused at start.
+#
+# actions.<name>.slots: in sentence order. kind object (filled by pointing), location (a table
+# point from pointing), parameter (a metric gesture). `accepts` lists object kinds that fit;
+# `optional` slots may stay empty; `default` (SI units) fills an empty parameter; `from_held`
+# fills an object slot with what the gripper holds; `repeat` lets one slot take several objects.
+#
+# gestures.<gesture>: rules tried in order; the first whose `when` matches gives the action.
+# Conditions: holding (bool), robot_busy (bool), objects_at_least (int), last_kind (kind of the last
+# pointed object, or a list of kinds), last_open (bool: the last pointed object is open).
+
+containers: [bowl, drawer]
+
+actions:
+  pick:   {slots: [{name: object, kind: object, rejects: [drawer]}]}
+  place:  {slots: [{name: location, kind: location, optional: true}]}
+  put:
+    slots:
+      - {name: object, kind: object, from_held: true, rejects: [drawer]}
+      - {name: container, kind: object, accepts: [bowl, drawer]}
+  pour:
+    slots:
+      - {name: object, kind: object, from_held: true, accepts: [mug, cup, soup_can, potted_meat, box, cube]}
+      - {name: container, kind: object, accepts: [bowl, mug, cup]}
+      - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 2.0}
+  rotate:
+    slots:
+      - {name: object, kind: object, from_held: true, rejects: [drawer]}
+      - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 1.5708}
+  swap:
+    slots:
+      - {name: first, kind: object, rejects: [drawer]}
+      - {name: second, kind: object, rejects: [drawer]}
+  open:   {slots: [{name: drawer, kind: object, accepts: [drawer]}]}
+  close:  {slots: [{name: drawer, kind: object, accepts: [drawer]}]}
+  push:
+    slots:
+      - {name: object, kind: object, rejects: [drawer]}
+      - {name: distance, kind: parameter, source: aperture, unit: m, optional: true, default: 0.1}
+  move:
+    slots:
+      - {name: distance, kind: parameter, source: aperture, unit: m, optional: true, default: 0.1}
+  stack:  {slots: [{name: objects, kind: object, repeat: 2, rejects: [drawer, bowl]}]}
+  tidy:   {slots: [{name: objects, kind: object, repeat: 1, rejects: [drawer, bowl]}]}
+  teleop: {slots: []}
+  stop:   {slots: []}
+
+gestures:
+  grab:
+    - {when: {holding: true}, action: place}
+    - {action: pick}
+  pinch:
+    - {when: {last_kind: [bowl, drawer]}, action: put}
+    - {action: rotate}
+  two:
+    - {action: pour}
+  three:
+    - {when: {objects_at_least: 3}, action: stack}
+    - {action: swap}
+  four:
+    - {when: {last_kind: drawer, last_open: true}, action: close}
+    - {when: {last_kind: drawer}, action: open}
+    - {action: push}
+  five:
+    - {when: {robot_busy: true}, action: stop}
+    - {action: tidy}
+  thumbsup:
+    - {action: teleop}
+  swipe_left:  [{action: move}]
+  swipe_right: [{action: move}]
+  swipe_up:    [{action: move}]
+  swipe_down:  [{action: move}]

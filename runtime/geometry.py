@@ -1,0 +1,55 @@
+"""Small rigid-body helpers shared by services (quaternions are (x, y, z, w), as on the bus)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat(m) -> tuple[float, float, float, float]:
+    m = np.asarray(m, dtype=float)
+    t = np.trace(m)
+    if t > 0:
+        s = np.sqrt(t + 1.0) * 2
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k]) * 2
+        v = [0.0, 0.0, 0.0]
+        v[i] = 0.25 * s
+        v[j] = (m[j, i] + m[i, j]) / s
+        v[k] = (m[k, i] + m[i, k]) / s
+        q = (v[0], v[1], v[2], (m[k, j] - m[j, k]) / s)
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return tuple(float(c) for c in q)
+
+
+def quat_about_z(angle: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, float(np.sin(angle / 2)), float(np.cos(angle / 2)))
+
+
+def yaw_of(q) -> float:
+    """Heading (rad) of a quaternion's x axis in the horizontal plane."""
+    m = quat_to_matrix(q)
+    return float(np.arctan2(m[1, 0], m[0, 0]))
+
+
+def unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else v
+
+
+def angle_between(a, b) -> float:
+    """Angle (rad) between two vectors, numerically safe."""
+    a, b = unit(a), unit(b)
+    return float(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))

@@ -1,0 +1,85 @@
+"""The sentence grammar (data/gestures/grammar.yaml): slots per action and the context-dependent
+mapping from gesture to action. Typed and validated when loaded."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal, Optional, Union
+
+import msgspec
+
+from runtime.config import load_struct, read_yaml
+
+
+class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    name: str
+    kind: Literal["object", "location", "parameter"]
+    optional: bool = False
+    accepts: list[str] = []
+    rejects: list[str] = []
+    from_held: bool = False
+    repeat: int = 0  # >0: this slot takes every further pointed object, at least `repeat` of them
+    source: Optional[Literal["roll", "aperture", "hands_distance"]] = None
+    unit: str = ""
+    default: Optional[float] = None
+
+    def fits(self, kind: str) -> bool:
+        return (not self.accepts or kind in self.accepts) and kind not in self.rejects
+
+
+class ActionSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    slots: list[SlotSpec] = []
+
+
+class Condition(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    holding: Optional[bool] = None
+    robot_busy: Optional[bool] = None
+    objects_at_least: Optional[int] = None
+    last_kind: Union[str, list[str], None] = None
+    last_open: Optional[bool] = None
+
+
+class Rule(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    action: str
+    when: Condition = msgspec.field(default_factory=Condition)
+
+
+class Grammar(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    actions: dict[str, ActionSpec]
+    gestures: dict[str, list[Rule]]
+    containers: list[str] = []
+
+    def __post_init__(self) -> None:
+        for gesture, rules in self.gestures.items():
+            for rule in rules:
+                if rule.action not in self.actions:
+                    raise ValueError(f"gestures.{gesture}: action {rule.action!r} is not in actions")
+
+
+class Context(msgspec.Struct, kw_only=True):
+    """What the mapping may look at: the gripper, the robot, and the pointed objects."""
+
+    holding: bool = False
+    robot_busy: bool = False
+    object_kinds: list[str] = []
+    last_open: bool = False
+
+
+def matches(cond: Condition, ctx: Context) -> bool:
+    last_kind = ctx.object_kinds[-1] if ctx.object_kinds else None
+    kinds = [cond.last_kind] if isinstance(cond.last_kind, str) else cond.last_kind
+    return ((cond.holding is None or cond.holding == ctx.holding)
+            and (cond.robot_busy is None or cond.robot_busy == ctx.robot_busy)
+            and (cond.objects_at_least is None or len(ctx.object_kinds) >= cond.objects_at_least)
+            and (kinds is None or last_kind in kinds)
+            and (cond.last_open is None or cond.last_open == ctx.last_open))
+
+
+def actions_for(grammar: Grammar, gesture: str, ctx: Context) -> list[str]:
+    """Every action the gesture may mean, the one the context selects first."""
+    rules = grammar.gestures.get(gesture, [])
+    chosen = [r.action for r in rules if matches(r.when, ctx)][:1]
+    return chosen + [r.action for r in rules if r.action not in chosen]
+
+
+def load_grammar(path: str | Path) -> Grammar:
+    return load_struct(Grammar, read_yaml(path), f"grammar {path}")

@@ -1,0 +1,383 @@
+"""intent_fuser: hand frames + gestures + scene + robot state -> deixis, sentence, intent, feedback.
+
+An episode lasts while the primary hand is in view (ended ``leave_s`` after it leaves, or at
+``timeout_s``). Within it, gestures activate after holding ``hold_s``; pointing holds commit the
+object (or table point) the ray selected over their last ``commit_window_s``; stable hand roll and
+pinch aperture become parameters. The action gesture is the non-pointing gesture with the most
+evidence; the grammar maps it to an action given the context. When the episode ends, a complete,
+feasible sentence becomes an intent; otherwise the operator is told what is missing or wrong.
+"""
+from __future__ import annotations
+
+from collections import deque
+from typing import Literal, Optional
+
+import msgspec
+import numpy as np
+
+from runtime.geometry import quat_to_matrix
+from runtime.node import Node, Output, on
+from runtime.service import data_dir
+from schemas import (Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
+                     SceneObjects, Sentence, StaticGesture)
+
+from .deixis import object_likelihoods, table_point
+from .grammar import Context, Grammar, actions_for, load_grammar
+from .handgeo import WorldHand
+from .holds import Hold, HoldTracker, StableValue
+from .sentence import Gathered, Pointing, fill
+
+IMMEDIATE_ACTIONS = ("stop", "teleop")
+SWIPE_DIRECTIONS = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0),  # sensor (Leap) axes
+                    "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
+
+
+class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    grammar: str = ""  # path; empty = data/gestures/grammar.yaml
+    primary_hand: Literal["right", "left"] = "right"
+    threshold: float = 0.6
+    hold_s: float = 0.3
+    leave_s: float = 0.15
+    timeout_s: float = 8.0
+    ray: Literal["index", "palm"] = "index"
+    sigma_deg: float = 7.0
+    max_angle_deg: float = 20.0
+    min_likelihood: float = 0.35
+    commit_window_s: float = 0.3
+    deixis_rate_hz: float = 30.0
+    roll_min_deg: float = 25.0
+    roll_tolerance_deg: float = 12.0
+    aperture_range: tuple[float, float] = (0.012, 0.15)
+    aperture_tolerance: float = 0.012
+    swipe_evidence_s: float = 0.6
+    swipe_min_confidence: float = 0.5
+    table_z: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.threshold < 1:
+            raise ValueError("threshold must be in (0, 1)")
+        if self.hold_s <= 0 or self.timeout_s <= self.hold_s:
+            raise ValueError("need 0 < hold_s < timeout_s")
+
+
+class Episode:
+    """Everything one episode has seen."""
+
+    def __init__(self, number: int, start: float, cfg: FuserConfig) -> None:
+        self.number = number
+        self.start = start
+        self.last_seen = start
+        self.holds = HoldTracker(cfg.threshold, cfg.hold_s)
+        self.action_holds: list[Hold] = []
+        self.swipes: list[DynamicGesture] = []
+        self.gathered = Gathered()
+        self.pointing: Optional[Hold] = None
+        self.aim: deque = deque()  # (stamp, candidates, table point) during the pointing hold
+        self.roll = StableValue(cfg.hold_s, np.radians(cfg.roll_tolerance_deg))
+        self.aperture = StableValue(cfg.hold_s, cfg.aperture_tolerance)
+        self.done = False  # an immediate intent was already sent
+
+    @property
+    def id(self) -> str:
+        return f"ep{self.number}-{int(round(self.start * 1000))}"
+
+
+class IntentFuser(Node):
+    name = "intent_fuser"
+    publishes = ("deixis", "sentence", "intent", "feedback")
+
+    def __init__(self, config: FuserConfig) -> None:
+        self.cfg = config
+        self.grammar: Grammar = load_grammar(config.grammar or data_dir() / "gestures" / "grammar.yaml")
+        self.scene: Optional[SceneObjects] = None
+        self.robot: Optional[RobotState] = None
+        self.episode: Optional[Episode] = None
+        self.episodes = 0
+        self.last_static: Optional[StaticGesture] = None
+        self.last_deixis_stamp = -1e9
+        self.last_sentence: Optional[bytes] = None
+        self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
+        self.sensor_pose = Pose()
+
+    # ---- inputs -------------------------------------------------------------------------
+    @on("scene/objects")
+    def on_scene(self, msg: SceneObjects) -> list[Output]:
+        self.scene = msg
+        return []
+
+    @on("robot/state")
+    def on_robot(self, msg: RobotState) -> list[Output]:
+        self.robot = msg
+        return []
+
+    @on("gesture/dynamic")
+    def on_dynamic(self, msg: DynamicGesture) -> list[Output]:
+        ep = self.episode
+        if (ep is None or msg.side != self.cfg.primary_hand or msg.label == "none"
+                or msg.confidence < self.cfg.swipe_min_confidence or msg.label not in self.grammar.gestures):
+            return []
+        ep.swipes.append(msg)
+        return self._sentence_outputs(msg.stamp, f"swipe {msg.label.split('_')[-1]}")
+
+    @on("gesture/static")
+    def on_static(self, msg: StaticGesture) -> list[Output]:
+        ep = self.episode
+        hand = next((h for h in msg.hands if h.side == self.cfg.primary_hand), None)
+        if ep is None or hand is None:
+            return []
+        activated, ended = ep.holds.update(msg.stamp, hand.probabilities)
+        out: list[Output] = []
+        for hold in activated:
+            if hold.label == "point":
+                ep.pointing = hold
+                ep.aim.clear()
+            else:
+                ep.action_holds.append(hold)
+                out += self._on_action_activated(msg.stamp, hold)
+        for hold in ended:
+            if hold.label == "point":
+                out += self._commit_pointing(msg.stamp)
+        if activated or ended:
+            out += self._sentence_outputs(msg.stamp)
+        return out
+
+    @on("hand/frame")
+    def on_frame(self, msg: HandFrame) -> list[Output]:
+        hand = next((h for h in msg.hands if h.side == self.cfg.primary_hand), None)
+        ep = self.episode
+        out: list[Output] = []
+        if ep is not None and (msg.stamp - ep.start > self.cfg.timeout_s
+                               or (hand is None and msg.stamp - ep.last_seen > self.cfg.leave_s)):
+            out += self._end_episode(msg.stamp, timed_out=hand is not None)
+            ep = None
+        if hand is None:
+            self.wait_for_leave = False
+            return out
+        self.sensor_pose = msg.sensor_pose
+        if ep is None:
+            if self.wait_for_leave:
+                return out
+            ep = self._start_episode(msg.stamp)
+            out += self._sentence_outputs(msg.stamp)
+        ep.last_seen = msg.stamp
+        world = WorldHand(hand, msg.sensor_pose)
+        out += self._track_pointing(msg, world)
+        self._track_metrics(msg.stamp, world, msg)
+        return out
+
+    # ---- episodes -------------------------------------------------------------------------
+    def _start_episode(self, stamp: float) -> Episode:
+        self.episodes += 1
+        self.episode = Episode(self.episodes, stamp, self.cfg)
+        self.last_sentence = None
+        return self.episode
+
+    def _end_episode(self, stamp: float, timed_out: bool) -> list[Output]:
+        ep = self.episode
+        self.wait_for_leave = timed_out
+        for hold in ep.holds.end_all():
+            if hold.label == "point":
+                self._commit_pointing(stamp)
+        out: list[Output] = []
+        if not ep.done:
+            out += self._conclude(stamp, timed_out)
+        self.episode = None
+        return out
+
+    # ---- deixis and metrics ----------------------------------------------------------------
+    def _track_pointing(self, msg: HandFrame, world: WorldHand) -> list[Output]:
+        ep = self.episode
+        pointing_now = "point" in ep.holds.current
+        if not pointing_now:
+            return []
+        origin, direction = world.ray(self.cfg.ray)
+        objects = self.scene.objects if self.scene else []
+        cands = object_likelihoods(origin, direction, objects, self.cfg.sigma_deg, self.cfg.max_angle_deg)
+        point = table_point(origin, direction, self.cfg.table_z)
+        if ep.pointing is not None:
+            ep.aim.append((msg.stamp, cands, point))
+            while ep.aim and msg.stamp - ep.aim[0][0] > self.cfg.commit_window_s:
+                ep.aim.popleft()
+        if msg.stamp - self.last_deixis_stamp < 1.0 / self.cfg.deixis_rate_hz:
+            return []
+        self.last_deixis_stamp = msg.stamp
+        best = cands[0] if cands and cands[0].likelihood >= self.cfg.min_likelihood else None
+        return [("deixis", Deixis(stamp=msg.stamp, episode_id=ep.number, side=self.cfg.primary_hand,
+                                  ray_origin=tuple(map(float, origin)), ray_direction=tuple(map(float, direction)),
+                                  candidates=cands[:5], target_object=best.object_id if best else None,
+                                  table_point=point))]
+
+    def _commit_pointing(self, stamp: float) -> list[Output]:
+        """A pointing hold ended: add what it selected, averaged over its last moments."""
+        ep = self.episode
+        if ep is None or ep.pointing is None:
+            return []
+        ep.pointing = None
+        if not ep.aim:
+            return []
+        scores: dict[str, float] = {}
+        for _, cands, _ in ep.aim:
+            for c in cands:
+                scores[c.object_id] = scores.get(c.object_id, 0.0) + c.likelihood / len(ep.aim)
+        best = max(scores.items(), key=lambda kv: kv[1], default=None)
+        points = [p for *_, p in ep.aim if p is not None]
+        ep.gathered.pointings.append(Pointing(
+            object=best[0] if best is not None and best[1] >= self.cfg.min_likelihood else None,
+            point=tuple(float(v) for v in np.mean(points, axis=0)) if points else None))
+        ep.aim.clear()
+        return []
+
+    def _track_metrics(self, stamp: float, world: WorldHand, msg: HandFrame) -> None:
+        ep = self.episode
+        roll = world.roll()
+        captured = ep.roll.update(stamp, roll if abs(roll) >= np.radians(self.cfg.roll_min_deg) else None)
+        if captured is not None:
+            ep.gathered.params["roll"] = abs(captured)
+        top = self._top_label()
+        lo, hi = self.cfg.aperture_range
+        aperture = world.aperture()
+        shape_ok = top in ("pinch", "none") and all(world.extended(f) for f in (2, 3, 4))
+        captured = ep.aperture.update(stamp, aperture if shape_ok and lo <= aperture <= hi else None)
+        if captured is not None:
+            ep.gathered.params["aperture"] = captured
+        if len(msg.hands) == 2:
+            a, b = (WorldHand(h, msg.sensor_pose).palm for h in msg.hands)
+            ep.gathered.params["hands_distance"] = float(np.linalg.norm(a - b))
+
+    def _top_label(self) -> str:
+        ep = self.episode
+        live = [h for h in ep.holds.current.values()]
+        return max(live, key=lambda h: h.evidence).label if live else "none"
+
+    # ---- the sentence ---------------------------------------------------------------------
+    def _action_gesture(self) -> tuple[Optional[str], float]:
+        """The gesture with the most evidence: static holds (not overlapping a swipe) or swipes."""
+        ep = self.episode
+        windows = [(s.window_start, s.stamp) for s in ep.swipes]
+        best: tuple[Optional[str], float] = (None, 0.0)
+        for hold in ep.action_holds:
+            if any(hold.start < end and hold.last > start for start, end in windows):
+                continue
+            if hold.label in self.grammar.gestures and hold.evidence > best[1]:
+                best = (hold.label, hold.evidence)
+        for swipe in ep.swipes:
+            evidence = swipe.confidence * self.cfg.swipe_evidence_s
+            if evidence > best[1]:
+                best = (swipe.label, evidence)
+        return best
+
+    def _context(self) -> Context:
+        kinds = self._kinds()
+        objects = self.episode.gathered.objects if self.episode else []
+        last = self._object(objects[-1]) if objects else None
+        busy = self.robot is not None and self.robot.mode in ("busy", "teleop")
+        return Context(holding=bool(self.robot and self.robot.holding), robot_busy=busy,
+                       object_kinds=[kinds.get(o, "unknown") for o in objects],
+                       last_open=bool(last and last.state.open_fraction and last.state.open_fraction > 0.5))
+
+    def _kinds(self) -> dict[str, str]:
+        return {o.id: o.kind for o in (self.scene.objects if self.scene else [])}
+
+    def _object(self, object_id: str):
+        return next((o for o in (self.scene.objects if self.scene else []) if o.id == object_id), None)
+
+    def _reading(self):
+        """(gesture, actions, filled) for the current episode."""
+        gesture, evidence = self._action_gesture()
+        if gesture is None:
+            return None, [], None, 0.0
+        actions = actions_for(self.grammar, gesture, self._context())
+        held = self.robot.holding if self.robot else None
+        filled = fill(self.grammar.actions[actions[0]], self.episode.gathered, self._kinds(), held)
+        return gesture, actions, filled, evidence
+
+    def _sentence_outputs(self, stamp: float, note: str = "") -> list[Output]:
+        ep = self.episode
+        gesture, actions, filled, _ = self._reading()
+        if filled is None:
+            sentence = Sentence(stamp=stamp, episode_id=ep.number, state="building",
+                                missing=["action gesture"])
+            text = "show an action gesture"
+        else:
+            sentence = Sentence(stamp=stamp, episode_id=ep.number, state="building", action=actions[0],
+                                gesture=gesture, slots=filled.slots, missing=filled.missing,
+                                complexity=filled.complexity)
+            text = self._describe(actions[0], filled)
+        wire = msgspec.msgpack.encode(sentence)
+        if wire == self.last_sentence:
+            return []
+        self.last_sentence = wire
+        selected = ep.gathered.objects[-1] if ep.gathered.objects else None
+        return [("sentence", sentence),
+                ("feedback", Feedback(stamp=stamp, text=text, episode_id=ep.number, selected_object=selected,
+                                      missing=sentence.missing))]
+
+    @staticmethod
+    def _describe(action: str, filled) -> str:
+        parts = [action] + filled.objects
+        if filled.missing:
+            return f"{' '.join(parts)}: point at the {filled.missing[0]}"
+        return f"{' '.join(parts)}: ready"
+
+    def _on_action_activated(self, stamp: float, hold: Hold) -> list[Output]:
+        """Stop and teleop act at once, without waiting for the hand to leave."""
+        actions = actions_for(self.grammar, hold.label, self._context())
+        if actions and actions[0] in IMMEDIATE_ACTIONS:
+            self.episode.done = True
+            return self._emit(stamp, hold.label, actions, None, hold.mean_probability)
+        return []
+
+    def _conclude(self, stamp: float, timed_out: bool) -> list[Output]:
+        ep = self.episode
+        gesture, actions, filled, evidence = self._reading()
+        if filled is None:
+            return self._refuse(stamp, "timeout" if timed_out else "rejected", "no action gesture seen")
+        if filled.missing:
+            return self._refuse(stamp, "timeout" if timed_out else "rejected",
+                                f"{actions[0]} needs the {', '.join(filled.missing)}", actions[0])
+        if filled.problems:
+            return self._refuse(stamp, "rejected", "; ".join(filled.problems), actions[0])
+        unknown = [o for o in filled.objects if self._object(o) is None and o != (self.robot and self.robot.holding)]
+        if unknown:
+            return self._refuse(stamp, "rejected", f"{', '.join(unknown)} not in the scene", actions[0])
+        hold = max((h for h in ep.action_holds if h.label == gesture), key=lambda h: h.evidence, default=None)
+        confidence = hold.mean_probability if hold else min(1.0, evidence / self.cfg.swipe_evidence_s)
+        return self._emit(stamp, gesture, actions, filled, confidence)
+
+    def _emit(self, stamp, gesture, actions, filled, confidence) -> list[Output]:
+        ep = self.episode
+        params = dict(filled.params) if filled else {}
+        if gesture.startswith("swipe_"):
+            params.update(self._swipe_displacement(gesture, params.pop("distance", 0.1)))
+        if actions[0] == "teleop":
+            params["active"] = 0.0 if (self.robot and self.robot.mode == "teleop") else 1.0
+        objects = filled.objects if filled else []
+        intent = Intent(stamp=stamp, id=ep.id, action=actions[0], episode_id=ep.number,
+                        target_object=objects[0] if objects else None, objects=objects,
+                        target_location=filled.location if filled else None, params=params,
+                        confidence=float(min(1.0, confidence)), gestures=[gesture],
+                        alternatives=[IntentAlternative(action=a, target_object=objects[0] if objects else None)
+                                      for a in actions[1:3]])
+        sentence = Sentence(stamp=stamp, episode_id=ep.number, state="complete", action=actions[0], gesture=gesture,
+                            slots=filled.slots if filled else [], complexity=filled.complexity if filled else 0)
+        words = " ".join([actions[0]] + objects)
+        return [("sentence", sentence), ("intent", intent),
+                ("feedback", Feedback(stamp=stamp, text=f"command: {words}", episode_id=ep.number,
+                                      selected_object=intent.target_object))]
+
+    def _refuse(self, stamp, state, reason, action=None) -> list[Output]:
+        ep = self.episode
+        return [("sentence", Sentence(stamp=stamp, episode_id=ep.number, state=state, action=action,
+                                      missing=[reason])),
+                ("feedback", Feedback(stamp=stamp, text=f"not understood: {reason}", level="warning",
+                                      episode_id=ep.number))]
+
+    def _swipe_displacement(self, gesture: str, distance: float) -> dict[str, float]:
+        """A swipe moves the gripper the way the hand moved, as the operator sees it: the swipe's
+        direction in the sensor frame, turned into the world by the sensor's pose."""
+        d = quat_to_matrix(self.sensor_pose.orientation) @ np.asarray(SWIPE_DIRECTIONS[gesture], float) * distance
+        return {"dx": float(d[0]), "dy": float(d[1]), "dz": float(d[2])}
+
+
+NODE = IntentFuser
+CONFIG = FuserConfig

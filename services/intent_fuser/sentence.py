@@ -1,0 +1,98 @@
+"""Filling an action's slots from what the episode gathered: pointed objects, table points and
+metric parameters, with the gripper's content standing in for an object slot that allows it."""
+from __future__ import annotations
+
+from typing import Optional
+
+import msgspec
+
+from schemas import Slot
+
+from .grammar import ActionSpec
+
+
+class Pointing(msgspec.Struct, kw_only=True):
+    """One committed pointing: the object it selected (if any) and where it met the table."""
+
+    object: Optional[str] = None
+    point: Optional[tuple[float, float, float]] = None
+
+
+class Gathered(msgspec.Struct, kw_only=True):
+    """What an episode collected so far, in order."""
+
+    pointings: list[Pointing] = []
+    params: dict[str, float] = {}  # by source: roll, aperture, hands_distance
+
+    @property
+    def objects(self) -> list[str]:
+        return [p.object for p in self.pointings if p.object is not None]
+
+
+class Filled(msgspec.Struct, kw_only=True):
+    slots: list[Slot]
+    missing: list[str]
+    problems: list[str]
+    objects: list[str]
+    location: Optional[tuple[float, float, float]]
+    params: dict[str, float]
+    complexity: int
+
+
+def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Optional[str]) -> Filled:
+    """Objects fill object slots in pointing order; an action without object slots reads its
+    location from the last pointing, even one near an object (place it *there*)."""
+    object_slots = [s for s in spec.slots if s.kind == "object"]
+    pointed = gathered.objects if object_slots else []
+    required_objects = sum(max(1, s.repeat) for s in object_slots if not s.optional)
+    # The gripper's content fills the first slot that allows it when one pointing is missing.
+    use_held = held is not None and any(s.from_held for s in object_slots) and len(pointed) < required_objects
+    slots, missing, problems, objects = [], [], [], []
+    params: dict[str, float] = {}
+    location = None
+    complexity = len(pointed)
+    points = [p.point for p in gathered.pointings if p.point is not None]
+    for spec_slot in spec.slots:
+        slot = Slot(name=spec_slot.name, kind=spec_slot.kind, unit=spec_slot.unit, optional=spec_slot.optional)
+        if spec_slot.kind == "object":
+            if spec_slot.from_held and use_held:
+                values, use_held = [held], False
+            elif spec_slot.repeat:
+                values, pointed = pointed, []
+            else:
+                values, pointed = pointed[:1], pointed[1:]
+            for obj in values:
+                kind = kinds.get(obj, "unknown")
+                if not spec_slot.fits(kind):
+                    problems.append(f"{obj} ({kind}) cannot be the {spec_slot.name}")
+            objects += values
+            need = max(1, spec_slot.repeat)
+            slot.filled = len(values) >= need
+            slot.value = values[0] if len(values) == 1 and not spec_slot.repeat else (values or None)
+            if not slot.filled and not spec_slot.optional:
+                more = need - len(values)
+                missing.append(spec_slot.name if more == 1 else f"{spec_slot.name} (x{more})")
+        elif spec_slot.kind == "location":
+            if points:
+                location = points[-1]
+                slot.filled, slot.value = True, list(location)
+                complexity += 1
+            elif not spec_slot.optional:
+                missing.append(spec_slot.name)
+        else:
+            value = gathered.params.get(spec_slot.source or "")
+            if value is not None:
+                slot.filled, slot.value = True, value
+                complexity += 1
+            elif spec_slot.default is not None:
+                value = spec_slot.default
+                slot.value = value
+            elif not spec_slot.optional:
+                missing.append(spec_slot.name)
+            if value is not None:
+                params[spec_slot.name] = value
+        slots.append(slot)
+    if pointed:
+        problems.append(f"pointed at more objects than the action takes ({', '.join(pointed)})")
+    return Filled(slots=slots, missing=missing, problems=problems, objects=objects, location=location,
+                  params=params, complexity=min(complexity, 3))
