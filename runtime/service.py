@@ -126,6 +126,9 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
     except (ConfigError, ValueError, OSError) as exc:
         print(f"{name}: refusing to start: {exc}", file=sys.stderr)
         return 2
+    serve = getattr(node, "serve", None)
+    if callable(serve):  # a service that is not plain dispatch (recorder, viewer) brings its own adapter
+        return int(serve(bus_cfg) or 0)
     run(node, bus_cfg, clock=args.clock, tick_hz=args.tick_hz)
     return 0
 

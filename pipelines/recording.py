@@ -1,0 +1,127 @@
+"""Reading gesturebot recordings (MCAP) for replay, export, checks and viewers.
+
+Messages come back in log-time order (a small reorder buffer absorbs the recorder's
+receive-thread jitter), and a truncated file -- a recorder killed mid-write -- yields every
+message of every chunk that was closed, then stops: ``Recording.truncated`` says so.
+"""
+from __future__ import annotations
+
+import heapq
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Optional
+
+import msgspec
+
+from schemas.keys import TOPICS
+
+REORDER_WINDOW = 4096  # messages held back to restore log-time order
+
+
+@dataclass(frozen=True)
+class Recorded:
+    log_time: int          # ns
+    key: str               # the key it was recorded on (MCAP channel topic)
+    topic: Optional[str]   # registry topic (hand/frame), None when unregistered
+    payload: bytes
+    sequence: int = 0
+
+
+@dataclass
+class Recording:
+    """One pass over an MCAP file. Iterate it for messages; metadata fills in as it is read
+    (the recorder writes its metadata first), ``truncated``/``error`` once the end is reached."""
+
+    path: Path
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    truncated: bool = False
+    error: str = ""
+
+    def _records(self):
+        from mcap.records import Channel, Message, Metadata
+        from mcap.stream_reader import StreamReader
+
+        channels: dict[int, Channel] = {}
+        with open(self.path, "rb") as f:
+            reader = StreamReader(f, validate_crcs=False, record_size_limit=1 << 31)
+            records = reader.records
+            while True:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    return
+                except Exception as exc:  # truncated or corrupt tail: keep what was read
+                    self.truncated, self.error = True, f"{type(exc).__name__}: {exc}"
+                    return
+                if isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Metadata):
+                    self.metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Message):
+                    ch = channels.get(record.channel_id)
+                    if ch is None:
+                        continue
+                    topic = ch.metadata.get("topic") or None
+                    yield Recorded(record.log_time, ch.topic, topic if topic in TOPICS else None,
+                                   record.data, record.sequence)
+
+    def __iter__(self) -> Iterator[Recorded]:
+        heap: list = []
+        n = 0
+        for rec in self._records():
+            heapq.heappush(heap, (rec.log_time, n, rec))
+            n += 1
+            if len(heap) > REORDER_WINDOW:
+                yield heapq.heappop(heap)[2]
+        while heap:
+            yield heapq.heappop(heap)[2]
+
+    @property
+    def namespace(self) -> Optional[str]:
+        return self.metadata.get("gesturebot", {}).get("namespace")
+
+
+def read(path: str | Path) -> list[Recorded]:
+    """Every readable message of a recording, in log-time order."""
+    return list(Recording(Path(path)))
+
+
+def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """The metadata records of a recording (from the summary when the file is complete)."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except Exception:  # no summary (truncated): scan until the first message is read
+        rec = Recording(Path(path))
+        for _ in rec._records():
+            break
+        return rec.metadata
+
+
+def to_builtins(topic: Optional[str], payload: bytes):
+    """A message as plain data: decoded with its registered type when it validates, else raw
+    msgpack, else a hex dump."""
+    from runtime.codec import decode
+
+    if topic in TOPICS:
+        try:
+            return msgspec.to_builtins(decode(payload, TOPICS[topic]))
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            pass
+    try:
+        return msgspec.msgpack.decode(payload)
+    except msgspec.DecodeError:
+        return {"_undecodable": payload.hex()}
+
+
+def to_json(topic: Optional[str], payload: bytes) -> bytes:
+    """JSON bytes of a message (see to_builtins); non-JSON values such as raw bytes become strings."""
+    return msgspec.json.encode(to_builtins(topic, payload), enc_hook=repr)
+
+
+def describe(topic: Optional[str], payload: bytes) -> str:
+    return json.dumps(to_builtins(topic, payload), sort_keys=True, default=repr)

@@ -1,0 +1,1 @@
+"""recorder: everything on the bus to MCAP (see node.py)."""

@@ -1,0 +1,126 @@
+"""The recorder: wire bytes, a JSON Schema per channel, metadata, and a SIGKILLed recorder's file
+reads back complete up to the last 0.5 s."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from pipelines.bench.frames import hand_frame, sim_state
+from pipelines.recording import Recording, read, read_metadata
+from runtime.bus import Bus
+from runtime.codec import decode, encode
+from schemas import Intent
+from schemas.export import json_schema, json_schema_bytes
+from services.recorder.node import NODE, RecorderConfig, absolute_key, channel_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_channel_logic():
+    spec = channel_spec("gb/hand/frame", "gb")
+    assert spec.topic == "hand/frame" and spec.schema_name == "HandFrame"
+    assert json.loads(spec.schema)["$defs"]["HandFrame"] == json_schema(type(hand_frame(0, 0.0)))["$defs"]["HandFrame"]
+    assert channel_spec("gb/not/registered", "gb").schema == b""
+    assert absolute_key("**", "gb") == "gb/**" and absolute_key("gb/hand/*", "gb") == "gb/hand/*"
+    assert absolute_key("hand/frame", "ns1") == "ns1/hand/frame"
+
+
+def test_records_wire_bytes_schemas_and_metadata(tmp_path, bus_config):
+    out = tmp_path / "rec.mcap"
+    compose = tmp_path / "compose.yaml"
+    compose.write_text("services: {a: {command: x}}\n")
+    rec = NODE(RecorderConfig(path=str(out), compose_file=str(compose)))
+    stop, ready = threading.Event(), threading.Event()
+    t = threading.Thread(target=rec.serve, args=(bus_config,), kwargs={"stop": stop, "ready": ready})
+    t.start()
+    assert ready.wait(10)
+    sent = []
+    with Bus(bus_config) as bus:
+        assert bus.wait_matched(["hand/frame", "sim/state", "intent"], 10)
+        for i in range(200):
+            for topic, msg in (("hand/frame", hand_frame(i, i * 0.01)), ("sim/state", sim_state(i, i * 0.01))):
+                wire = encode(msg)
+                bus.put(topic, wire)
+                sent.append((topic, wire))
+        bus.put("intent", encode(Intent(id="x", action="pick")))
+        sent.append(("intent", encode(Intent(id="x", action="pick"))))
+        bus.session.put(f"{bus_config.namespace}/custom/thing", b"\x01\x02")
+        time.sleep(0.5)
+    stop.set()
+    t.join(10)
+    got = read(out)
+    by_topic = lambda items, topic: [p for tp, p in items if tp == topic]  # noqa: E731
+    for topic in ("hand/frame", "sim/state", "intent"):
+        assert by_topic([(r.topic, r.payload) for r in got], topic) == by_topic(sent, topic)
+    assert any(r.key.endswith("custom/thing") and r.topic is None for r in got)
+    assert [r.log_time for r in got] == sorted(r.log_time for r in got)
+    # a complete file: summary, one JSON Schema per registered channel, metadata
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        key = f"{bus_config.namespace}/hand/frame"
+        schema = summary.schemas[channels[key].schema_id]
+        assert channels[key].message_encoding == "msgpack"
+        assert schema.encoding == "jsonschema" and schema.name == "HandFrame"
+        assert schema.data == json_schema_bytes(type(hand_frame(0, 0.0)))
+        assert summary.statistics.message_count == len(got)
+    meta = read_metadata(out)["gesturebot"]
+    assert meta["compose"] == compose.read_text() and meta["namespace"] == bus_config.namespace
+    assert meta["git_commit"] and meta["version"] and json.loads(meta["config"])["path"] == str(out)
+
+
+def test_sigkilled_recorder_leaves_all_but_the_last_half_second(tmp_path, bus_config):
+    out = tmp_path / "killed.mcap"
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port), PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "service", "recorder", "--set", f"path={out}"],
+                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    sent_at: dict[int, float] = {}
+    try:
+        with Bus(bus_config) as bus:
+            deadline = time.monotonic() + 20
+            while "recorder" not in bus.alive(timeout=0.5) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert bus.wait_matched(["hand/frame"], 10), "recorder never subscribed"
+            rate, seq = 500.0, 0
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:
+                seq += 1
+                bus.put("hand/frame", encode(hand_frame(seq, seq / rate)))
+                sent_at[seq] = time.monotonic()
+                time.sleep(max(0.0, t0 + seq / rate - time.monotonic()))
+            os.kill(proc.pid, signal.SIGKILL)
+            killed_at = time.monotonic()
+            proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    rec = Recording(out)
+    got = {decode(r.payload, type(hand_frame(0, 0.0))).seq
+           for r in rec}
+    assert rec.truncated or got, rec.error
+    must = {s for s, t in sent_at.items() if t <= killed_at - 0.5}
+    missing = sorted(must - got)
+    lost_window = killed_at - sent_at[max(got)] if got else float("inf")
+    print(f"recorder SIGKILLed after {len(sent_at)} frames at 500 Hz: {len(got)} read back, "
+          f"last {lost_window * 1000:.0f} ms lost, file truncated={rec.truncated}")
+    assert not missing, f"{len(missing)} frames older than 0.5 s are missing, first {missing[:5]}"
+    # the plain mcap non-seeking reader also recovers them (stop at the first error)
+    from mcap.reader import NonSeekingReader
+
+    seen = 0
+    with open(out, "rb") as f:
+        try:
+            for _schema, _channel, _message in NonSeekingReader(f, validate_crcs=False).iter_messages(log_time_order=False):
+                seen += 1
+        except Exception:  # the unfinished chunk at the end
+            pass
+    assert seen >= len(must)
