@@ -1,0 +1,213 @@
+"""bt_executor: intents -> reactive behaviour trees -> robot commands.
+
+Each intent becomes a py_trees tree (see planner.py) ticked on every robot state, i.e. at the
+driver's state rate, against the latest believed scene. A new intent supersedes the running one;
+``stop`` halts at once; intent ids are remembered so a repeated intent is never executed twice.
+``teleop`` hands the arm to the operator: palm motion (relative to where the hand was when
+control was taken, clutched when the hand leaves) drives the end effector, hand yaw the 7th joint.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import msgspec
+import numpy as np
+import py_trees
+from py_trees.common import Status
+
+from runtime.geometry import quat_to_matrix
+from runtime.node import Node, Output, on
+from schemas import BtNode, BtStatus, HandFrame, Intent, RobotState, RobotTeleop, SceneObjects
+
+from .behaviours import Run, halt
+from .motions import MotionConfig, Recipes
+from .planner import Infeasible, Planner
+from .world import World, WorldConfig
+
+
+class TeleopConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    scale: float = 1.5  # end-effector metres per metre of palm motion
+    hand: str = "right"
+
+
+class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    world: WorldConfig = msgspec.field(default_factory=WorldConfig)
+    motion: MotionConfig = msgspec.field(default_factory=MotionConfig)
+    teleop: TeleopConfig = msgspec.field(default_factory=TeleopConfig)
+    max_attempts: int = 3
+    status_period_s: float = 0.2
+
+
+class Teleop:
+    """Clutched relative mapping from the palm to the end effector."""
+
+    def __init__(self, cfg: TeleopConfig) -> None:
+        self.cfg = cfg
+        self.seq = 0
+        self.anchor: Optional[tuple[np.ndarray, np.ndarray, float, float]] = None  # palm0, ee0, yaw0, hand_yaw0
+
+    def target(self, msg: HandFrame, robot: RobotState) -> Optional[RobotTeleop]:
+        hand = next((h for h in msg.hands if h.side == self.cfg.hand), None)
+        if hand is None:
+            self.anchor = None  # clutch: the arm holds still until the hand is back
+            return None
+        rot = quat_to_matrix(msg.sensor_pose.orientation)
+        palm = rot @ np.asarray(hand.palm_position) + np.asarray(msg.sensor_pose.position)
+        direction = rot @ np.asarray(hand.direction)
+        hand_yaw = math.atan2(direction[1], direction[0])
+        if self.anchor is None:
+            joint7 = robot.q[6] if len(robot.q) == 7 else 0.0
+            self.anchor = (palm, np.asarray(robot.ee_pose.position), joint7, hand_yaw)
+        palm0, ee0, yaw0, hand_yaw0 = self.anchor
+        grip = hand.grab_strength
+        self.seq += 1
+        return RobotTeleop(stamp=msg.stamp, seq=self.seq, active=True,
+                           ee_target=tuple(float(v) for v in ee0 + self.cfg.scale * (palm - palm0)),
+                           yaw=float(yaw0 + math.remainder(hand_yaw - hand_yaw0, 2 * math.pi)),
+                           gripper=None if grip is None else float(0.08 * (1.0 - grip)))
+
+
+class BtExecutor(Node):
+    name = "bt_executor"
+    publishes = ("robot/cmd", "bt/status", "robot/teleop")
+
+    def __init__(self, config: ExecutorConfig) -> None:
+        self.cfg = config
+        self.world = World(config.world)
+        self.planner = Planner(Recipes(config.motion))
+        self.run: Optional[Run] = None
+        self.root: Optional[py_trees.behaviour.Behaviour] = None
+        self.seen_intents: set[str] = set()
+        self.teleop: Optional[Teleop] = None
+        self.last_status: Optional[bytes] = None
+        self.last_status_stamp = -1e9
+
+    # ---- inputs ---------------------------------------------------------------------------
+    @on("scene/objects")
+    def on_scene(self, msg: SceneObjects) -> list[Output]:
+        self.world.update_scene(msg)
+        return []
+
+    @on("robot/state")
+    def on_robot(self, msg: RobotState) -> list[Output]:
+        self.world.update_robot(msg)
+        return self._tick()
+
+    @on("hand/frame")
+    def on_hand(self, msg: HandFrame) -> list[Output]:
+        if self.teleop is None or self.world.robot is None:
+            return []
+        target = self.teleop.target(msg, self.world.robot)
+        return [("robot/teleop", target)] if target is not None else []
+
+    @on("intent")
+    def on_intent(self, msg: Intent) -> list[Output]:
+        if msg.id in self.seen_intents:
+            return []  # idempotent: an intent id runs at most once
+        self.seen_intents.add(msg.id)
+        out = self._cancel(msg.stamp, f"superseded by {msg.id}") if self.run is not None else []
+        if msg.action == "stop":
+            return out + self._stop(msg)
+        if msg.action == "teleop":
+            return out + self._teleop(msg)
+        if self.world.robot is None:
+            return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason="no robot state yet"))]
+        if self.teleop is not None:
+            out += self._end_teleop(msg.stamp)
+        run = Run(self.world, msg.id, self.cfg.max_attempts)
+        try:
+            root = self.planner.tree(msg, run)
+        except Infeasible as exc:
+            return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason=str(exc)))]
+        self.run, self.root = run, root
+        return out + self._tick(force_status=True)
+
+    # ---- ticking --------------------------------------------------------------------------
+    def _tick(self, force_status: bool = False) -> list[Output]:
+        if self.root is None:
+            return []
+        self.root.tick_once()
+        run = self.run
+        out: list[Output] = [("robot/cmd", c) for c in run.outbox]
+        run.outbox.clear()
+        status = self.root.status
+        if status == Status.RUNNING:
+            status_msg = self._status(self.world.stamp, run.intent_id, "running")
+            if force_status or self._status_due(status_msg):
+                out.append(("bt/status", status_msg))
+            return out
+        state = "succeeded" if status == Status.SUCCESS else "failed"
+        reason = "" if state == "succeeded" else (run.reason or self._failure_reason())
+        out.append(("bt/status", self._status(self.world.stamp, run.intent_id, state, reason=reason)))
+        self.run, self.root = None, None
+        return out
+
+    def _status_due(self, msg: BtStatus) -> bool:
+        wire = msgspec.msgpack.encode(msgspec.structs.replace(msg, stamp=0.0))
+        if wire != self.last_status or msg.stamp - self.last_status_stamp >= self.cfg.status_period_s:
+            self.last_status, self.last_status_stamp = wire, msg.stamp
+            return True
+        return False
+
+    def _failure_reason(self) -> str:
+        failed = [n for n in self.root.iterate() if n.status == Status.FAILURE and not n.children]
+        return f"{failed[-1].name} is false" if failed else "failed"
+
+    def _status(self, stamp: float, intent_id: Optional[str], state: str, reason: str = "") -> BtStatus:
+        tree, active = [], ""
+        if self.root is not None:
+            tree = snapshot(self.root)
+            tip = self.root.tip()
+            active = tip.name if tip is not None else ""
+        plan = list(self.run.history) if self.run else []
+        return BtStatus(stamp=stamp, intent_id=intent_id, state=state, active_node=active,
+                        plan=plan, plan_index=max(0, len(plan) - 1), tree=tree, reason=reason)
+
+    # ---- cancelling, stopping, teleoperation ----------------------------------------------------
+    def _cancel(self, stamp: float, reason: str) -> list[Output]:
+        run = self.run
+        self.root.stop(Status.INVALID)
+        halt(run)
+        out: list[Output] = [("robot/cmd", c) for c in run.outbox]
+        out.append(("bt/status", self._status(stamp, run.intent_id, "cancelled", reason=reason)))
+        self.run, self.root = None, None
+        return out
+
+    def _stop(self, intent: Intent) -> list[Output]:
+        run = Run(self.world, intent.id)
+        halt(run)
+        return [("robot/cmd", c) for c in run.outbox] + [
+            ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="stopped"))]
+
+    def _teleop(self, intent: Intent) -> list[Output]:
+        if intent.params.get("active", 1.0) < 0.5 or self.teleop is not None:
+            return self._end_teleop(intent.stamp) + [
+                ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="control back to the robot"))]
+        self.teleop = Teleop(self.cfg.teleop)
+        return [("bt/status", self._status(intent.stamp, intent.id, "running",
+                                           reason="teleoperation: the hand drives the arm"))]
+
+    def _end_teleop(self, stamp: float) -> list[Output]:
+        if self.teleop is None:
+            return []
+        seq = self.teleop.seq + 1
+        self.teleop = None
+        return [("robot/teleop", RobotTeleop(stamp=stamp, seq=seq, active=False))]
+
+
+def snapshot(root: py_trees.behaviour.Behaviour) -> list[BtNode]:
+    """The tree in depth-first pre-order with each node's last status."""
+    out: list[BtNode] = []
+
+    def walk(node, depth):
+        out.append(BtNode(name=node.name, kind=type(node).__name__, status=node.status.name, depth=depth))
+        for child in node.children:
+            walk(child, depth + 1)
+
+    walk(root, 0)
+    return out
+
+
+NODE = BtExecutor
+CONFIG = ExecutorConfig

@@ -1,0 +1,132 @@
+"""The executor's belief about the world: perceived objects filtered over time, and the robot.
+
+Perception misses objects for a moment and sees ghosts for a moment; acting on either would be
+wrong. An object is believed once seen for ``confirm_s`` and kept (at its last pose) until unseen
+for ``forget_s``. Semantic relations (inside, on top of, open) are recomputed from the believed
+poses so a single flickering detection does not flip a precondition.
+"""
+from __future__ import annotations
+
+import math
+from typing import Iterable, Optional
+
+import msgspec
+import numpy as np
+
+from schemas import CommandStatus, RobotState, SceneObject, SceneObjects
+
+CONTAINERS = ("bowl", "drawer")
+FIXED = ("drawer",)
+
+
+class Track(msgspec.Struct, kw_only=True):
+    obj: SceneObject
+    first_seen: float
+    last_seen: float
+
+
+class WorldConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    confirm_s: float = 0.15
+    forget_s: float = 1.0
+    place_tolerance: float = 0.05
+    workspace_x: tuple[float, float] = (0.30, 0.80)
+    workspace_y: tuple[float, float] = (-0.40, 0.40)
+    free_spot_clearance: float = 0.04
+
+
+class World:
+    def __init__(self, cfg: WorldConfig) -> None:
+        self.cfg = cfg
+        self.tracks: dict[str, Track] = {}
+        self.robot: Optional[RobotState] = None
+        self.stamp = 0.0
+        self.command_log: dict[str, CommandStatus] = {}
+
+    # ---- updates -------------------------------------------------------------------------
+    def update_scene(self, msg: SceneObjects) -> None:
+        self.stamp = max(self.stamp, msg.stamp)
+        for obj in msg.objects:
+            track = self.tracks.get(obj.id)
+            if track is None or msg.stamp - track.last_seen > self.cfg.forget_s:
+                self.tracks[obj.id] = Track(obj=obj, first_seen=msg.stamp, last_seen=msg.stamp)
+            else:
+                track.obj, track.last_seen = obj, msg.stamp
+        for oid in [o for o, t in self.tracks.items() if msg.stamp - t.last_seen > self.cfg.forget_s]:
+            del self.tracks[oid]
+
+    def update_robot(self, msg: RobotState) -> None:
+        self.stamp = max(self.stamp, msg.stamp)
+        self.robot = msg
+        if msg.command is not None:
+            self.command_log[msg.command.id] = msg.command
+
+    # ---- queries ---------------------------------------------------------------------------
+    def believed(self, track: Track) -> bool:
+        """Seen continuously for confirm_s (a one-frame ghost never is)."""
+        return track.last_seen - track.first_seen >= self.cfg.confirm_s
+
+    def objects(self) -> list[SceneObject]:
+        return [t.obj for t in self.tracks.values() if self.believed(t)]
+
+    def get(self, oid: str) -> Optional[SceneObject]:
+        track = self.tracks.get(oid)
+        return track.obj if track is not None and self.believed(track) else None
+
+    def position(self, oid: str) -> np.ndarray:
+        return np.asarray(self.get(oid).pose.position)
+
+    def held(self) -> Optional[str]:
+        if self.robot is not None and self.robot.holding:
+            return self.robot.holding
+        return next((o.id for o in self.objects() if o.state.held), None)
+
+    def is_open(self, oid: str, fraction: float = 0.8) -> bool:
+        obj = self.get(oid)
+        return bool(obj and (obj.state.open_fraction or 0.0) >= fraction)
+
+    def is_closed(self, oid: str, fraction: float = 0.05) -> bool:
+        obj = self.get(oid)
+        return bool(obj and (obj.state.open_fraction or 0.0) <= fraction)
+
+    def inside(self, oid: str, container: str) -> bool:
+        obj = self.get(oid)
+        return bool(obj and obj.state.inside == container and self.held() != oid)
+
+    def contents(self, container: str) -> list[str]:
+        return [o.id for o in self.objects() if o.state.inside == container and o.id != self.held()]
+
+    def above(self, oid: str) -> list[str]:
+        """Objects resting on ``oid``."""
+        return [o.id for o in self.objects() if o.state.on_top_of == oid and o.id != self.held()]
+
+    def on_top_of(self, oid: str, base: str) -> bool:
+        obj = self.get(oid)
+        return bool(obj and obj.state.on_top_of == base and self.held() != oid)
+
+    def at(self, oid: str, xy, tolerance: Optional[float] = None) -> bool:
+        obj = self.get(oid)
+        tol = self.cfg.place_tolerance if tolerance is None else tolerance
+        return bool(obj and self.held() != oid and math.dist(obj.pose.position[:2], xy[:2]) <= tol)
+
+    def reachable(self, xy) -> bool:
+        (x0, x1), (y0, y1) = self.cfg.workspace_x, self.cfg.workspace_y
+        return x0 - 0.05 <= xy[0] <= x1 + 0.05 and y0 - 0.05 <= xy[1] <= y1 + 0.05
+
+    def free_spot(self, footprint: float, near=(0.5, 0.0), exclude: Iterable[str] = ()) -> Optional[tuple]:
+        """A table point (x, y) inside the workspace where a footprint of radius ``footprint`` touches
+        nothing, nearest to ``near``; deterministic."""
+        (x0, x1), (y0, y1) = self.cfg.workspace_x, self.cfg.workspace_y
+        others = [o for o in self.objects() if o.id not in exclude and o.id != self.held()]
+        best = None
+        for x in np.arange(x0 + 0.05, x1 - 0.02, 0.025):
+            for y in np.arange(y0 + 0.03, y1 - 0.03 + 1e-9, 0.025):
+                ok = all(math.dist((x, y), o.pose.position[:2]) >= footprint + 0.5 * max(o.size[:2])
+                         + self.cfg.free_spot_clearance for o in others)
+                if ok:
+                    d = math.dist((x, y), near)
+                    if best is None or d < best[0]:
+                        best = (d, (float(x), float(y)))
+        return best[1] if best else None
+
+    def command(self, cid: str) -> Optional[CommandStatus]:
+        return self.command_log.get(cid)
