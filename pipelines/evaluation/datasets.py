@@ -1,0 +1,138 @@
+"""Real-hand evaluation sets built from ../shared/data (never copied into the project).
+
+Static (toolbox leap57 layout, labels 0..7 = grab, pinch, point, two, three, four, five, thumbsup)
+from SFINGE3D's segmented Dictionary, held-pose frames only:
+
+  SFINGE3D class   -> ours      frames used (fraction of the instance)   why
+  1 one            -> thumbsup  25..75 %   "one" is thumb-only (thumb out, rest curled)
+  2 two            -> two       25..75 %   index + middle
+  3 three          -> three     25..75 %   thumb + index + middle
+  4 four           -> four      25..75 %   index..pinky, thumb folded
+  5 OK             -> pinch     40..75 %   thumb-index ring, other three extended = our pinch
+  7 grab           -> grab      45..75 %   performed open -> fist -> open; the fist is mid-way
+  8 expand         -> five      55..80 %   fist -> open hand; the open hand is at the end
+  9 tap            -> point     25..75 %   an index tap: index extended, the rest curled
+  12 swipe_V, 13 swipe_O -> point 25..75 %  drawn in the air with a pointing hand
+  not used: 6 pinch (thumb and index meet with the other fingers curled: no class of ours),
+  10, 11 swipe left/right (an open, moving hand, not a held shape).
+Within each window only *held* frames count: no fingertip moves faster than 0.15 m/s relative to
+the hand's own frame (``held_frames``), so the tap itself and the transitions are left out.
+
+Dynamic (trajectories .npz: palm (concatenated positions, m, Leap axes), offsets, labels, fps):
+  GestureMidAir: left-swipe / right-swipe -> swipe_left / swipe_right, the other 24 classes are
+  non-swipe motions; the index fingertip stands in for the palm; mm -> m; resampled to 60 Hz from
+  its timestamps.
+  SFINGE3D: 10 swipe_left / 11 swipe_right; negatives 6 pinch, 7 grab, 8 expand, 9 tap,
+  12 swipe_V, 13 swipe_O (the palm joint, i.e. the wrist, as palm), 20 fps.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from schemas.gesture import STATIC_GESTURES
+from services.hand_source import sfinge3d
+from services.static_classifier import features as F
+
+SFINGE_STATIC = {  # sfinge class -> (our label, start fraction, end fraction)
+    1: ("thumbsup", 0.25, 0.75), 2: ("two", 0.25, 0.75), 3: ("three", 0.25, 0.75), 4: ("four", 0.25, 0.75),
+    5: ("pinch", 0.40, 0.75), 7: ("grab", 0.45, 0.75), 8: ("five", 0.55, 0.80), 9: ("point", 0.25, 0.75),
+    12: ("point", 0.25, 0.75), 13: ("point", 0.25, 0.75),
+}
+HELD_SPEED = 0.15  # m/s: fastest fingertip relative to the hand frame, for a frame to count as held
+
+
+def held_frames(J: np.ndarray, wrist: np.ndarray, sign: np.ndarray, fps: float, max_speed: float = HELD_SPEED):
+    """Frames whose hand shape is still: every fingertip, in the hand's own frame, moves slower
+    than ``max_speed`` into and out of the frame (the hand itself may move)."""
+    origin, t, d, n, _ = F.hand_frame(J, wrist, sign)
+    loc = np.einsum("nij,nfj->nfi", np.stack([t, d, n], 1), J[:, :, 4] - origin[:, None])
+    v = np.zeros(len(J))
+    v[1:] = np.linalg.norm(np.diff(loc, axis=0), axis=-1).max(axis=1) * fps
+    v[0] = v[1] if len(v) > 1 else 0.0
+    return np.maximum(v, np.r_[v[1:], v[-1]]) < max_speed
+
+
+def sfinge_static(data: str | Path, layout: str = "leap57", mapping=SFINGE_STATIC, held_only: bool = True):
+    """(X, y, groups): held-pose frames of SFINGE3D in ``layout``; groups = instance number
+    (1..36, the closest thing to a subject id the dataset gives)."""
+    root = sfinge3d.find_root(data)
+    Xs, ys, gs = [], [], []
+    for cls, (label, a, b) in mapping.items():
+        for path in sfinge3d.instances(root, cls):
+            J, palm, wrist, d, n, sign = sfinge3d.read(path)
+            T = len(J)
+            sl = np.zeros(T, bool)
+            sl[int(round(a * T)):max(int(round(b * T)), int(round(a * T)) + 1)] = True
+            if held_only:
+                sl &= held_frames(J, wrist, sign, sfinge3d.FPS)
+            Xs.append(F.compute(layout, J[sl], palm[sl], wrist[sl], d[sl], n[sl], sign[sl]))
+            ys.append(np.full(len(Xs[-1]), STATIC_GESTURES.index(label)))
+            gs.append(np.full(len(Xs[-1]), int(path.stem)))
+    return np.concatenate(Xs), np.concatenate(ys), np.concatenate(gs)
+
+
+def write_leap57(path: str | Path, X: np.ndarray, y: np.ndarray, **extra) -> Path:
+    path = Path(path)
+    np.savez_compressed(path, X=X.astype(np.float32), y=y.astype(np.int64), **extra)
+    return path
+
+
+# ----------------------------------------------------------------------------- dynamic
+
+def _gma_read(path: Path, fps: float = 60.0) -> np.ndarray:
+    a = np.loadtxt(path, ndmin=2)
+    t = (a[:, 3] - a[0, 3]) / 1000.0
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    a, t = a[keep], t[keep]
+    tq = np.arange(0.0, t[-1] + 1e-9, 1.0 / fps)
+    return np.stack([np.interp(tq, t, a[:, k]) for k in range(3)], axis=1) / 1000.0
+
+
+def gesturemidair_trajectories(data: str | Path, users: list[str] | None = None, fps: float = 60.0):
+    """(trajectories, labels, users) of GestureMidAir (all users unless ``users``)."""
+    root = Path(data)
+    root = root / "gesturemidair" if (root / "gesturemidair").is_dir() else root
+    names = {"left-swipe": "swipe_left", "right-swipe": "swipe_right"}
+    trajs, labels, who = [], [], []
+    for user_dir in sorted(p for p in root.iterdir() if p.is_dir()):
+        if users is not None and user_dir.name not in users:
+            continue
+        for f in sorted(user_dir.glob("*.csv")):
+            trajs.append(_gma_read(f, fps))
+            labels.append(names.get(f.stem, f.stem))
+            who.append(user_dir.name)
+    return trajs, labels, who
+
+
+SFINGE_DYNAMIC = {10: "swipe_left", 11: "swipe_right", 6: "pinch", 7: "grab", 8: "expand", 9: "tap",
+                  12: "swipe_V", 13: "swipe_O"}
+
+
+def sfinge_trajectories(data: str | Path):
+    """(trajectories, labels, instance ids) of SFINGE3D motions, palm (wrist) joint, m, 20 fps."""
+    root = sfinge3d.find_root(data)
+    trajs, labels, who = [], [], []
+    for cls, label in SFINGE_DYNAMIC.items():
+        for path in sfinge3d.instances(root, cls):
+            raw = sfinge3d.read_raw(path)
+            trajs.append(raw[:, 0, :3] * np.array([1.0, 1.0, -1.0]))
+            labels.append(label)
+            who.append(path.stem)
+    return trajs, labels, who
+
+
+def write_trajectories(path: str | Path, trajs: list[np.ndarray], labels: list[str], fps: float, **extra) -> Path:
+    offsets = np.concatenate([[0], np.cumsum([len(t) for t in trajs])]).astype(np.int64)
+    np.savez_compressed(path, palm=np.concatenate(trajs).astype(np.float64), offsets=offsets,
+                        labels=np.array(labels), fps=np.float64(fps), **extra)
+    return Path(path)
+
+
+def read_trajectories(path: str | Path):
+    with np.load(path, allow_pickle=False) as z:
+        palm, off = z["palm"], z["offsets"]
+        labels = [str(s) for s in z["labels"]]
+        fps = float(z["fps"])
+    return [palm[off[i]:off[i + 1]] for i in range(len(labels))], labels, fps

@@ -1,0 +1,125 @@
+"""Hand-shape features, vectorised over N hands.
+
+Skeleton arrays (the same for live frames, datasets and the generator):
+  J (N, 5, 5, 3): fingers thumb..pinky, joints = bone 0 prev_joint, then each bone's next_joint
+                  (for fingers: carpal, MCP, PIP, DIP, tip; thumb: CMC, CMC, MCP, IP, tip), metres;
+  palm, wrist, direction, normal (N, 3); sign (N,) +1 right hand, -1 left hand.
+
+Two layouts:
+* ``native`` (74): everything expressed in a hand frame built from the joints themselves (wrist,
+  knuckles), mirrored so left hands look like right hands, lengths divided by the hand's size.
+  It does not depend on where the hand is or how it is turned, and it has no angles, so nothing
+  jumps when an angle wraps.
+* ``leap57``: the original gesture toolbox's layout, for datasets recorded with it:
+  [0:2]   (pitch, yaw) of the wrist->palm direction minus that of the hand direction;
+  [2:42]  per finger (thumb..pinky) and bone (metacarpal..distal) the (pitch, yaw) of the bone
+          minus that of the previous bone (bone 0: minus the hand direction); pitch = asin(-d_y),
+          yaw = atan2(d_x, d_z), Leap axes, differences not wrapped; a zero-length bone (the
+          thumb metacarpal) takes the previous direction;
+  [42:57] distances (mm) between the fingertips and the palm, in itertools.combinations order of
+          [thumb, index, middle, ring, pinky, palm].
+  ``wrap_leap57`` maps its angle differences into (-pi, pi] before a model reads them.
+"""
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+N_NATIVE = 74
+N_LEAP57 = 57
+_PAIRS6 = np.array(list(combinations(range(6), 2)))
+_PAIRS5 = np.array(list(combinations(range(5), 2)))
+PALM_FRACTION = 0.6
+
+
+def hand_arrays(hands) -> tuple[np.ndarray, ...]:
+    """Skeleton arrays from a list of schemas.Hand (sensor frame, metres)."""
+    n = len(hands)
+    J = np.empty((n, 5, 5, 3))
+    palm = np.empty((n, 3))
+    wrist = np.empty((n, 3))
+    d = np.empty((n, 3))
+    nrm = np.empty((n, 3))
+    sign = np.empty(n)
+    for i, h in enumerate(hands):
+        J[i] = [[b.prev_joint for b in f.bones] + [f.bones[3].next_joint] for f in h.fingers]
+        palm[i] = h.palm_position
+        wrist[i] = h.wrist
+        d[i] = h.direction
+        nrm[i] = h.palm_normal
+        sign[i] = 1.0 if h.side == "right" else -1.0
+    return J, palm, wrist, d, nrm, sign
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+
+
+def hand_frame(J: np.ndarray, wrist: np.ndarray, sign: np.ndarray):
+    """(origin, t, d, n, size) from the joints: d wrist -> knuckles, t toward the thumb side,
+    n out of the palm; origin the palm centre; size the wrist-knuckle distance."""
+    knuckles = J[:, 1:, 1].mean(axis=1)
+    dv = knuckles - wrist
+    size = np.linalg.norm(dv, axis=-1)
+    d = _unit(dv)
+    t = J[:, 1, 1] - J[:, 4, 1]
+    t = _unit(t - np.sum(t * d, -1, keepdims=True) * d)
+    n = sign[:, None] * np.cross(t, d)
+    origin = wrist + PALM_FRACTION * dv
+    return origin, t, d, n, size
+
+
+def native(J, palm, wrist, direction, normal, sign) -> np.ndarray:
+    """The invariant layout (N, 74)."""
+    origin, t, d, n, size = hand_frame(J, wrist, sign)
+    R = np.stack([t, d, n], axis=1)                       # rows: local axes
+    loc = np.einsum("nij,nfkj->nfki", R, J - origin[:, None, None, :]) / size[:, None, None, None]
+    bones = _unit(np.diff(loc[:, :, 1:], axis=2))         # (N, 5, 3, 3): the three moving bones
+    tips = loc[:, :, 4]
+    tt = np.linalg.norm(tips[:, _PAIRS5[:, 0]] - tips[:, _PAIRS5[:, 1]], axis=-1)
+    thumb_knuckles = np.linalg.norm(tips[:, 0:1] - loc[:, 1:, 1], axis=-1)
+    n_h = len(J)
+    return np.concatenate([bones.reshape(n_h, 45), tips.reshape(n_h, 15), tt, thumb_knuckles], axis=1)
+
+
+def pitch_yaw(v: np.ndarray) -> np.ndarray:
+    """(..., 2): pitch = asin(-v_y), yaw = atan2(v_x, v_z) of unit vectors (Leap axes)."""
+    return np.stack([np.arcsin(np.clip(-v[..., 1], -1.0, 1.0)), np.arctan2(v[..., 0], v[..., 2])], axis=-1)
+
+
+def leap57(J, palm, wrist, direction, normal, sign=None) -> np.ndarray:
+    """The toolbox layout (N, 57); angle differences are not wrapped."""
+    n = len(J)
+    d = _unit(direction)
+    hand_py = pitch_yaw(d)
+    out = np.empty((n, N_LEAP57))
+    out[:, 0:2] = pitch_yaw(_unit(palm - wrist)) - hand_py
+    seg = np.diff(J, axis=2)                              # (N, 5, 4, 3)
+    length = np.linalg.norm(seg, axis=-1)
+    dirs = np.empty_like(seg)
+    prev = np.broadcast_to(d[:, None, :], (n, 5, 3))
+    for b in range(4):
+        cur = np.where(length[:, :, b, None] > 1e-6, seg[:, :, b] / np.maximum(length[:, :, b, None], 1e-9), prev)
+        dirs[:, :, b] = cur
+        prev = cur
+    py = pitch_yaw(dirs)                                  # (N, 5, 4, 2)
+    before = np.concatenate([np.broadcast_to(hand_py[:, None, None, :], (n, 5, 1, 2)), py[:, :, :3]], axis=2)
+    out[:, 2:42] = (py - before).reshape(n, 40)
+    pts = np.concatenate([J[:, :, 4], palm[:, None, :]], axis=1) * 1000.0
+    out[:, 42:57] = np.linalg.norm(pts[:, _PAIRS6[:, 0]] - pts[:, _PAIRS6[:, 1]], axis=-1)
+    return out
+
+
+def wrap_leap57(X: np.ndarray) -> np.ndarray:
+    """leap57 with its 42 angle differences wrapped into (-pi, pi] (a copy)."""
+    X = np.array(X, dtype=float, copy=True)
+    X[:, :42] = np.mod(X[:, :42] + np.pi, 2 * np.pi) - np.pi
+    return X
+
+
+LAYOUTS = {"native": native, "leap57": leap57}
+
+
+def compute(layout: str, J, palm, wrist, direction, normal, sign) -> np.ndarray:
+    return LAYOUTS[layout](J, palm, wrist, direction, normal, sign)
