@@ -1,0 +1,193 @@
+"""In-process lock-step replay: recorded inputs through the pipeline's nodes, deterministically.
+
+Each input goes to every node subscribing its topic (in node order) through the same
+``runtime.node.Dispatcher`` the Zenoh adapter uses; what they return is routed, first in first
+out, to the nodes subscribing those topics, until nothing is left; then the next input. Sources
+on the sim clock tick on the recorded ``sim/state`` messages, so the run is a pure function of
+the recording. This is what the tests and ``gesturebot replay --check`` use.
+"""
+from __future__ import annotations
+
+import importlib
+from collections import defaultdict, deque
+from dataclasses import dataclass, field
+from typing import Iterable, Optional, Sequence
+
+from runtime.node import Dispatcher, Node
+
+from .compose import Compose, service_invocation
+
+
+@dataclass(frozen=True)
+class Emitted:
+    """One message a node produced: which input caused it (index, log time), topic, wire bytes."""
+
+    input_index: int
+    log_time: int
+    topic: str
+    payload: bytes
+    node: str
+
+
+@dataclass
+class PipelineNode:
+    """A node built from a compose service, with the clock its command line asks for."""
+
+    service: str
+    node: Node
+    clock: str = "sim"
+
+
+def run_lockstep(nodes: Sequence[Node | PipelineNode], inputs: Iterable[tuple[int, str, bytes]],
+                 namespace: str = "gb") -> tuple[list[Emitted], list[Dispatcher]]:
+    """Feed ``(log_time, topic, payload)`` inputs through ``nodes``; every output, in order."""
+    dispatchers = []
+    for n in nodes:
+        node, clock = (n.node, n.clock) if isinstance(n, PipelineNode) else (n, "sim")
+        dispatchers.append(Dispatcher(node, clock=clock, namespace=namespace))
+    subscribers: dict[str, list[Dispatcher]] = defaultdict(list)
+    for d in dispatchers:
+        for topic in d.inputs:
+            subscribers[topic].append(d)
+    out: list[Emitted] = []
+    for index, (log_time, topic, payload) in enumerate(inputs):
+        pending = deque([(topic, payload)])
+        while pending:
+            t, p = pending.popleft()
+            for d in subscribers.get(t, ()):
+                for out_topic, wire in d.deliver(t, p):
+                    out.append(Emitted(index, log_time, out_topic, wire, d.node.name))
+                    pending.append((out_topic, wire))
+    return out, dispatchers
+
+
+# ----------------------------------------------------------------------------- nodes from compose
+
+
+def resolve_command(argv: list[str]):
+    """``(node name, NodeClass, ConfigClass, options)`` for a command that runs a node, or None.
+
+    Understood: ``gesturebot service NAME OPTS`` / ``python -m services.NAME OPTS`` (the catalog),
+    ``python -m MODULE OPTS`` where MODULE defines NODE and CONFIG, and ``python -m MODULE NAME
+    OPTS`` where MODULE defines ``NODES = {name: (NodeClass, ConfigClass)}``."""
+    inv = service_invocation(argv)
+    if inv is not None:
+        from .catalog import load_service
+
+        name, opts = inv
+        node_cls, config_cls = load_service(name)
+        return name, node_cls, config_cls, opts
+    if len(argv) >= 3 and argv[0].rsplit("/", 1)[-1].startswith("python") and argv[1] == "-m":
+        try:
+            module = importlib.import_module(argv[2])
+        except ImportError as exc:
+            raise KeyError(f"cannot import {argv[2]}: {exc}") from None
+        nodes = getattr(module, "NODES", None)
+        if nodes and len(argv) >= 4 and argv[3] in nodes:
+            node_cls, config_cls = nodes[argv[3]]
+            return argv[3], node_cls, config_cls, argv[4:]
+        if hasattr(module, "NODE") and hasattr(module, "CONFIG"):
+            return module.NODE.name, module.NODE, module.CONFIG, argv[3:]
+    return None
+
+
+@dataclass
+class Plan:
+    """The nodes a check runs, and what was left out and why."""
+
+    nodes: list[PipelineNode] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def publishes(self) -> set[str]:
+        return {t for n in self.nodes for t in n.node.publishes}
+
+
+def nodes_from_compose(compose: Compose, sources: Sequence[str] = (), only: Optional[Sequence[str]] = None) -> Plan:
+    """Build the compose file's nodes in-process with their ``--config``/``--set`` settings.
+
+    Left out (their recorded outputs become inputs): services named in ``sources``, services
+    whose command is not a node (or whose node does not exist in this checkout), adapters with
+    their own ``serve`` (the recorder), and wall-clock services (``--clock wall``: their ticks
+    are not in the recording)."""
+    from runtime.service import load_service_config, service_parser
+
+    plan = Plan()
+    for name in compose.order:
+        if only is not None and name not in only:
+            continue
+        if name in sources:
+            plan.skipped[name] = "stands in from the recording (--source)"
+            continue
+        spec = compose.services[name]
+        try:
+            resolved = resolve_command(spec.command)
+        except KeyError as exc:
+            plan.skipped[name] = str(exc.args[0])
+            continue
+        if resolved is None:
+            plan.skipped[name] = "its command is not a gesturebot node"
+            continue
+        node_name, node_cls, config_cls, opts = resolved
+        args, _unknown = service_parser(node_name).parse_known_args(opts)
+        if args.clock == "wall":
+            plan.skipped[name] = "wall-clock source: its outputs are replayed from the recording"
+            continue
+        config = load_service_config(config_cls, args.config, args.set, node_name)
+        node = node_cls(config)
+        if callable(getattr(node, "serve", None)):
+            plan.skipped[name] = "not a dispatch node"
+            continue
+        plan.nodes.append(PipelineNode(name, node, args.clock))
+    return plan
+
+
+# ----------------------------------------------------------------------------- check
+
+
+@dataclass
+class CheckResult:
+    inputs: int
+    compared: dict[str, int]                    # topic -> messages compared
+    difference: Optional[dict] = None           # the first one, or None when identical
+    plan: Optional[Plan] = None
+
+    @property
+    def ok(self) -> bool:
+        return self.difference is None
+
+
+def check(messages: Sequence, plan: Plan, namespace: str = "gb") -> CheckResult:
+    """Run ``plan``'s nodes on the recorded inputs (recorded topics none of them publish) and
+    compare, per output topic and in order, with the recorded outputs (``messages`` are
+    pipelines.recording.Recorded, in log-time order)."""
+    from .recording import describe
+
+    produced = plan.publishes
+    inputs = [(m.log_time, m.topic, m.payload) for m in messages if m.topic and m.topic not in produced]
+    recorded: dict[str, list] = defaultdict(list)
+    for m in messages:
+        if m.topic in produced:
+            recorded[m.topic].append(m)
+    emitted, _ = run_lockstep(plan.nodes, inputs, namespace=namespace)
+    regenerated: dict[str, list[Emitted]] = defaultdict(list)
+    for e in emitted:
+        regenerated[e.topic].append(e)
+    compared, first = {}, None
+    for topic in sorted(set(recorded) | set(regenerated)):
+        rec, gen = recorded[topic], regenerated[topic]
+        compared[topic] = max(len(rec), len(gen))
+        for i in range(max(len(rec), len(gen))):
+            a = rec[i] if i < len(rec) else None
+            b = gen[i] if i < len(gen) else None
+            if a is not None and b is not None and a.payload == b.payload:
+                continue
+            when = min(x.log_time for x in (a, b) if x is not None)
+            if first is None or when < first["log_time"]:
+                first = {"topic": topic, "index": i, "log_time": when,
+                         "recorded": describe(topic, a.payload) if a else "<missing: not in the recording>",
+                         "regenerated": describe(topic, b.payload) if b else "<missing: not regenerated>",
+                         "node": b.node if b else "",
+                         "recorded_count": len(rec), "regenerated_count": len(gen)}
+            break
+    return CheckResult(inputs=len(inputs), compared=compared, difference=first, plan=plan)

@@ -1,0 +1,157 @@
+"""Replay determinism: a live recorded session, replayed lock-step in-process, reproduces every
+derived message byte for byte; replayed over Zenoh at --max it reproduces each output key's
+sequence; a changed pipeline is caught by ``replay --check`` with the first difference."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from pipelines.bench.frames import hand_frame, sim_state
+from pipelines.lockstep import run_lockstep
+from pipelines.recording import Recording, read
+from runtime.bus import Bus
+from runtime.codec import encode
+from tests.nodes_for_tests import Classify, Config, Fuse, Ticker
+
+ROOT = Path(__file__).resolve().parent.parent
+FRAMES = 200
+# per frame: hand/frame + sim/state in, gesture/static + robot/teleop out, intent every 5th
+EXPECTED = FRAMES * 4 + FRAMES // 5
+
+COMPOSE = """
+services:
+  recorder:
+    command: gesturebot service recorder --set path={out}
+    healthcheck: {{interval: 100ms}}
+  t_classify:
+    command: python -m tests.nodes_for_tests t_classify {classify_opts}
+    depends_on: {{recorder: {{condition: service_healthy}}}}
+    healthcheck: {{interval: 100ms}}
+  t_fuse:
+    command: python -m tests.nodes_for_tests t_fuse
+    depends_on: {{recorder: {{condition: service_healthy}}}}
+    healthcheck: {{interval: 100ms}}
+  t_ticker:
+    command: python -m tests.nodes_for_tests t_ticker
+    depends_on: {{recorder: {{condition: service_healthy}}}}
+    healthcheck: {{interval: 100ms}}
+"""
+
+
+def env_for(bus_config) -> dict:
+    return dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port), PYTHONPATH=str(ROOT))
+
+
+def cli(*args, bus_config, timeout=60) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipelines.cli", *args], capture_output=True, text=True,
+                          env=env_for(bus_config), cwd=ROOT, timeout=timeout)
+
+
+def inputs(n: int = FRAMES):
+    for i in range(n):
+        yield "sim/state", encode(sim_state(i, i * 0.01))
+        yield "hand/frame", encode(hand_frame(i, i * 0.01))
+
+
+class Session:
+    """``gesturebot up`` on a compose file; the test process is the source."""
+
+    def __init__(self, tmp_path: Path, bus_config, name: str, classify_opts: str = "") -> None:
+        self.out = tmp_path / f"{name}.mcap"
+        self.compose = tmp_path / f"{name}.yaml"
+        self.compose.write_text(COMPOSE.format(out=self.out, classify_opts=classify_opts))
+        self.bus_config = bus_config
+        self.proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "up", "-f", str(self.compose),
+                                      "--no-color"], env=env_for(bus_config), cwd=ROOT, text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        self.bus = Bus(bus_config)
+        deadline = time.monotonic() + 40
+        want = {"recorder", "t_classify", "t_fuse", "t_ticker"}
+        while not want <= set(self.bus.alive(timeout=0.3)):
+            assert time.monotonic() < deadline and self.proc.poll() is None, self.stop()
+            time.sleep(0.1)
+
+    def settle(self, expected: int, timeout: float = 30) -> int:
+        deadline = time.monotonic() + timeout
+        written = 0
+        while time.monotonic() < deadline:
+            written = (self.bus.query_stats("recorder", timeout=1) or {}).get("written", 0)
+            if written >= expected:
+                break
+            time.sleep(0.1)
+        return written
+
+    def stop(self) -> str:
+        self.bus.close()
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGINT)
+        out, _ = self.proc.communicate(timeout=30)
+        return out
+
+
+def per_topic(messages) -> dict[str, list[bytes]]:
+    out = defaultdict(list)
+    for m in messages:
+        out[m.topic].append(m.payload)
+    return out
+
+
+def test_lockstep_is_deterministic_and_routes_through_the_chain():
+    def once():
+        out, dispatchers = run_lockstep([Classify(Config()), Fuse(Config()), Ticker(Config())],
+                                        [(i, t, p) for i, (t, p) in enumerate(inputs(50))])
+        return [(e.topic, e.payload) for e in out], dispatchers
+
+    a, dispatchers = once()
+    b, _ = once()
+    assert a == b
+    topics = [t for t, _ in a]
+    assert topics.count("gesture/static") == 50 and topics.count("robot/teleop") == 50
+    assert topics.count("intent") == 10
+    assert all(not d.rejected for d in dispatchers)
+
+
+def test_recorded_session_replays_exactly(tmp_path, bus_config):
+    live = Session(tmp_path, bus_config, "live")
+    try:
+        assert live.bus.wait_matched(["hand/frame", "sim/state"], 10)
+        for topic, wire in inputs():
+            live.bus.put(topic, wire)
+        written = live.settle(EXPECTED)
+    finally:
+        log = live.stop()
+    assert written == EXPECTED, log
+    recorded = read(live.out)
+    assert len(recorded) == EXPECTED
+
+    # 1. lock-step, from the compose file the recorder stored: every derived message, byte for byte
+    r = cli("replay", str(live.out), "--check", bus_config=bus_config)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"OK: {FRAMES * 2 + FRAMES // 5} outputs identical" in r.stdout, r.stdout
+
+    # 2. a changed pipeline: the first difference is shown and the exit code is 1
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(COMPOSE.format(out=tmp_path / "unused.mcap", classify_opts="--set gain=1.5"))
+    r = cli("replay", str(live.out), "--check", "-f", str(changed), bus_config=bus_config)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "DIFFERENT: gesture/static message #" in r.stdout and "regenerated:" in r.stdout
+
+    # 3. over Zenoh at --max, the recording standing in for the sources: same sequence per key
+    again = Session(tmp_path, bus_config, "again")
+    try:
+        r = cli("replay", str(live.out), "--max", "--only", "hand/frame", "sim/state", bus_config=bus_config)
+        assert r.returncode == 0, r.stderr
+        written = again.settle(EXPECTED)
+    finally:
+        log = again.stop()
+    assert written == EXPECTED, log + r.stderr
+    first, second = per_topic(recorded), per_topic(read(again.out))
+    assert set(first) == set(second)
+    for topic in first:
+        assert first[topic] == second[topic], topic
+    assert not Recording(again.out).truncated
