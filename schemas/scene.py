@@ -10,13 +10,15 @@ from .base import Finite, Message, Pose, Vec3
 
 class BodyState(msgspec.Struct, kw_only=True):
     """A body of the simulated world: name, kind (e.g. soup_can, bowl, drawer), pose, size (m,
-    axis-aligned extents in the body frame), velocity (m/s)."""
+    axis-aligned extents in the body frame), velocity (m/s); ``open_fraction`` 0 closed .. 1 open
+    for articulated bodies (drawers), None otherwise."""
 
     name: str
     kind: str
     pose: Pose
     size: Vec3
     linear_velocity: Vec3 = (0.0, 0.0, 0.0)
+    open_fraction: Optional[Finite] = None
 
 
 class SimState(Message, kw_only=True):

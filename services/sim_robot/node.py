@@ -1,0 +1,407 @@
+"""sim_robot: the MuJoCo table-top world behind the robot command protocol.
+
+In: robot/cmd (RobotCommand), robot/teleop (RobotTeleop). Out: robot/state (RobotState),
+sim/state (SimState, also the run's clock: its stamp is sim time).
+
+The node is its own clock. ``tick(now)`` advances the physics by the time elapsed since the last
+tick times ``speed`` (``speed: max`` advances a fixed ``max_chunk_s`` per tick, as fast as the
+caller ticks). Every output is stamped with sim time. Commands are planned on arrival (IK over the
+whole path) and executed by a 100 Hz controller; a new command preempts the running one.
+In tests drive it in-process: ``node.handle("robot/cmd", cmd)``, ``node.advance(seconds)``, or
+``node.execute(op)`` which sends one command and steps until it ends.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Callable, Literal, Optional, Union
+
+import msgspec
+import mujoco
+import numpy as np
+
+from runtime.node import Node, on
+from schemas.base import Pose
+from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release,
+                           RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+from schemas.scene import BodyState, SimState
+
+from . import panda, primitives as prim
+from .ik import axis_angle, mat_to_quat, quat_to_mat
+from .scene_builder import DRAWER_TRAVEL, KINDS, build
+
+TERMINAL = ("succeeded", "failed", "rejected", "preempted")
+
+
+class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Settings of sim_robot (all have working defaults)."""
+
+    scene: str = "default"  # data/scenes/<scene>.yaml, or a path to a scene file
+    seed: int = 0  # placement jitter of the scene; same seed, same run
+    speed: Union[float, Literal["max"]] = 1.0  # sim seconds per clock second, or "max"
+    max_chunk_s: float = 0.05  # sim time per tick with speed max; also the cap per tick
+    control_hz: float = 100.0
+    robot_state_hz: float = 100.0
+    sim_state_hz: float = 100.0
+    vel_scale: float = 0.8  # fraction of the joint velocity limits trajectories may use
+    grip_force: float = 70.0  # N, finger force for SetGripper / Release
+    teleop_speed: float = 0.5  # m/s, EE speed limit under teleoperation
+    teleop_yaw_rate: float = 3.0  # rad/s
+    teleop_timeout_s: float = 0.5  # no teleop message for this long: hold position
+    workspace_min: tuple[float, float, float] = (0.15, -0.55, 0.012)  # EE box (m), world frame
+    workspace_max: tuple[float, float, float] = (0.90, 0.55, 0.80)
+    video: str = ""  # record the run to this .mp4 / .gif (offscreen rendering)
+    video_camera: str = "front"
+    video_fps: float = 25.0
+    video_size: tuple[int, int] = (640, 480)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.speed, (int, float)) and not self.speed > 0:
+            raise ValueError(f"speed must be > 0 or 'max', got {self.speed}")
+        if self.control_hz <= 0 or self.robot_state_hz <= 0 or self.sim_state_hz <= 0:
+            raise ValueError("rates must be > 0")
+
+
+class SimRobotNode(Node):
+    name = "sim_robot"
+    publishes = ("robot/state", "sim/state")
+
+    def __init__(self, config: Optional[SimRobotConfig] = None) -> None:
+        self.cfg = cfg = config or SimRobotConfig()
+        self.scene = build(cfg.scene, cfg.seed)
+        self.model = mujoco.MjModel.from_xml_string(self.scene.xml)
+        self.data = mujoco.MjData(self.model)
+        m, d = self.model, self.data
+        self.n_sub = max(1, int(round(1.0 / (cfg.control_hz * m.opt.timestep))))
+        self.control_dt = self.n_sub * m.opt.timestep
+        self._init_state()
+        graspable = [o.id for o in self.scene.objects if KINDS[o.kind].graspable]
+        self.arm = prim.Arm(m, d, graspable, vel_scale=cfg.vel_scale)
+        self.arm.set_gripper(panda.MAX_WIDTH, cfg.grip_force)
+        self.arm.set_arm(self.arm.q())
+        self._bodies = [(o.id, o.kind, m.body(o.id).id, tuple(o.size)) for o in self.scene.objects]
+        self._drawers = {n: (m.jnt_qposadr[m.joint(n).id], float(m.jnt_range[m.joint(n).id, 1]))
+                         for n in self.scene.drawers}
+        # command state
+        self.motion: Optional[prim.Motion] = None
+        self.cmd: Optional[RobotCommand] = None
+        self.status: Optional[CommandStatus] = None
+        self.mode: str = "idle"
+        self.seen_ids: set[str] = set()
+        self.teleop: Optional[RobotTeleop] = None
+        self.teleop_t = -1.0
+        self.teleop_goal: Optional[np.ndarray] = None
+        self.teleop_yaw = 0.0
+        # clock
+        self.step_count = 0
+        self._last_now: Optional[float] = None
+        self.rtf = 0.0
+        self._next_robot = 0.0
+        self._next_sim = 0.0
+        self.recorder = None
+        if cfg.video:
+            from .render import VideoRecorder
+
+            self.recorder = VideoRecorder(m, d, cfg.video, cfg.video_camera, cfg.video_fps, *cfg.video_size)
+
+    def _init_state(self) -> None:
+        m, d = self.model, self.data
+        q0 = np.array(self.scene.robot_q if self.scene.robot_q else panda.READY, float)
+        for j, v in zip(panda.JOINTS, q0):
+            d.qpos[m.jnt_qposadr[m.joint(j).id]] = v
+        for f in panda.FINGERS:
+            d.qpos[m.jnt_qposadr[m.joint(f).id]] = panda.MAX_WIDTH / 2
+        for o in self.scene.objects:
+            if o.kind == "drawer":
+                travel = float(o.extra.get("travel", DRAWER_TRAVEL))
+                d.qpos[m.jnt_qposadr[m.joint(o.id).id]] = float(o.extra.get("open", 0.0)) * travel
+        mujoco.mj_forward(m, d)
+
+    # --- time ----------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def tick(self, now: float) -> list:
+        """Advance the physics by the clock time since the last tick x speed (or a fixed chunk)."""
+        if self._last_now is None:
+            self._last_now = now
+            return self._states(force=True)
+        elapsed = now - self._last_now
+        self._last_now = now
+        if self.cfg.speed == "max":
+            dt = self.cfg.max_chunk_s
+        else:
+            dt = min(max(elapsed, 0.0) * float(self.cfg.speed), self.cfg.max_chunk_s)
+        if elapsed > 0:
+            inst = dt / elapsed
+            self.rtf = inst if self.rtf == 0 else 0.9 * self.rtf + 0.1 * inst
+        return self.advance(dt)
+
+    def advance(self, seconds: float) -> list:
+        """Step the world ``seconds`` of sim time (in control cycles); return the states due."""
+        return self.advance_to(self.time + seconds)
+
+    def advance_to(self, t: float) -> list:
+        out: list = []
+        m, d = self.model, self.data
+        while d.time + 0.5 * self.control_dt <= t:
+            self._control()
+            mujoco.mj_step(m, d, self.n_sub)
+            self.step_count += self.n_sub
+            if self.recorder is not None:
+                self.recorder.maybe_capture(d.time)
+            out += self._states()
+        return out
+
+    def _states(self, force: bool = False) -> list:
+        out = []
+        t = self.time
+        if force or t + 1e-9 >= self._next_robot:
+            out.append(("robot/state", self.robot_state()))
+            self._next_robot = t + 1.0 / self.cfg.robot_state_hz - 1e-9
+        if force or t + 1e-9 >= self._next_sim:
+            out.append(("sim/state", self.sim_state()))
+            self._next_sim = t + 1.0 / self.cfg.sim_state_hz - 1e-9
+        return out
+
+    # --- commands ------------------------------------------------------------------------------
+    @on("robot/cmd")
+    def on_cmd(self, cmd: RobotCommand) -> list:
+        out = []
+        reason = self._validate(cmd)
+        if reason:
+            return [("robot/state", self.robot_state(CommandStatus(id=cmd.id, state="rejected", reason=reason)))]
+        self.seen_ids.add(cmd.id)
+        if self.motion is not None and self.status is not None:
+            self.status = CommandStatus(id=self.status.id, state="preempted", progress=self.status.progress,
+                                        reason=f"preempted by {cmd.id}")
+            out.append(("robot/state", self.robot_state()))
+        self.motion, self.cmd = None, cmd
+        if self.teleop is not None:
+            self.teleop = None
+        op = cmd.op
+        if isinstance(op, Stop):
+            self.arm.hold()
+            self.arm.set_gripper(self.arm.width() if self.arm.held is None else self.arm.grip_target)
+            self.mode = "stopped"
+            self.status = CommandStatus(id=cmd.id, state="succeeded", progress=1.0)
+            return out + [("robot/state", self.robot_state())]
+        motion = self._motion_for(op)
+        self.status = CommandStatus(id=cmd.id, state="accepted")
+        out.append(("robot/state", self.robot_state()))
+        try:
+            motion.start(self.arm, self.time)
+        except prim.PlanError as exc:
+            self.status = CommandStatus(id=cmd.id, state="failed", reason=str(exc))
+            self.mode = "idle"
+            return out + [("robot/state", self.robot_state())]
+        self.motion = motion
+        self.mode = "busy"
+        return out
+
+    def _validate(self, cmd: RobotCommand) -> str:
+        op = cmd.op
+        if cmd.id in self.seen_ids:
+            return f"duplicate command id {cmd.id!r}"
+        if self._teleop_live() and not isinstance(op, Stop):
+            return "teleoperation is active (send RobotTeleop active=false first)"
+        lo, hi = np.array(self.cfg.workspace_min), np.array(self.cfg.workspace_max)
+        if isinstance(op, MoveTo):
+            p = np.asarray(op.position)
+            if np.any(p < lo) or np.any(p > hi):
+                return f"target {np.round(p, 3).tolist()} outside the workspace box {lo.tolist()}..{hi.tolist()}"
+            if op.speed <= 0:
+                return "speed must be > 0"
+            if op.orientation is not None and abs(np.linalg.norm(op.orientation) - 1) > 1e-3:
+                return "orientation must be a unit quaternion (x, y, z, w)"
+        elif isinstance(op, MoveJoints):
+            if len(op.q) != 7:
+                return f"MoveJoints needs 7 joint angles, got {len(op.q)}"
+            if not 0 < op.speed_scale <= 1:
+                return "speed_scale must be in (0, 1]"
+        elif isinstance(op, (SetGripper, Release)):
+            if not 0 <= op.width <= panda.MAX_WIDTH + 1e-9:
+                return f"width {op.width} outside 0..{panda.MAX_WIDTH} m"
+        elif isinstance(op, Grasp):
+            if op.force <= 0 or op.force > 140:
+                return "force must be in (0, 140] N"
+        elif isinstance(op, Tilt):
+            if op.speed <= 0 or np.linalg.norm(op.axis) < 1e-6:
+                return "tilt needs a non-zero axis and speed > 0"
+        elif isinstance(op, Push):
+            if op.distance <= 0 or op.speed <= 0 or np.linalg.norm(np.asarray(op.direction)[:2]) < 1e-6:
+                return "push needs a horizontal direction, distance > 0 and speed > 0"
+        return ""
+
+    def _motion_for(self, op: Operation) -> prim.Motion:
+        if isinstance(op, MoveTo):
+            R = None if op.orientation is None else quat_to_mat(op.orientation)
+            return prim.move_to(op.position, R, op.speed)
+        if isinstance(op, MoveJoints):
+            return prim.move_joints(op.q, op.speed_scale)
+        if isinstance(op, Home):
+            return prim.move_joints(panda.READY, 0.5)
+        if isinstance(op, SetGripper):
+            return prim.GripperMove(op.width)
+        if isinstance(op, Release):
+            return prim.GripperMove(op.width, release=True)
+        if isinstance(op, Grasp):
+            return prim.GraspMotion(op.object_id, op.force)
+        if isinstance(op, Tilt):
+            return prim.tilt(op.axis, op.angle, op.speed)
+        if isinstance(op, RotateWrist):
+            return prim.rotate_wrist(op.angle, op.relative)
+        if isinstance(op, Push):
+            return prim.push(op.direction, op.distance, op.speed, close=self.arm.held is None)
+        raise ValueError(f"unsupported operation {type(op).__name__}")
+
+    def _control(self) -> None:
+        t = self.time
+        if self.teleop is not None:
+            self._teleop_step(t)
+            return
+        if self.motion is None:
+            return
+        try:
+            res = self.motion.step(self.arm, t)
+        except prim.PlanError as exc:
+            res = ("failed", str(exc))
+        st = self.status
+        if res is None:
+            self.status = CommandStatus(id=st.id, state="running", progress=round(self.motion.progress, 4))
+            return
+        state, reason = res
+        self.status = CommandStatus(id=st.id, state=state, progress=1.0 if state == "succeeded" else
+                                    round(self.motion.progress, 4), reason=reason)
+        self.motion = None
+        self.mode = "idle"
+
+    # --- teleoperation -------------------------------------------------------------------------
+    def _teleop_live(self) -> bool:
+        return self.teleop is not None and self.time - self.teleop_t <= self.cfg.teleop_timeout_s
+
+    @on("robot/teleop")
+    def on_teleop(self, msg: RobotTeleop) -> list:
+        if not msg.active:
+            if self.teleop is not None:
+                self.teleop = None
+                self.arm.hold()
+                self.mode = "idle"
+            return []
+        out = []
+        if self.teleop is None:
+            if self.motion is not None and self.status is not None:
+                self.status = CommandStatus(id=self.status.id, state="preempted", progress=self.status.progress,
+                                            reason="preempted by teleoperation")
+                self.motion = None
+                out.append(("robot/state", self.robot_state()))
+            pos, R = self.arm.ik.fk(self.arm.q_des)
+            self.teleop_goal = pos
+            self.teleop_yaw = math.atan2(R[1, 0], R[0, 0])
+        self.teleop, self.teleop_t = msg, self.time
+        self.mode = "teleop"
+        return out
+
+    def _teleop_step(self, t: float) -> None:
+        cfg, arm, msg = self.cfg, self.arm, self.teleop
+        if t - self.teleop_t > cfg.teleop_timeout_s:
+            return  # stale: hold the last target
+        target = np.clip(np.asarray(msg.ee_target, float), cfg.workspace_min, cfg.workspace_max)
+        step = target - self.teleop_goal
+        dist = float(np.linalg.norm(step))
+        max_step = cfg.teleop_speed * self.control_dt
+        if dist > max_step:
+            step *= max_step / dist
+        self.teleop_goal = self.teleop_goal + step
+        dyaw = (msg.yaw - self.teleop_yaw + math.pi) % (2 * math.pi) - math.pi
+        self.teleop_yaw += float(np.clip(dyaw, -cfg.teleop_yaw_rate * self.control_dt,
+                                         cfg.teleop_yaw_rate * self.control_dt))
+        q, ok, _, _ = arm.ik.solve(self.teleop_goal, axis_angle((0, 0, 1), self.teleop_yaw), arm.q_des, iters=8)
+        vmax = panda.V_MAX * cfg.vel_scale * self.control_dt
+        q = arm.q_des + np.clip(q - arm.q_des, -vmax, vmax)
+        arm.set_arm(q, (q - arm.q_des) / self.control_dt)
+        if msg.gripper is not None:
+            w = float(np.clip(msg.gripper, 0.0, panda.MAX_WIDTH))
+            if w > arm.width() + 0.003:
+                arm.unweld()
+            arm.set_gripper(w)
+            if arm.held is None and w < arm.width() - 0.003:
+                both = set.intersection(*arm.pad_contacts())
+                if both:
+                    arm.weld(sorted(both)[0])
+
+    # --- outputs -------------------------------------------------------------------------------
+    def robot_state(self, status: Optional[CommandStatus] = None) -> RobotState:
+        pos, R = self.arm.ee()
+        return RobotState(
+            stamp=self.time, q=self.arm.q().tolist(), dq=self.arm.dq().tolist(),
+            ee_pose=Pose(position=tuple(pos.tolist()), orientation=mat_to_quat(R)),
+            gripper_width=self.arm.width(), holding=self.arm.held,
+            mode="teleop" if self.teleop is not None else self.mode,
+            command=status or self.status)
+
+    def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position, 3x3 rotation) of an object body in the world."""
+        b = self.model.body(name).id
+        return self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy()
+
+    def sim_state(self) -> SimState:
+        d = self.data
+        bodies = []
+        vel = np.zeros(6)
+        for name, kind, b, size in self._bodies:
+            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+            q = d.xquat[b]
+            bodies.append(BodyState(name=name, kind=kind, size=size,
+                                    pose=Pose(position=tuple(d.xpos[b].tolist()),
+                                              orientation=(float(q[1]), float(q[2]), float(q[3]), float(q[0]))),
+                                    linear_velocity=tuple(vel[3:].tolist()),
+                                    open_fraction=(float(d.qpos[self._drawers[name][0]]) / self._drawers[name][1]
+                                                   if name in self._drawers else None)))
+        joints = {j: float(v) for j, v in zip(panda.JOINTS, self.arm.q())}
+        for f, a in zip(panda.FINGERS, self.arm.fq):
+            joints[f] = float(d.qpos[a])
+        for n, (adr, _) in self._drawers.items():
+            joints[n] = float(d.qpos[adr])
+        return SimState(stamp=self.time, step=self.step_count, bodies=bodies, joints=joints,
+                        grasped=self.arm.held, real_time_factor=round(self.rtf, 3), seed=self.cfg.seed)
+
+    # --- in-process driving (tests, benchmarks, demos) -----------------------------------------
+    _ids = itertools.count(1)
+
+    def send(self, op: Operation, cmd_id: Optional[str] = None) -> tuple[str, list]:
+        """Hand one command to the node as the bus would; (its id, the handler's outputs)."""
+        cmd_id = cmd_id or f"c{next(self._ids)}"
+        return cmd_id, self.handle("robot/cmd", RobotCommand(stamp=self.time, id=cmd_id, op=op))
+
+    def run_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        """Step until ``done()`` is true or ``timeout`` sim seconds pass; whether it came true."""
+        end = self.time + timeout
+        while not done():
+            if self.time >= end:
+                return False
+            self.advance(self.control_dt)
+        return True
+
+    def execute(self, op: Operation, timeout: float = 20.0) -> CommandStatus:
+        """Send ``op`` and step until its status is terminal (or ``timeout`` sim seconds)."""
+        cid, out = self.send(op)
+        for _, msg in out:  # a rejection never becomes the current command
+            if isinstance(msg, RobotState) and msg.command and msg.command.id == cid \
+                    and msg.command.state == "rejected":
+                return msg.command
+        self.run_until(lambda: self.status is None or self.status.id != cid or self.status.state in TERMINAL,
+                       timeout)
+        if self.status is not None and self.status.id == cid and self.status.state in TERMINAL:
+            return self.status
+        return CommandStatus(id=cid, state="failed", reason=f"no result after {timeout} s (harness timeout)")
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
+
+
+NODE = SimRobotNode
+CONFIG = SimRobotConfig
