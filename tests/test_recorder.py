@@ -124,3 +124,44 @@ def test_sigkilled_recorder_leaves_all_but_the_last_half_second(tmp_path, bus_co
         except Exception:  # the unfinished chunk at the end
             pass
     assert seen >= len(must)
+
+
+def test_export_json_copy_reads_with_plain_mcap(tmp_path, bus_config):
+    from pipelines.commands.export import export_json
+    from services.recorder.node import McapSink
+
+    src, dst = tmp_path / "in.mcap", tmp_path / "out.mcap"
+    sink = McapSink(src, "gb", {"version": "test"})
+    frames = [hand_frame(i, i * 0.1) for i in range(5)]
+    for i, f in enumerate(frames):
+        sink.put("gb/hand/frame", encode(f), log_time_ns=1000 + i)
+    sink.put("gb/other", b"\x93\x01\x02\x03", log_time_ns=2000)
+    sink.close()
+    assert export_json(str(src), str(dst))["messages"] == 6
+    with open(dst, "rb") as f:
+        reader = make_reader(f)
+        msgs = list(reader.iter_messages())
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert meta["gesturebot"]["version"] == "test"
+    schema, channel, message = msgs[0]
+    assert channel.message_encoding == "json" and schema.encoding == "jsonschema" and schema.name == "HandFrame"
+    import msgspec
+
+    assert msgspec.json.decode(message.data, type=type(frames[0])) == frames[0]
+    assert message.log_time == 1000
+    assert json.loads(msgs[-1][2].data) == [1, 2, 3]
+
+
+def test_echo_prints_decoded_live_messages(bus_config):
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port), PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "echo", "hand/frame", "--json", "-n", "2",
+                             "--timeout", "20"], env=env, cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    with Bus(bus_config) as bus:
+        assert bus.wait_matched(["hand/frame"], 15)
+        for i in range(2):
+            bus.put("hand/frame", encode(hand_frame(i, i * 0.1)))
+        out, _ = proc.communicate(timeout=20)
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert [m["message"]["seq"] for m in lines] == [0, 1]
+    assert lines[0]["key"] == f"{bus_config.namespace}/hand/frame"
+    assert lines[0]["message"]["hands"][0]["side"] == "left"
