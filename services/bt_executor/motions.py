@@ -115,21 +115,31 @@ class Recipes:
             lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["cruise"]), speed=cfg.slow),
         ]
 
+    def lift(self, oid: str) -> list[Step]:
+        def up(world: World):
+            ee = world.robot.ee_pose.position
+            return move((ee[0], ee[1], cruise_height(world, self.cfg, world.get(oid))), speed=self.cfg.slow)
+        return [up]
+
     def lower_onto(self, oid: str, target: Callable[[World], tuple[float, float, float]]) -> list[Step]:
         """Carry the held ``oid`` over ``target(world)`` = (x, y, support height) and release it."""
         cfg = self.cfg
         plan: dict = {}
 
-        def over(world: World):
+        def up(world: World):
             x, y, z = target(world)
             held = world.get(oid)
             offset = self.grasp_offset.get(oid, (held.size[2] / 2) if held else 0.05)
             plan["down"] = (x, y, z + offset + cfg.drop_clearance)
             plan["cruise"] = max(cruise_height(world, cfg, held), z + offset + cfg.approach)
-            return move((x, y, plan["cruise"]), speed=cfg.speed)
+            ee = world.robot.ee_pose.position
+            if ee[2] >= plan["cruise"] - 0.02:
+                return None
+            return move((ee[0], ee[1], plan["cruise"]), speed=cfg.slow)  # lift clear before travelling
 
         return [
-            over,
+            up,
+            lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),
             lambda w: move(plan["down"], speed=cfg.slow),
             lambda w: Release(width=cfg.open_width),
             lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),

@@ -131,7 +131,10 @@ class Planner:
 
     # ---- one builder per action -----------------------------------------------------------------
     def _pick(self, intent: Intent, run: Run) -> Behaviour:
-        return self.holding(run, intent.objects[0])
+        oid = intent.objects[0]
+        lifted = Condition(f"{oid} held up?", run, lambda w: w.held() == oid and w.lifted(oid))
+        return self.achieve(f"pick {oid}", lifted, self.holding(run, oid),
+                            Motion(f"lift {oid}", run, lambda: self.recipes.lift(oid)))
 
     def _place(self, intent: Intent, run: Run) -> Behaviour:
         held = run.world.held()

@@ -108,6 +108,10 @@ class World:
         tol = self.cfg.place_tolerance if tolerance is None else tolerance
         return bool(obj and self.held() != oid and math.dist(obj.pose.position[:2], xy[:2]) <= tol)
 
+    def lifted(self, oid: str, clearance: float = 0.05) -> bool:
+        obj = self.get(oid)
+        return bool(obj and obj.pose.position[2] - obj.size[2] / 2 >= clearance)
+
     def reachable(self, xy) -> bool:
         (x0, x1), (y0, y1) = self.cfg.workspace_x, self.cfg.workspace_y
         return x0 - 0.05 <= xy[0] <= x1 + 0.05 and y0 - 0.05 <= xy[1] <= y1 + 0.05

@@ -1,0 +1,75 @@
+"""The whole pipeline in one process, in lock-step with the simulator's clock.
+
+The simulator advances a fixed slice of sim time; whatever it publishes is routed, first in first
+out, through every node subscribing the topic (as wire bytes, through the same Dispatcher the
+Zenoh adapter uses), and their outputs onward, robot commands back to the simulator included,
+until nothing is left; then the next slice. Deterministic for a seed, faster than real time, and
+what scenario tests, the demo and the experiments run on.
+"""
+from __future__ import annotations
+
+from collections import defaultdict, deque
+from typing import Callable, Iterable, Optional
+
+from runtime.codec import encode
+from runtime.node import Dispatcher, Node
+
+Wire = tuple[str, bytes]
+
+
+class ClosedLoop:
+    def __init__(self, sim: Node, nodes: Iterable[Node], slice_s: float = 0.01,
+                 tap: Optional[Callable[[float, str, bytes], None]] = None) -> None:
+        self.sim = sim
+        self.slice_s = slice_s
+        self.tap = tap  # sees every message (sim time, topic, payload): recorder, trace
+        self.dispatchers: list[Dispatcher] = []
+        self.subscribers: dict[str, list[Dispatcher]] = defaultdict(list)
+        self.add(sim, clock="none")
+        for node in nodes:
+            self.add(node)
+
+    @property
+    def now(self) -> float:
+        return self.sim.time
+
+    def add(self, node: Node, clock: str = "sim") -> Dispatcher:
+        d = Dispatcher(node, clock=clock)
+        self.dispatchers.append(d)
+        for topic in d.inputs:
+            self.subscribers[topic].append(d)
+        return d
+
+    def remove(self, node: Node) -> None:
+        for subs in self.subscribers.values():
+            subs[:] = [d for d in subs if d.node is not node]
+        self.dispatchers = [d for d in self.dispatchers if d.node is not node]
+
+    def publish(self, topic: str, msg) -> None:
+        """Inject a message as if some service had published it."""
+        self.route([(topic, encode(msg))])
+
+    def route(self, wire: Iterable[Wire]) -> None:
+        pending = deque(wire)
+        while pending:
+            topic, payload = pending.popleft()
+            if self.tap is not None:
+                self.tap(self.now, topic, payload)
+            for d in self.subscribers.get(topic, ()):
+                pending.extend(d.deliver(topic, payload))
+
+    def step(self) -> None:
+        self.route((t, encode(m)) for t, m in self.sim.advance(self.slice_s))
+
+    def run_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Step until ``done()`` or ``timeout_s`` of sim time; whether it came true."""
+        end = self.now + timeout_s
+        while not done():
+            if self.now >= end:
+                return False
+            self.step()
+        return True
+
+    def close(self) -> None:
+        for d in self.dispatchers:
+            d.node.close()
