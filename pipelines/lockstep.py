@@ -130,7 +130,8 @@ def nodes_from_compose(compose: Compose, sources: Sequence[str] = (), only: Opti
             continue
         node_name, node_cls, config_cls, opts = resolved
         args, _unknown = service_parser(node_name).parse_known_args(opts)
-        if args.clock == "wall":
+        clock = args.clock or getattr(node_cls, "default_clock", "sim")
+        if clock == "wall":
             plan.skipped[name] = "wall-clock source: its outputs are replayed from the recording"
             continue
         config = load_service_config(config_cls, args.config, args.set, node_name)
@@ -138,7 +139,7 @@ def nodes_from_compose(compose: Compose, sources: Sequence[str] = (), only: Opti
         if callable(getattr(node, "serve", None)):
             plan.skipped[name] = "not a dispatch node"
             continue
-        plan.nodes.append(PipelineNode(name, node, args.clock))
+        plan.nodes.append(PipelineNode(name, node, clock))
     return plan
 
 

@@ -155,3 +155,25 @@ def test_recorded_session_replays_exactly(tmp_path, bus_config):
     for topic in first:
         assert first[topic] == second[topic], topic
     assert not Recording(again.out).truncated
+
+
+def test_replay_paces_by_log_time_and_filters(tmp_path, bus_config):
+    import threading
+
+    from pipelines.commands.replay import replay
+    from services.recorder.node import McapSink
+
+    path = tmp_path / "paced.mcap"
+    sink = McapSink(path, "gb", {"namespace": "gb"})
+    for i in range(11):  # 1.0 s of log time
+        sink.put("gb/hand/frame", encode(hand_frame(i, i * 0.1)), log_time_ns=10**9 + i * 10**8)
+        sink.put("gb/sim/state", encode(sim_state(i, i * 0.1)), log_time_ns=10**9 + i * 10**8)
+    sink.close()
+    got, lock = [], threading.Lock()
+    with Bus(bus_config) as sub, Bus(bus_config) as pub:
+        sub.subscribe(f"{bus_config.namespace}/**", lambda k, p: (lock.acquire(), got.append(k), lock.release()))
+        stats = replay(str(path), pub, speed=2.0, only=["hand/*"], wait=5)
+        time.sleep(0.3)
+    assert stats["sent"] == 11 and stats["skipped"] == 11
+    assert 0.45 <= stats["seconds"] < 0.9, stats  # 1 s of log time at twice the speed
+    assert got == [f"{bus_config.namespace}/hand/frame"] * 11

@@ -2,6 +2,7 @@
 SIGTERM then SIGKILL, refusal of unknown service modules at start time."""
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -127,6 +128,10 @@ services:
 """, bus_config)
     try:
         assert wait_for(stubborn_file.exists, 25), "dependent never started"
+        env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port))
+        ps = subprocess.run([sys.executable, "-m", "pipelines.cli", "ps", "--json"], capture_output=True,
+                            text=True, env=env, cwd=ROOT, timeout=30)
+        assert [json.loads(line)["service"] for line in ps.stdout.splitlines()] == ["sink"], ps.stdout + ps.stderr
     finally:
         out = stop(proc)
     lines = out.splitlines()

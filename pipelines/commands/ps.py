@@ -11,12 +11,41 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def live_services(bus, timeout: float) -> list[str]:
+    """Names with a live health token: a liveliness subscriber with history, listened to for
+    ``timeout`` s (a fresh session needs a moment to learn the mesh's tokens), plus a query."""
+    import threading
+    import time
+
+    from schemas.keys import health_key
+
+    prefix = health_key("", bus.namespace)
+    seen: set[str] = set()
+    lock = threading.Lock()
+
+    def on_token(sample) -> None:
+        import zenoh
+
+        with lock:
+            name = str(sample.key_expr)[len(prefix):]
+            (seen.add if sample.kind == zenoh.SampleKind.PUT else seen.discard)(name)
+
+    sub = bus.session.liveliness().declare_subscriber(prefix + "*", on_token, history=True)
+    try:
+        time.sleep(timeout / 2)
+        queried = bus.alive(timeout=timeout / 2)
+    finally:
+        sub.undeclare()
+    with lock:
+        return sorted(seen | set(queried))
+
+
 def run(args) -> int:
     from runtime.bus import Bus
     from runtime.config import load_bus_config
 
     with Bus(load_bus_config()) as bus:
-        names = bus.alive(timeout=args.timeout)
+        names = live_services(bus, args.timeout)
         rows = [(name, bus.query_stats(name, timeout=args.timeout) or {}) for name in names]
     if args.json:
         for name, stats in rows:
