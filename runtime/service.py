@@ -109,8 +109,9 @@ def service_parser(name: str) -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one setting")
     p.add_argument("--bus", help="bus config YAML (default: $GB_BUS_CONFIG or loopback peer)")
     p.add_argument("--namespace", help="key namespace (default gb)")
-    p.add_argument("--clock", choices=["sim", "wall"], default="sim",
-                   help="time base for sources: sim/state stamps or the wall clock")
+    p.add_argument("--clock", choices=["sim", "wall"], default=None,
+                   help="time base for sources: sim/state stamps or the wall clock (default: the "
+                        "node's default_clock, else sim; the simulator itself is a wall-clock source)")
     p.add_argument("--tick-hz", type=float, default=100.0, help="tick rate with --clock wall")
     return p
 
@@ -129,7 +130,8 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
     serve = getattr(node, "serve", None)
     if callable(serve):  # a service that is not plain dispatch (recorder, viewer) brings its own adapter
         return int(serve(bus_cfg) or 0)
-    run(node, bus_cfg, clock=args.clock, tick_hz=args.tick_hz)
+    clock = args.clock or getattr(node_cls, "default_clock", "sim")
+    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz)
     return 0
 
 

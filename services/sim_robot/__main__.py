@@ -1,9 +1,8 @@
 """``gesturebot service sim_robot`` / ``python -m services.sim_robot``.
 
-sim_robot is the clock of a simulated run, so it ticks on the wall clock by default
-(``--clock wall``); ``--set speed=4`` runs 4x faster than real time, ``--set speed=max`` as fast
-as the CPU allows (each tick advances ``max_chunk_s`` of sim time; raise ``--tick-hz`` so ticks
-come back to back).
+sim_robot is the clock of a simulated run, so it ticks on the wall clock (its ``default_clock``);
+``--set speed=4`` runs 4x faster than real time, ``--set speed=max`` as fast as the CPU allows
+(each tick advances ``max_chunk_s`` of sim time; raise ``--tick-hz`` so ticks come back to back).
 """
 import sys
 
@@ -12,7 +11,4 @@ from runtime.service import main
 from .node import CONFIG, NODE
 
 if __name__ == "__main__":
-    argv = sys.argv[1:]
-    if not any(a == "--clock" or a.startswith("--clock=") for a in argv):
-        argv = ["--clock", "wall"] + argv
-    sys.exit(main(NODE, CONFIG, argv))
+    sys.exit(main(NODE, CONFIG))

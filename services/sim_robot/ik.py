@@ -70,6 +70,7 @@ class ArmIK:
         self.site = self.model.site("ee").id
         self.damping = damping
         self.null_gain = null_gain
+        self.max_null_step = 0.01  # rad per iteration: posture drifts gently, never jumps
         self.lo = panda.Q_MIN + margin
         self.hi = panda.Q_MAX - margin
         self._jp = np.zeros((3, self.model.nv))
@@ -117,6 +118,8 @@ class ArmIK:
             dq = J.T @ np.linalg.solve(JJt, e)
             J_pinv = J.T @ np.linalg.inv(JJt)
             if it < iters // 3:  # posture pull first, then polish the task error alone
-                dq += (np.eye(7) - J_pinv @ J) @ (self.null_gain * (rest - q))
+                dn = (np.eye(7) - J_pinv @ J) @ (self.null_gain * (rest - q))
+                nn = np.linalg.norm(dn)
+                dq += dn * (min(1.0, self.max_null_step / nn) if nn > 0 else 0.0)
             q = np.clip(q + dq, self.lo, self.hi)
         return q, False, ep, er

@@ -65,6 +65,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 class SimRobotNode(Node):
     name = "sim_robot"
     publishes = ("robot/state", "sim/state")
+    default_clock = "wall"  # the simulator is the clock: it must not wait for sim/state
 
     def __init__(self, config: Optional[SimRobotConfig] = None) -> None:
         self.cfg = cfg = config or SimRobotConfig()
