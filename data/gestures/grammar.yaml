@@ -21,7 +21,7 @@ actions:
       - {name: container, kind: object, accepts: [bowl, drawer]}
   pour:
     slots:
-      - {name: object, kind: object, from_held: true, accepts: [mug, cup, soup_can, potted_meat, box, cube]}
+      - {name: objects, kind: object, from_held: true, repeat: 1, accepts: [mug, cup, soup_can, potted_meat, cube]}
       - {name: container, kind: object, accepts: [bowl, mug, cup]}
       - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 2.0}
   rotate:

@@ -8,10 +8,11 @@ from typing import Sequence
 
 def table(headers: Sequence[str], rows: Sequence[Sequence], title: str = "") -> str:
     cells = [[str(h) for h in headers]] + [[fmt(c) for c in row] for row in rows]
+    numeric = [[False] * len(headers)] + [[isinstance(c, (int, float)) for c in row] for row in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
     lines = [title] if title else []
-    for n, row in enumerate(cells):
-        lines.append("  ".join(c.rjust(w) if n else c.ljust(w) for c, w in zip(row, widths)))
+    for n, (row, nums) in enumerate(zip(cells, numeric)):
+        lines.append("  ".join(c.rjust(w) if num else c.ljust(w) for c, w, num in zip(row, widths, nums)).rstrip())
         if n == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)

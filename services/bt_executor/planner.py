@@ -142,7 +142,9 @@ class Planner:
         return self.placed(run, held, loc, name=f"place {held}")
 
     def _put(self, intent: Intent, run: Run) -> Behaviour:
-        oid, cid = intent.objects[0], intent.objects[-1]
+        return self._put_into(run, intent.objects[0], intent.objects[-1])
+
+    def _put_into(self, run: Run, oid: str, cid: str) -> Behaviour:
         return self.achieve(f"{oid} in {cid}", Condition(f"{oid} in {cid}?", run, lambda w: w.inside(oid, cid)),
                             self.container_ready(run, cid, oid), self.holding(run, oid),
                             Motion(f"put {oid} into {cid}", run, lambda: self.recipes.put_into(oid, cid), watch=(cid,)))
@@ -217,8 +219,16 @@ class Planner:
         return Sequence("stack", memory=True, children=steps)
 
     def _tidy(self, intent: Intent, run: Run) -> Behaviour:
-        x0, y, spacing = self.tidy_row
-        steps = [self.placed(run, oid, (x0 + i * spacing, y), name=f"tidy {oid}") for i, oid in enumerate(intent.objects)]
+        """Everything pointed goes into the drawer (opened first, closed after), or the bowl."""
+        world = run.world
+        drawers = [o.id for o in world.objects() if o.kind == "drawer"]
+        bowls = [o.id for o in world.objects() if o.kind == "bowl"]
+        if not drawers and not bowls:
+            raise Infeasible("nothing to tidy into: no drawer or bowl in the scene")
+        cid = drawers[0] if drawers else bowls[0]
+        steps = [self._put_into(run, oid, cid) for oid in intent.objects]
+        if drawers:
+            steps.append(self.drawer_state(run, cid, opening=False))
         return Sequence("tidy", memory=True, children=steps)
 
     # ---- helpers -------------------------------------------------------------------------------

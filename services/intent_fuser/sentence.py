@@ -58,7 +58,9 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
             if spec_slot.from_held and use_held:
                 values, use_held = [held], False
             elif spec_slot.repeat:
-                values, pointed = pointed, []
+                later = sum(1 for s in object_slots[object_slots.index(spec_slot) + 1:] if not s.optional)
+                keep = max(len(pointed) - later, 0)
+                values, pointed = pointed[:keep], pointed[keep:]
             else:
                 values, pointed = pointed[:1], pointed[1:]
             for obj in values:

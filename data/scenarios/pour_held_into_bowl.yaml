@@ -1,0 +1,7 @@
+name: pour_held_into_bowl
+description: "Pour the held mug into the bowl (two, point at the bowl)."
+complexity: 1
+scene: pour
+setup: [{action: pick, objects: [mug], params: {side_grasp: 1}}]
+operator: "two; point bowl"
+success: [{contents_in: [mug, bowl, 0.5]}]

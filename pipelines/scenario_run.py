@@ -1,0 +1,142 @@
+"""Run one scenario end to end in the closed loop: simulated operator -> hand frames ->
+classifiers -> fuser -> executor -> simulator, judged on the simulator's ground truth."""
+from __future__ import annotations
+
+import time
+from typing import Callable, Optional
+
+import msgspec
+
+from pipelines.catalog import make_node
+from pipelines.closed_loop import ClosedLoop
+from pipelines.scenarios import Scenario, evaluate, load_scenario
+from runtime.codec import decode
+from schemas import BtStatus, Intent, RobotState, SimState
+from schemas.keys import TOPICS
+
+TERMINAL = ("succeeded", "failed", "refused", "cancelled")
+PERCEPTION = ("pose_source",)
+GESTURES = ("static_classifier", "dtw_classifier", "intent_fuser")
+
+
+class Outcome(msgspec.Struct, kw_only=True):
+    scenario: str
+    seed: int
+    success: bool
+    checks: list[tuple[str, bool, str]]
+    completion_s: float  # sim time from the operator's first frame to the task's end
+    user_s: float  # sim time the operator spent gesturing
+    intents: list[str]
+    results: list[str]
+    wall_s: float
+    reason: str = ""
+
+
+class Trace:
+    """Watches the bus of a closed loop: intents, executor results, operator activity."""
+
+    def __init__(self, echo: Optional[Callable[[str], None]] = None) -> None:
+        self.echo = echo
+        self.intents: list[Intent] = []
+        self.status: dict[str, BtStatus] = {}
+        self.first_hand: Optional[float] = None
+        self.last_hand: Optional[float] = None
+        self.robot: Optional[RobotState] = None
+        self.sim: Optional[SimState] = None
+        self._last_plan: dict[str, int] = {}
+
+    def __call__(self, now: float, topic: str, payload: bytes) -> None:
+        if topic not in ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback"):
+            return
+        msg = decode(payload, TOPICS[topic])
+        if topic == "hand/frame" and msg.hands:
+            self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
+            self.last_hand = msg.stamp
+        elif topic == "robot/state":
+            self.robot = msg
+        elif topic == "sim/state":
+            self.sim = msg
+        elif topic == "intent":
+            self.intents.append(msg)
+            self._say(now, f"intent {msg.action} {' '.join(msg.objects)} {dict(msg.params) or ''}".rstrip())
+        elif topic == "feedback" and msg.level != "info":
+            self._say(now, f"feedback: {msg.text}")
+        elif topic == "bt/status" and msg.intent_id:
+            old = self.status.get(msg.intent_id)
+            self.status[msg.intent_id] = msg
+            if len(msg.plan) > self._last_plan.get(msg.intent_id, 0):
+                self._last_plan[msg.intent_id] = len(msg.plan)
+                self._say(now, f"  step: {msg.plan[-1]}")
+            if msg.state in TERMINAL and (old is None or old.state != msg.state):
+                self._say(now, f"  {msg.state}{': ' + msg.reason if msg.reason else ''}")
+
+    def _say(self, now: float, text: str) -> None:
+        if self.echo:
+            self.echo(f"[{now:7.2f}s] {text}")
+
+
+def build_loop(scenario: Scenario, seed: int, trace: Trace, operator: Optional[dict] = None,
+               sim_overrides: Optional[dict] = None) -> tuple[ClosedLoop, object]:
+    sim = make_node("sim_robot", {"scene": scenario.scene, "seed": seed, **(sim_overrides or {})})
+    nodes = [make_node(n) for n in PERCEPTION + GESTURES + ("bt_executor",)]
+    loop = ClosedLoop(sim, nodes, tap=trace)
+    hand = make_node("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed,
+                                     **(operator or {})})
+    return loop, hand
+
+
+def run_setup(loop: ClosedLoop, scenario: Scenario, trace: Trace) -> str:
+    """Intents that set the stage (e.g. the robot already holds the can); '' when all succeeded."""
+    for i, step in enumerate(scenario.setup):
+        intent = Intent(stamp=loop.now, id=f"setup{i}", action=step.action, objects=step.objects, params=step.params)
+        loop.publish("intent", intent)
+        loop.run_until(lambda: trace.status.get(intent.id) is not None and trace.status[intent.id].state in TERMINAL, 60)
+        result = trace.status.get(intent.id)
+        if result is None or result.state != "succeeded":
+            return f"setup {step.action} {' '.join(step.objects)}: {result.reason if result else 'no result'}"
+    return ""
+
+
+def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]] = None,
+                 operator: Optional[dict] = None, sim_overrides: Optional[dict] = None) -> Outcome:
+    scenario = load_scenario(name)
+    trace = Trace(echo)
+    wall0 = time.perf_counter()
+    loop, hand = build_loop(scenario, seed, trace, operator, sim_overrides)
+    try:
+        loop.run_until(lambda: trace.sim is not None and len(loop.dispatchers) > 0, 1.0)
+        loop.run_until(lambda: False, 0.3)  # perception settles
+        problem = run_setup(loop, scenario, trace)
+        start_state, ee_start = loop.sim.sim_state(), loop.sim.robot_state().ee_pose.position
+        if not problem:
+            loop.add(hand)
+            loop.run_until(lambda: finished(trace, hand), scenario.timeout_s)
+        end_state, ee_end = loop.sim.sim_state(), loop.sim.robot_state().ee_pose.position
+    finally:
+        loop.close()
+    checks = []
+    for check in scenario.success:
+        ok, detail = evaluate(check, start_state, end_state, ee_start, ee_end)
+        checks.append((describe(check), ok, detail))
+    user = [i for i in trace.intents if not i.id.startswith("setup")]
+    results = [trace.status[i.id].state if i.id in trace.status else "none" for i in user]
+    t0 = trace.first_hand if trace.first_hand is not None else end_state.stamp
+    done = max([trace.status[i.id].stamp for i in user if i.id in trace.status] + [t0])
+    return Outcome(scenario=scenario.name, seed=seed, success=not problem and all(ok for _, ok, _ in checks),
+                   checks=checks, completion_s=done - t0,
+                   user_s=(trace.last_hand - trace.first_hand) if trace.first_hand is not None else 0.0,
+                   intents=[f"{i.action} {' '.join(i.objects)}".strip() for i in user], results=results,
+                   wall_s=time.perf_counter() - wall0, reason=problem)
+
+
+def finished(trace: Trace, hand) -> bool:
+    """The operator is done and every intent it caused has ended."""
+    if not getattr(hand, "finished", False):
+        return False
+    user = [i for i in trace.intents if not i.id.startswith("setup")]
+    return all(i.id in trace.status and trace.status[i.id].state in TERMINAL for i in user)
+
+
+def describe(check) -> str:
+    (key, value), = ((k, v) for k, v in msgspec.structs.asdict(check).items() if v is not None)
+    return f"{key} {value}"
