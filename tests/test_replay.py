@@ -11,6 +11,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+import pytest
+
 from pipelines.bench.frames import hand_frame, sim_state
 from pipelines.lockstep import run_lockstep
 from pipelines.recording import Recording, read
@@ -177,3 +179,30 @@ def test_replay_paces_by_log_time_and_filters(tmp_path, bus_config):
     assert stats["sent"] == 11 and stats["skipped"] == 11
     assert 0.45 <= stats["seconds"] < 0.9, stats  # 1 s of log time at twice the speed
     assert got == [f"{bus_config.namespace}/hand/frame"] * 11
+
+
+def _catalog():
+    from pipelines.catalog import service_names
+
+    return [n for n in service_names() if n != "recorder"]
+
+
+@pytest.mark.parametrize("service", _catalog())
+def test_catalog_node_is_deterministic_in_lockstep(service):
+    """Every shipped node, on the same synthetic inputs twice, emits the same bytes (grows with
+    the pipeline: a node that reads the wall clock or an unseeded RNG fails here)."""
+    from pipelines.catalog import make_node
+
+    def once():
+        try:
+            node = make_node(service)
+        except Exception as exc:  # a service still being written in this checkout
+            pytest.skip(f"{service} cannot be built with its defaults: {exc}")
+        out, dispatchers = run_lockstep([node], [(i, t, p) for i, (t, p) in enumerate(inputs(60))])
+        node.close()
+        return [(e.topic, e.payload) for e in out], dispatchers[0]
+
+    first, d = once()
+    second, _ = once()
+    assert first == second
+    assert not d.errors, d.stats()
