@@ -77,5 +77,5 @@ services:
 
   recorder:
     <<: *service
-    command: gesturebot service recorder --set path=recordings/session.mcap
+    command: gesturebot service recorder --set "path=recordings/session-{time}.mcap"
     profiles: [record]

@@ -4,7 +4,8 @@
   condition (started; healthy = its liveliness token is alive; completed successfully).
 * Output is line-buffered and prefixed with the service name, like ``docker compose up``
   (colours only on a TTY).
-* Restart policy: ``no`` / ``on-failure`` / ``always``, with exponential backoff from
+* Restart policy: ``no`` / ``on-failure`` / ``always`` (never after exit code 2: the service
+  refused its configuration and would again), with exponential backoff from
   ``restart_policy.delay`` (x ``backoff_factor`` per consecutive failure, capped at
   ``backoff_max``) and ``max_attempts`` consecutive restarts; a run longer than ``window`` resets both.
 * Health: a liveliness subscriber on ``@<ns>/health/*`` tracks tokens as they come and go; a
@@ -29,6 +30,7 @@ from typing import IO, Optional
 
 from .compose import Compose, Service, service_invocation
 
+CONFIG_ERROR = 2  # exit code of a service that refuses its configuration
 COLORS = ["36", "33", "32", "35", "34", "96", "93", "92", "95", "94"]
 
 
@@ -256,6 +258,11 @@ class Runner:
             return
         spec = p.spec
         wants = spec.restart == "always" or (spec.restart == "on-failure" and rc != 0)
+        if rc == CONFIG_ERROR:
+            # a service refusing its configuration (runtime.service.main, argparse) would only
+            # refuse again: no restart, whatever the policy
+            wants = False
+            how += " (refused its configuration: not restarted)"
         if now - p.started_at >= spec.restart_window:
             p.attempts = 0
         if wants and (spec.max_attempts is None or p.attempts < spec.max_attempts):
@@ -266,7 +273,7 @@ class Runner:
             self.note(f"{spec.name} {how}; restarting in {delay:.2f}s (attempt {p.attempts}"
                       + (f"/{spec.max_attempts})" if spec.max_attempts is not None else ")"))
         else:
-            p.state = "exited" if rc == 0 or not wants else "failed"
+            p.state = "exited" if rc == 0 or (not wants and rc != CONFIG_ERROR) else "failed"
             extra = " (gave up after max_attempts)" if wants else ""
             self.note(f"{spec.name} {how}{extra}")
 

@@ -101,6 +101,9 @@ services:
   once:
     command: [python, -c, "import sys; print('bye'); sys.exit(3)"]
     restart: "no"
+  refuses:
+    command: [python, -c, "import sys; print('bad config'); sys.exit(2)"]
+    restart: always
   flaky:
     command: [python, -c, "import sys; print('flaky run'); sys.exit(1)"]
     restart: on-failure
@@ -109,6 +112,7 @@ services:
     out, _ = proc.communicate(timeout=30)
     assert out.count("flaky run") == 3, out  # first run + 2 restarts
     assert "gave up after max_attempts" in out
+    assert out.count("bad config") == 1 and "refused its configuration: not restarted" in out
     assert re.search(r"^once +\| bye$", out, re.M), out
     assert proc.returncode == 1  # something failed
 
