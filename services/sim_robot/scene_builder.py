@@ -225,9 +225,9 @@ def _camera(name: str, eye, target, fovy: float = 45) -> str:
 
 
 CAMERAS = {
-    "front": ((1.25, -0.95, 0.75), (0.45, 0.0, 0.1)),
-    "top": ((0.5, 0.0, 1.55), (0.5, 0.0, 0.0)),
-    "operator": ((1.45, 0.0, 0.6), (0.45, 0.0, 0.05)),
+    "front": ((1.35, -1.0, 1.0), (0.35, 0.0, 0.2)),  # three-quarter view of arm and table
+    "top": ((0.45, 0.0, 1.7), (0.45, 0.0, 0.0)),  # straight down, image up = +x (operator side)
+    "operator": ((1.55, 0.0, 0.75), (0.3, 0.0, 0.2)),  # the operator's eyes, facing the robot
 }
 
 
