@@ -158,7 +158,7 @@ class CheckResult:
         return self.difference is None
 
 
-def check(messages: Sequence, plan: Plan, namespace: str = "gb") -> CheckResult:
+def check(messages: Sequence, plan: Plan, namespace: str = "gb", truncated: bool = False) -> CheckResult:
     """Run ``plan``'s nodes on the recorded inputs (recorded topics none of them publish) and
     compare, per output topic and in order, with the recorded outputs (``messages`` are
     pipelines.recording.Recorded, in log-time order)."""
@@ -177,8 +177,11 @@ def check(messages: Sequence, plan: Plan, namespace: str = "gb") -> CheckResult:
     compared, first = {}, None
     for topic in sorted(set(recorded) | set(regenerated)):
         rec, gen = recorded[topic], regenerated[topic]
-        compared[topic] = max(len(rec), len(gen))
-        for i in range(max(len(rec), len(gen))):
+        # a truncated recording (recorder killed) may lack the outputs of its last inputs, or
+        # the inputs of its last outputs: only the common prefix is compared
+        n = min(len(rec), len(gen)) if truncated else max(len(rec), len(gen))
+        compared[topic] = n
+        for i in range(n):
             a = rec[i] if i < len(rec) else None
             b = gen[i] if i < len(gen) else None
             if a is not None and b is not None and a.payload == b.payload:

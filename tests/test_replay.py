@@ -4,6 +4,7 @@ sequence; a changed pipeline is caught by ``replay --check`` with the first diff
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -142,6 +143,14 @@ def test_recorded_session_replays_exactly(tmp_path, bus_config):
     r = cli("replay", str(live.out), "--check", "-f", str(changed), bus_config=bus_config)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "DIFFERENT: gesture/static message #" in r.stdout and "regenerated:" in r.stdout
+
+    # a recording cut short (a killed recorder): what it holds still checks out
+    cut = tmp_path / "cut.mcap"
+    data = live.out.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    r = cli("replay", str(cut), "--check", "-f", str(live.compose), bus_config=bus_config)
+    assert r.returncode == 0 and "recording truncated" in r.stdout, r.stdout + r.stderr
+    assert int(re.search(r"on (\d+) recorded inputs", r.stdout).group(1)) > 0, r.stdout
 
     # 3. over Zenoh at --max, the recording standing in for the sources: same sequence per key
     again = Session(tmp_path, bus_config, "again")

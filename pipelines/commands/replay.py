@@ -70,7 +70,7 @@ def check_command(args) -> int:
         return 2
     rec = Recording(args.input)
     messages = list(rec)
-    result = check(messages, plan, namespace=rec.namespace or "gb")
+    result = check(messages, plan, namespace=rec.namespace or "gb", truncated=rec.truncated)
     for name, why in plan.skipped.items():
         print(f"  not run: {name} ({why})")
     print(f"ran {', '.join(n.service for n in plan.nodes)} lock-step on {result.inputs} recorded inputs"
@@ -167,6 +167,7 @@ def replay_command(args) -> int:
         return 2
     with Bus(bus_cfg) as bus:
         stats = replay(args.input, bus, speed=None if args.max else args.speed, only=args.only, wait=args.wait)
+        time.sleep(0.2)  # let the last reliable samples leave before the session closes
     rate = stats["sent"] / stats["seconds"] if stats["seconds"] > 0 else 0.0
     print(f"replayed {stats['sent']} messages in {stats['seconds']:.2f} s ({rate:.0f}/s)"
           + (f", {stats['skipped']} filtered out" if stats["skipped"] else "")
