@@ -13,6 +13,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from pipelines.bench.frames import hand_frame, sim_state
 from pipelines.lockstep import run_lockstep
@@ -123,8 +124,10 @@ def test_recorded_session_replays_exactly(tmp_path, bus_config):
     live = Session(tmp_path, bus_config, "live")
     try:
         assert live.bus.wait_matched(["hand/frame", "sim/state"], 10)
-        for topic, wire in inputs():
+        for i, (topic, wire) in enumerate(inputs()):
             live.bus.put(topic, wire)
+            if i % 50 == 49:
+                time.sleep(0.1)  # spread over several chunks (closed every 0.25 s)
         written = live.settle(EXPECTED)
     finally:
         log = live.stop()
@@ -146,8 +149,11 @@ def test_recorded_session_replays_exactly(tmp_path, bus_config):
 
     # a recording cut short (a killed recorder): what it holds still checks out
     cut = tmp_path / "cut.mcap"
-    data = live.out.read_bytes()
-    cut.write_bytes(data[: len(data) * 2 // 3])
+    with open(live.out, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) > 1
+    last = chunks[-1]
+    cut.write_bytes(live.out.read_bytes()[: last.chunk_start_offset + last.chunk_length // 2])
     r = cli("replay", str(cut), "--check", "-f", str(live.compose), bus_config=bus_config)
     assert r.returncode == 0 and "recording truncated" in r.stdout, r.stdout + r.stderr
     assert int(re.search(r"on (\d+) recorded inputs", r.stdout).group(1)) > 0, r.stdout
