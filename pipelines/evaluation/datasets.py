@@ -100,6 +100,8 @@ def gesturemidair_trajectories(data: str | Path, users: list[str] | None = None,
         if users is not None and user_dir.name not in users:
             continue
         for f in sorted(user_dir.glob("*.csv")):
+            if f.name.startswith("."):
+                continue
             trajs.append(_gma_read(f, fps))
             labels.append(names.get(f.stem, f.stem))
             who.append(user_dir.name)

@@ -1,0 +1,175 @@
+"""hand_source: Leap-style hand frames (hand/frame) from a simulated operator, a recording, a
+dataset or a device, at the device rate, on the run's clock.
+
+``tick(now)`` emits every frame due up to ``now`` (sim/state stamps in simulation, the wall clock
+with devices), each stamped with its own event time. Sources:
+  operator      scripted gesture sentences (operator.py, script.py); reads scene/objects for
+                object positions and deixis/feedback to correct its aim (``use_feedback``)
+  replay        hand/frame messages of an MCAP recording, re-timed onto the clock
+  sfinge3d      a SFINGE3D file (Dictionary instance or Sequence), 20 fps
+  toolbox_json  the original gesture toolbox's JSON frame recordings (mm, Leap axes)
+  mediapipe     MediaPipe landmarks: a CSV of world landmarks, or a video / webcam (optional extra)
+  leap          a Leap Motion through the Ultraleap Python bindings (optional, see leap_source.py)
+"""
+from __future__ import annotations
+
+from typing import Literal, Optional
+
+import msgspec
+import numpy as np
+
+from runtime.node import Node, on
+from schemas.base import Pose
+from schemas.hand import HandFrame
+from schemas.intent import Deixis, Feedback
+from schemas.scene import SceneObjects
+
+DEFAULT_SENSOR = Pose(position=(1.05, 0.0, 0.0), orientation=(0.5, 0.5, 0.5, 0.5))
+
+
+class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    source: Literal["operator", "replay", "sfinge3d", "toolbox_json", "mediapipe", "leap"] = "operator"
+    script: str = "point mug; grab | swipe left | pinch 0.05; roll 90; wait 0.5"
+    script_file: Optional[str] = None
+    path: Optional[str] = None            # file for replay / dataset / mediapipe sources
+    rate_hz: float = 90.0                 # operator device rate (file sources use their own)
+    seed: int = 0
+    side: Literal["left", "right"] = "right"
+    hold_s: Optional[float] = None        # static-gesture hold (None: the simulated user's, 0.6-1 s)
+    gap_s: float = 1.0                    # time without hands between sentences
+    noise_mm: float = 1.0                 # sensor noise per joint (operator)
+    jitter_ms: float = 1.0                # frame-time jitter (operator)
+    drop_rate: float = 0.005              # fraction of frames dropped (seq still advances)
+    point_bias_deg: float = 3.0           # systematic per-user pointing error (typical size)
+    point_jitter_deg: float = 1.5         # per-pointing error
+    use_feedback: bool = False
+    loop: bool = False
+    start_delay_s: float = 0.5
+    sensor_position: tuple[float, float, float] = DEFAULT_SENSOR.position
+    sensor_orientation: tuple[float, float, float, float] = DEFAULT_SENSOR.orientation
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.rate_hz <= 1000.0:
+            raise ValueError(f"rate_hz must be 1..1000, got {self.rate_hz}")
+        if not 0.0 <= self.drop_rate < 1.0:
+            raise ValueError("drop_rate must be in [0, 1)")
+        if self.source in ("replay", "sfinge3d", "toolbox_json") and not self.path:
+            raise ValueError(f"source {self.source!r} needs path")
+
+
+def quat_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+class HandSource(Node):
+    name = "hand_source"
+    publishes = ("hand/frame",)
+
+    def __init__(self, config: HandSourceConfig | None = None) -> None:
+        self.config = c = config or HandSourceConfig()
+        self.rng = np.random.default_rng(c.seed)
+        self.sensor_pose = Pose(position=c.sensor_position, orientation=c.sensor_orientation)
+        self.seq = 0
+        self.t_start: Optional[float] = None
+        self.next_t = 0.0
+        self.operator = None
+        self.frames: list[tuple[float, list]] = []     # file sources: (time from start, hands)
+        self.file_index = 0
+        self.file_period = 1.0 / c.rate_hz
+        if c.source == "operator":
+            from pathlib import Path
+
+            from .operator import Operator
+            from .script import parse
+
+            text = Path(c.script_file).read_text() if c.script_file else c.script
+            self.operator = Operator(parse(text), seed=c.seed, side=c.side, hold_s=c.hold_s, gap_s=c.gap_s,
+                                     point_bias_deg=c.point_bias_deg, point_jitter_deg=c.point_jitter_deg,
+                                     use_feedback=c.use_feedback, loop=c.loop,
+                                     sensor_R=quat_matrix(c.sensor_orientation), sensor_t=np.array(c.sensor_position))
+        elif c.source == "leap":
+            from .leap_source import LeapSource
+
+            self.device = LeapSource()
+        else:
+            from .importers import load_frames
+
+            self.frames, fps = load_frames(c.source, c.path)
+            self.file_period = 1.0 / fps
+        self._last_palm: Optional[np.ndarray] = None
+
+    # ---------------------------------------------------------------- inputs
+    @on("scene/objects")
+    def on_objects(self, msg: SceneObjects):
+        if self.operator is not None:
+            self.operator.objects.update({o.id: np.asarray(o.pose.position, float) for o in msg.objects})
+        return []
+
+    @on("deixis")
+    def on_deixis(self, msg: Deixis):
+        if self.operator is not None:
+            self.operator.feedback(msg.target_object, msg.stamp)
+        return []
+
+    @on("feedback")
+    def on_feedback(self, msg: Feedback):
+        if self.operator is not None and msg.selected_object is not None:
+            self.operator.feedback(msg.selected_object, msg.stamp)
+        return []
+
+    # ---------------------------------------------------------------- frames
+    def tick(self, now: float):
+        c = self.config
+        if self.t_start is None:
+            self.t_start = now + c.start_delay_s
+            self.next_t = self.t_start
+        if c.source == "leap":
+            return [("hand/frame", f) for f in self.device.poll(now, self.sensor_pose)]
+        out = []
+        period = 1.0 / c.rate_hz if self.operator is not None else self.file_period
+        while self.next_t <= now + 1e-9:
+            t = self.next_t
+            self.next_t += period
+            frame = self._frame(t, period)
+            self.seq += 1
+            if frame is None:
+                continue
+            if self.rng.uniform() < c.drop_rate:
+                continue                               # dropped by the device: seq gap
+            out.append(("hand/frame", frame))
+        return out
+
+    def _frame(self, t: float, period: float) -> Optional[HandFrame]:
+        c = self.config
+        if self.operator is not None:
+            key = self.operator.state(t - self.t_start)
+            hands = []
+            if key is not None:
+                vel = (0.0, 0.0, 0.0) if self._last_palm is None else tuple((key.palm - self._last_palm) / period)
+                hands = [self.operator.hand(key, c.noise_mm / 1000.0, velocity=vel)]
+                self._last_palm = key.palm
+            else:
+                self._last_palm = None
+            jitter = float(np.clip(self.rng.normal(0, c.jitter_ms / 1000.0), -0.3 * period, 0.3 * period))
+            return HandFrame(stamp=t + jitter, seq=self.seq, device_stamp=t - self.t_start, hands=hands,
+                             sensor_pose=self.sensor_pose, source="operator")
+        if self.file_index >= len(self.frames):
+            if not c.loop or not self.frames:
+                return None
+            self.file_index = 0
+        _, hands = self.frames[self.file_index]
+        self.file_index += 1
+        return HandFrame(stamp=t, seq=self.seq, device_stamp=t - self.t_start, hands=hands,
+                         sensor_pose=self.sensor_pose, source=c.source)
+
+    def close(self) -> None:
+        dev = getattr(self, "device", None)
+        if dev is not None:
+            dev.close()
+
+
+NODE = HandSource
+CONFIG = HandSourceConfig

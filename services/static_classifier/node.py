@@ -1,0 +1,64 @@
+"""static_classifier: hand/frame -> gesture/static, calibrated probabilities per hand, every frame.
+
+The model (data/models/static_native.npz by default) reads hand-shape features that do not depend
+on where the hand is or how it is turned (features.native); its classes are the static set plus
+``none`` (an explicit no-gesture outcome trained on other hand shapes). ``min_confidence`` turns a
+low-confidence winner into ``none`` as well. A frame without hands yields a message with no hands,
+so consumers see that the hands left.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import msgspec
+import numpy as np
+
+from runtime.node import Node, on
+from schemas.gesture import NO_GESTURE, HandGesture, StaticGesture
+from schemas.hand import HandFrame
+
+from . import features as F
+from .model import StaticModel, default_model_path
+
+
+class StaticClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    model: Optional[str] = None          # path of a model .npz; default: the shipped native model
+    min_confidence: float = 0.5          # below this the label is "none"
+    publish_empty: bool = True           # publish a message for frames without hands
+
+
+class StaticClassifier(Node):
+    name = "static_classifier"
+    publishes = ("gesture/static",)
+
+    def __init__(self, config: StaticClassifierConfig | None = None) -> None:
+        self.config = config or StaticClassifierConfig()
+        self.model = StaticModel.load(self.config.model or default_model_path("native"))
+        self.classes = self.model.classes
+
+    def classify(self, hands) -> list[HandGesture]:
+        J, palm, wrist, d, n, sign = F.hand_arrays(hands)
+        ok = np.isfinite(J).all(axis=(1, 2, 3))
+        probs = np.zeros((len(hands), len(self.classes)))
+        if ok.any():
+            probs[ok] = self.model.predict_proba(
+                self.model.features(J[ok], palm[ok], wrist[ok], d[ok], n[ok], sign[ok]))
+        probs[~ok, self.classes.index(NO_GESTURE)] = 1.0
+        out = []
+        for h, p in zip(hands, probs):
+            k = int(p.argmax())
+            label = self.classes[k] if p[k] >= self.config.min_confidence else NO_GESTURE
+            out.append(HandGesture(side=h.side, label=label, confidence=float(p[k]),
+                                   probabilities={c: float(v) for c, v in zip(self.classes, p)}))
+        return out
+
+    @on("hand/frame")
+    def on_frame(self, frame: HandFrame):
+        if not frame.hands and not self.config.publish_empty:
+            return []
+        hands = self.classify(frame.hands) if frame.hands else []
+        return [("gesture/static", StaticGesture(stamp=frame.stamp, frame_seq=frame.seq, hands=hands))]
+
+
+NODE = StaticClassifier
+CONFIG = StaticClassifierConfig
