@@ -49,7 +49,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     teleop_yaw_rate: float = 3.0  # rad/s
     teleop_timeout_s: float = 0.5  # no teleop message for this long: hold position
     workspace_min: tuple[float, float, float] = (0.15, -0.55, 0.012)  # EE box (m), world frame
-    workspace_max: tuple[float, float, float] = (0.90, 0.55, 0.80)
+    workspace_max: tuple[float, float, float] = (0.90, 0.55, 0.60)
     video: str = ""  # record the run to this .mp4 / .gif (offscreen rendering)
     video_camera: str = "front"
     video_fps: float = 25.0
@@ -89,6 +89,7 @@ class SimRobotNode(Node):
         self.status: Optional[CommandStatus] = None
         self.mode: str = "idle"
         self.seen_ids: set[str] = set()
+        self.faults: list[str] = []
         self.teleop: Optional[RobotTeleop] = None
         self.teleop_t = -1.0
         self.teleop_goal: Optional[np.ndarray] = None
@@ -309,16 +310,22 @@ class SimRobotNode(Node):
         if t - self.teleop_t > cfg.teleop_timeout_s:
             return  # stale: hold the last target
         target = np.clip(np.asarray(msg.ee_target, float), cfg.workspace_min, cfg.workspace_max)
-        step = target - self.teleop_goal
+        base = arm.ik.fk(arm.q_des)[0]  # from where the arm is commanded, so lag never turns into speed
+        step = target - base
         dist = float(np.linalg.norm(step))
         max_step = cfg.teleop_speed * self.control_dt
         if dist > max_step:
             step *= max_step / dist
-        self.teleop_goal = self.teleop_goal + step
         dyaw = (msg.yaw - self.teleop_yaw + math.pi) % (2 * math.pi) - math.pi
-        self.teleop_yaw += float(np.clip(dyaw, -cfg.teleop_yaw_rate * self.control_dt,
-                                         cfg.teleop_yaw_rate * self.control_dt))
-        q, ok, _, _ = arm.ik.solve(self.teleop_goal, axis_angle((0, 0, 1), self.teleop_yaw), arm.q_des, iters=8)
+        yaw = self.teleop_yaw + float(np.clip(dyaw, -cfg.teleop_yaw_rate * self.control_dt,
+                                              cfg.teleop_yaw_rate * self.control_dt))
+        goal = base + step
+        q, ok, ep, er = arm.ik.solve(goal, axis_angle((0, 0, 1), yaw), arm.q_des, iters=12)
+        if ep > 0.003 or er > 0.03:  # out of reach from here: stay at the last reachable target
+            self.faults = ["teleop target out of reach"]
+            return
+        self.faults = []
+        self.teleop_goal, self.teleop_yaw = goal, yaw
         vmax = panda.V_MAX * cfg.vel_scale * self.control_dt
         q = arm.q_des + np.clip(q - arm.q_des, -vmax, vmax)
         arm.set_arm(q, (q - arm.q_des) / self.control_dt)
@@ -340,7 +347,7 @@ class SimRobotNode(Node):
             ee_pose=Pose(position=tuple(pos.tolist()), orientation=mat_to_quat(R)),
             gripper_width=self.arm.width(), holding=self.arm.held,
             mode="teleop" if self.teleop is not None else self.mode,
-            command=status or self.status)
+            command=status or self.status, faults=list(self.faults))
 
     def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, 3x3 rotation) of an object body in the world."""

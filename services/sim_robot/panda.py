@@ -37,9 +37,11 @@ PAD_HALF_HEIGHT = 0.018  # pads reach this far below the EE point (m)
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 FINGERS = ["finger_left", "finger_right"]
-# Servo gains per joint (N m / rad, N m s / rad), like Franka's own impedance defaults scaled up.
-KP = [4500, 4500, 3500, 3500, 2000, 2000, 2000]
-KV = [450, 450, 350, 350, 200, 200, 200]
+# Servo gains per joint (N m / rad, N m s / rad); wrist gains are low enough that its 12 N m
+# limit rarely saturates (a saturated servo creeps under implicit damping).
+KP = [4500, 4500, 3500, 3500, 600, 600, 600]
+KV = [450, 450, 350, 350, 60, 60, 60]
+TAU_MAX = [87, 87, 87, 87, 12, 12, 12]  # N m, the Panda's joint torque limits
 RADII = [0.06, 0.06, 0.06, 0.055, 0.05, 0.045, 0.04]
 
 
@@ -117,10 +119,7 @@ def actuators_xml(prefix: str = "", grip_force: float = 70.0) -> str:
     for i, j in enumerate(JOINTS):
         out.append(f'<general name="{prefix}act{i + 1}" joint="{prefix}{j}" gainprm="{KP[i]}" '
                    f'biastype="affine" biasprm="0 {-KP[i]} {-KV[i]}" ctrlrange="{Q_MIN[i]} {Q_MAX[i]}" '
-                   f'forcerange="-87 87"/>' if i < 4 else
-                   f'<general name="{prefix}act{i + 1}" joint="{prefix}{j}" gainprm="{KP[i]}" '
-                   f'biastype="affine" biasprm="0 {-KP[i]} {-KV[i]}" ctrlrange="{Q_MIN[i]} {Q_MAX[i]}" '
-                   f'forcerange="-12 12"/>')
+                   f'forcerange="{-TAU_MAX[i]} {TAU_MAX[i]}"/>')
     for f in FINGERS:
         out.append(f'<general name="{prefix}{f}" joint="{prefix}{f}" gainprm="2000" biastype="affine" '
                    f'biasprm="0 -2000 -60" ctrlrange="0 {MAX_WIDTH / 2}" forcerange="{-grip_force} {grip_force}"/>')
