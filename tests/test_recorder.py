@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -92,7 +93,8 @@ def test_sigkilled_recorder_leaves_all_but_the_last_half_second(tmp_path, bus_co
             assert bus.wait_matched(["hand/frame"], 10), "recorder never subscribed"
             rate, seq = 500.0, 0
             t0 = time.monotonic()
-            while time.monotonic() - t0 < 2.0:
+            duration = 2.0 + random.uniform(0.0, 0.3)  # kill at any phase of the flush cycle
+            while time.monotonic() - t0 < duration:
                 seq += 1
                 bus.put("hand/frame", encode(hand_frame(seq, seq / rate)))
                 sent_at[seq] = time.monotonic()
@@ -110,7 +112,7 @@ def test_sigkilled_recorder_leaves_all_but_the_last_half_second(tmp_path, bus_co
     must = {s for s, t in sent_at.items() if t <= killed_at - 0.5}
     missing = sorted(must - got)
     lost_window = killed_at - sent_at[max(got)] if got else float("inf")
-    print(f"recorder SIGKILLed after {len(sent_at)} frames at 500 Hz: {len(got)} read back, "
+    print(f"recorder SIGKILLed after {len(sent_at)} frames at 500 Hz ({duration:.2f} s): {len(got)} read back, "
           f"last {lost_window * 1000:.0f} ms lost, file truncated={rec.truncated}")
     assert not missing, f"{len(missing)} frames older than 0.5 s are missing, first {missing[:5]}"
     # the plain mcap non-seeking reader also recovers them (stop at the first error)
