@@ -15,8 +15,6 @@ from schemas import BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
 TERMINAL = ("succeeded", "failed", "refused", "cancelled")
-PERCEPTION = ("pose_source",)
-GESTURES = ("static_classifier", "dtw_classifier", "intent_fuser")
 
 
 class Outcome(msgspec.Struct, kw_only=True):
@@ -33,10 +31,13 @@ class Outcome(msgspec.Struct, kw_only=True):
 
 
 class Trace:
-    """Watches the bus of a closed loop: intents, executor results, operator activity."""
+    """Watches the bus of a closed loop: intents, executor results, operator activity; passes
+    every message on to ``sink(sim_time, topic, payload)`` (a recorder) when given."""
 
-    def __init__(self, echo: Optional[Callable[[str], None]] = None) -> None:
+    def __init__(self, echo: Optional[Callable[[str], None]] = None,
+                 sink: Optional[Callable[[float, str, bytes], None]] = None) -> None:
         self.echo = echo
+        self.sink = sink
         self.intents: list[Intent] = []
         self.status: dict[str, BtStatus] = {}
         self.first_hand: Optional[float] = None
@@ -46,6 +47,8 @@ class Trace:
         self._last_plan: dict[str, int] = {}
 
     def __call__(self, now: float, topic: str, payload: bytes) -> None:
+        if self.sink is not None:
+            self.sink(now, topic, payload)
         if topic not in ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback"):
             return
         msg = decode(payload, TOPICS[topic])
@@ -59,8 +62,8 @@ class Trace:
         elif topic == "intent":
             self.intents.append(msg)
             self._say(now, f"intent {msg.action} {' '.join(msg.objects)} {dict(msg.params) or ''}".rstrip())
-        elif topic == "feedback" and msg.level != "info":
-            self._say(now, f"feedback: {msg.text}")
+        elif topic == "feedback":
+            self._say(now, f"{'!' if msg.level != 'info' else ' '} {msg.text}")
         elif topic == "bt/status" and msg.intent_id:
             old = self.status.get(msg.intent_id)
             self.status[msg.intent_id] = msg
@@ -75,11 +78,21 @@ class Trace:
             self.echo(f"[{now:7.2f}s] {text}")
 
 
+def pipeline_nodes() -> list:
+    """The default dataflow's nodes (compose.yaml, default profile, with its settings), less the
+    simulator and the hand source, which every scenario configures itself."""
+    from pipelines.compose import default_path, load
+    from pipelines.lockstep import nodes_from_compose
+
+    compose = load(default_path())
+    plan = nodes_from_compose(compose, sources=("sim_robot", "hand_source"), only=compose.select())
+    return [p.node for p in plan.nodes]
+
+
 def build_loop(scenario: Scenario, seed: int, trace: Trace, operator: Optional[dict] = None,
                sim_overrides: Optional[dict] = None) -> tuple[ClosedLoop, object]:
     sim = make_node("sim_robot", {"scene": scenario.scene, "seed": seed, **(sim_overrides or {})})
-    nodes = [make_node(n) for n in PERCEPTION + GESTURES + ("bt_executor",)]
-    loop = ClosedLoop(sim, nodes, tap=trace)
+    loop = ClosedLoop(sim, pipeline_nodes(), tap=trace)
     hand = make_node("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed,
                                      **(operator or {})})
     return loop, hand
@@ -98,9 +111,10 @@ def run_setup(loop: ClosedLoop, scenario: Scenario, trace: Trace) -> str:
 
 
 def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]] = None,
-                 operator: Optional[dict] = None, sim_overrides: Optional[dict] = None) -> Outcome:
+                 operator: Optional[dict] = None, sim_overrides: Optional[dict] = None,
+                 sink: Optional[Callable[[float, str, bytes], None]] = None) -> Outcome:
     scenario = load_scenario(name)
-    trace = Trace(echo)
+    trace = Trace(echo, sink)
     wall0 = time.perf_counter()
     loop, hand = build_loop(scenario, seed, trace, operator, sim_overrides)
     try:

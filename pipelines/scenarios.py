@@ -87,7 +87,8 @@ def _bodies(state: SimState) -> dict[str, BodyState]:
     return {b.name: b for b in state.bodies}
 
 
-def _inside(obj: BodyState, box: BodyState) -> bool:
+def inside_box(obj: BodyState, box: BodyState) -> bool:
+    """The object's centre within the container's extents (a tall object stands out of a bowl)."""
     (x, y, z), (cx, cy, cz) = obj.pose.position, box.pose.position
     half = [s / 2 for s in box.size]
     return (abs(x - cx) <= half[0] and abs(y - cy) <= half[1]
@@ -117,7 +118,7 @@ def evaluate(check: Check, start: SimState, end: SimState, ee_start, ee_end) -> 
 
     if check.inside:
         o, c = check.inside
-        return _inside(body(o), body(c)) and end.grasped != o, f"{o} at {fmt(body(o).pose.position)}"
+        return inside_box(body(o), body(c)) and end.grasped != o, f"{o} at {fmt(body(o).pose.position)}"
     if check.on_top:
         u, lo = check.on_top
         return _on_top(body(u), body(lo)) and end.grasped != u, f"{u} at {fmt(body(u).pose.position)}"
@@ -147,7 +148,7 @@ def evaluate(check: Check, start: SimState, end: SimState, ee_start, ee_end) -> 
     if check.contents_in:
         holder, c, frac = check.contents_in
         beads = [b for n, b in e.items() if n.startswith(f"{holder}_")]
-        n_in = sum(_inside(b, body(c)) for b in beads)
+        n_in = sum(inside_box(b, body(c)) for b in beads)
         return bool(beads) and n_in >= frac * len(beads), f"{n_in}/{len(beads)} of {holder}'s contents in {c}"
     if check.ee_moved:
         d = [b - a for a, b in zip(ee_start, ee_end)]

@@ -9,9 +9,9 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from schemas import Operation, RobotCommand, Stop
+from schemas import Grasp, Operation, Release, RobotCommand, Stop
 
-from .motions import Step
+from .motions import Step, Wait
 from .world import World
 
 
@@ -64,7 +64,7 @@ class Motion(py_trees.behaviour.Behaviour):
     recipe restarts (re-plans) from the new pose."""
 
     def __init__(self, name: str, run: Run, recipe: Callable[[], list[Step]], latch: Optional[str] = None,
-                 watch: tuple[str, ...] = (), moved_tolerance: float = 0.03) -> None:
+                 watch: tuple[str, ...] = (), moved_tolerance: float = 0.03, let_go_first: bool = False) -> None:
         super().__init__(name)
         self.run = run
         self.recipe = recipe
@@ -75,11 +75,19 @@ class Motion(py_trees.behaviour.Behaviour):
         self.index = 0
         self.pending: Optional[str] = None
         self.watched: dict[str, np.ndarray] = {}
+        self.released = False  # it let go of what it carried: the carry precondition is spent
+        # With let_go_first, between a Grasp and the Release after it the motion must not be cut
+        # short by its goal coming true (a drawer reaches "open" while the hand still holds it).
+        self.let_go_first = let_go_first
+        self.gripping = False
 
     def initialise(self) -> None:
         self.steps = self.recipe()
         self.index = 0
         self.pending = None
+        self.waiting_until: Optional[float] = None
+        self.released = False
+        self.gripping = False
         world = self.run.world
         self.watched = {o: world.position(o) for o in self.watch if world.get(o) is not None}
         if not self.run.history or self.run.history[-1] != self.name:
@@ -90,6 +98,11 @@ class Motion(py_trees.behaviour.Behaviour):
         if self._watched_moved():
             self.feedback_message = "scene changed: re-planning"
             self.initialise()
+        if self.waiting_until is not None:
+            if world.stamp < self.waiting_until:
+                return Status.RUNNING
+            self.waiting_until = None
+            self.index += 1
         if self.pending is not None:
             status = world.command(self.pending)
             if status is None or status.state in ("accepted", "running"):
@@ -103,13 +116,23 @@ class Motion(py_trees.behaviour.Behaviour):
                 op = self.steps[self.index](world)
             except (AttributeError, TypeError) as exc:  # an object vanished mid-plan
                 return self._failed(f"cannot plan step {self.index + 1}: {exc}")
+            if isinstance(op, Wait):
+                self.waiting_until = world.stamp + op.seconds
+                return Status.RUNNING
             if op is not None:
                 self.pending = self.run.send(op)
+                self.released = self.released or isinstance(op, Release)
+                self.gripping = self.let_go_first and (isinstance(op, Grasp) or (self.gripping and not self.released))
                 return Status.RUNNING
             self.index += 1
         if self.latch:
             self.run.latched.add(self.latch)
         return Status.SUCCESS
+
+    @property
+    def holding_on(self) -> bool:
+        """Its hand is on a fixture it must let go of before anything else happens."""
+        return self.gripping and self.status == Status.RUNNING
 
     def _watched_moved(self) -> bool:
         world = self.run.world

@@ -20,20 +20,36 @@ from .world import World
 
 Step = Callable[[World], Optional[Operation]]
 
-# Gripper pointing horizontally along +x (away from the robot), fingers closing along world y.
-SIDE_GRASP = (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))
+# Gripper pointing horizontally along +y (approaching from -y), fingers closing along world x: the
+# pouring grasp, which leaves the opening free. (x, y, z, w) of the matrix [[0,1,0],[0,0,-1],[-1,0,0]].
+SIDE_GRASP = (-0.5, 0.5, -0.5, 0.5)
+ROUND = ("soup_can", "mug", "cup")
+
+
+class Wait(msgspec.Struct, kw_only=True):
+    """Not a robot command: the recipe holds still for ``seconds`` (e.g. while contents pour)."""
+
+    seconds: float
 
 
 class MotionConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    approach: float = 0.12  # clearance above the tallest thing on the way (m)
+    approach: float = 0.10  # clearance above the tallest thing on the way (m)
     speed: float = 0.35  # m/s for free moves
     slow: float = 0.12  # m/s near objects
     grasp_depth: float = 0.025  # how far below an object's top the pads close (m)
+    min_grasp_z: float = 0.022  # the pads never go lower (m above the table)
     open_width: float = 0.08
-    drop_clearance: float = 0.01  # release this high above the support surface (m)
-    pour_offset: float = 0.07  # lateral distance of the pouring object from the container's axis (m)
+    drop_clearance: float = 0.012  # release this high above the support surface (m)
+    rim_inset: float = 0.003  # rim grasps: pads this far inside a bowl's outer radius (m)
+    rim_depth: float = 0.012
+    side_grasp_lift: float = 0.0125  # side grasps close this far above the object's centre (m)
+    pour_offset: float = 0.06  # the pouring object's centre beside the container's axis (+x, m)
+    pour_height: float = 0.17  # height of the pouring object's centre (m)
+    pour_wait_s: float = 1.0
     push_gap: float = 0.03  # start this far behind an object's face (m)
-    rim_wall: float = 0.012  # bowl wall thickness assumed for rim grasps (m)
+    drawer_travel: float = 0.16  # how far the drawer's tray slides (m); the sim's drawer
+    handle_standoff: float = 0.045  # handle bar in front (-x) of the tray's front face (m)
+    handle_width: float = 0.04  # gripper opening around the handle bar (m)
 
 
 def top(obj: SceneObject) -> float:
@@ -45,28 +61,30 @@ def bottom(obj: SceneObject) -> float:
 
 
 def grasp_yaw(obj: SceneObject) -> float:
-    """Close the fingers across the object's narrower horizontal side."""
+    """Close the fingers across the object's narrower horizontal side (round things: any yaw)."""
+    if obj.kind in ROUND:
+        return 0.0
     yaw = yaw_of(obj.pose.orientation)
     if obj.size[1] > obj.size[0]:
-        yaw += math.pi / 2  # fingers close along the body's x side
-    # fingers are symmetric: keep the wrist near its neutral turn
-    return (yaw + math.pi / 2) % math.pi - math.pi / 2
+        yaw += math.pi / 2
+    return (yaw + math.pi / 2) % math.pi - math.pi / 2  # the gripper is symmetric
 
 
-def grasp_point(obj: SceneObject, cfg: MotionConfig) -> tuple[np.ndarray, float]:
-    """Where the point between the pads goes, and the gripper yaw, for a top-down grasp."""
+def grasp_point(obj: SceneObject, cfg: MotionConfig) -> tuple[np.ndarray, float, float]:
+    """(pad-centre point, gripper yaw, opening) of a top-down grasp: a bowl by its +x wall, the
+    rest over the centre, across the narrow side, gripping the upper part."""
     p = np.asarray(obj.pose.position, dtype=float)
     if obj.kind == "bowl":
-        radius = obj.size[0] / 2 - cfg.rim_wall / 2
-        return np.array([p[0] - radius, p[1], top(obj) - cfg.grasp_depth * 0.8]), math.pi / 2
-    depth = min(cfg.grasp_depth, obj.size[2] / 2)
-    return np.array([p[0], p[1], top(obj) - depth]), grasp_yaw(obj)
+        radius = obj.size[0] / 2 - cfg.rim_inset
+        return np.array([p[0] + radius, p[1], top(obj) - cfg.rim_depth]), math.pi / 2, 0.05
+    z = max(top(obj) - min(cfg.grasp_depth, obj.size[2] / 2), cfg.min_grasp_z)
+    return np.array([p[0], p[1], z]), grasp_yaw(obj), cfg.open_width
 
 
 def cruise_height(world: World, cfg: MotionConfig, held: Optional[SceneObject] = None) -> float:
-    tallest = max([top(o) for o in world.objects() if o.kind != "drawer"] + [0.0])
-    hang = (held.size[2] if held is not None else 0.0)
-    return tallest + hang + cfg.approach
+    tallest = max([top(o) for o in world.objects() if o.kind != "drawer" and (held is None or o.id != held.id)]
+                  + [0.1])
+    return tallest + (held.size[2] if held is not None else 0.0) + cfg.approach
 
 
 def move(p, yaw: Optional[float] = None, speed: float = 0.35, orientation=None) -> MoveTo:
@@ -83,6 +101,7 @@ class Recipes:
 
     # ---- picking and placing -------------------------------------------------------------
     def pick(self, oid: str, side: bool = False) -> list[Step]:
+        """Open, go above (or beside, for a side grasp), close in, grasp, lift."""
         cfg = self.cfg
         plan: dict = {}
 
@@ -90,30 +109,38 @@ class Recipes:
             obj = world.get(oid)
             if side:
                 p = np.asarray(obj.pose.position, dtype=float)
-                plan["grasp"], plan["orient"] = np.array([p[0] - 0.01, p[1], p[2]]), SIDE_GRASP
+                plan["grasp"] = np.array([p[0], p[1], p[2] + cfg.side_grasp_lift])
+                plan["orient"], plan["width"] = SIDE_GRASP, cfg.open_width
+                plan["entry"] = plan["grasp"] - np.array([0.0, 0.12, 0.0])
             else:
-                point, yaw = grasp_point(obj, cfg)
-                plan["grasp"], plan["orient"] = point, quat_about_z(yaw)
+                point, yaw, width = grasp_point(obj, cfg)
+                plan["grasp"], plan["orient"], plan["width"] = point, quat_about_z(yaw), width
+                plan["entry"] = point + np.array([0.0, 0.0, 0.08])
             plan["cruise"] = cruise_height(world, cfg)
-            self.grasp_offset[oid] = float(plan["grasp"][2] - bottom(obj))
-            g = plan["grasp"]
-            behind = g - np.array([0.12, 0.0, 0.0]) if side else g
-            return move((behind[0], behind[1], plan["cruise"]), orientation=plan["orient"], speed=cfg.speed)
+            return SetGripper(width=plan["width"])
 
-        def pre_grasp(world: World):
-            g = plan["grasp"]
-            if side:
-                return move(g - np.array([0.12, 0.0, 0.0]), orientation=plan["orient"], speed=cfg.slow)
-            return None
+        def over(world: World):
+            e = plan["entry"]
+            return move((e[0], e[1], max(e[2], plan["cruise"])), orientation=plan["orient"], speed=cfg.speed)
 
         return [
-            lambda w: SetGripper(width=cfg.open_width),
+            self.clear_up(),
             aim,
-            pre_grasp,
+            over,
+            lambda w: move(plan["entry"], orientation=plan["orient"], speed=cfg.slow),
             lambda w: move(plan["grasp"], orientation=plan["orient"], speed=cfg.slow),
             lambda w: Grasp(object_id=oid),
             lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["cruise"]), speed=cfg.slow),
         ]
+
+    def clear_up(self) -> Step:
+        """Rise straight up to cruise height if the hand is low (a previous motion may have ended
+        early, its goal reached, with the fingers still around what it put down)."""
+        def up(world: World):
+            ee = world.robot.ee_pose.position
+            cruise = cruise_height(world, self.cfg)
+            return None if ee[2] >= cruise - 0.02 else move((ee[0], ee[1], cruise), speed=self.cfg.slow)
+        return up
 
     def lift(self, oid: str) -> list[Step]:
         def up(world: World):
@@ -122,17 +149,20 @@ class Recipes:
         return [up]
 
     def lower_onto(self, oid: str, target: Callable[[World], tuple[float, float, float]]) -> list[Step]:
-        """Carry the held ``oid`` over ``target(world)`` = (x, y, support height) and release it."""
+        """Carry the held ``oid`` so its centre is over ``target(world)`` = (x, y, support height),
+        lower it onto the support and release. The hand-to-object offset is measured, not assumed,
+        so a bowl carried by its rim or an object that shifted in the grasp still lands on target."""
         cfg = self.cfg
         plan: dict = {}
 
         def up(world: World):
-            x, y, z = target(world)
             held = world.get(oid)
-            offset = self.grasp_offset.get(oid, (held.size[2] / 2) if held else 0.05)
-            plan["down"] = (x, y, z + offset + cfg.drop_clearance)
-            plan["cruise"] = max(cruise_height(world, cfg, held), z + offset + cfg.approach)
-            ee = world.robot.ee_pose.position
+            ee = np.asarray(world.robot.ee_pose.position, dtype=float)
+            offset = ee - np.asarray(held.pose.position) if held is not None else np.array([0.0, 0.0, 0.05])
+            offset[2] = ee[2] - bottom(held) if held is not None else 0.05
+            x, y, z = target(world)
+            plan["down"] = (x + offset[0], y + offset[1], z + offset[2] + cfg.drop_clearance)
+            plan["cruise"] = max(cruise_height(world, cfg, held), z + offset[2] + cfg.approach)
             if ee[2] >= plan["cruise"] - 0.02:
                 return None
             return move((ee[0], ee[1], plan["cruise"]), speed=cfg.slow)  # lift clear before travelling
@@ -157,56 +187,56 @@ class Recipes:
     def put_into(self, oid: str, container: str) -> list[Step]:
         def target(world: World):
             c = world.get(container)
-            floor = bottom(c) + 0.01
-            return (c.pose.position[0], c.pose.position[1], floor)
+            # into a drawer's front half, the part that sticks out of its housing
+            x = c.pose.position[0] - (0.03 if c.kind == "drawer" else 0.0)
+            return (x, c.pose.position[1], bottom(c) + 0.008)
         return self.lower_onto(oid, target)
 
     # ---- drawer -----------------------------------------------------------------------------
-    def slide_drawer(self, did: str, opening: bool, travel: float) -> list[Step]:
-        """Hook the handle from above and pull it toward the robot (open) or push it back (close).
-        The drawer opens along -x; its handle is on the face toward the robot."""
+    def slide_drawer(self, did: str, fraction: float) -> list[Step]:
+        """Take the handle bar (fingers along x) and slide the tray to ``fraction`` open: it opens
+        toward the robot (-x); the handle sits in front of the tray's front face at its rim."""
         cfg = self.cfg
         plan: dict = {}
+        yaw = math.pi / 2
 
-        def over_handle(world: World):
+        def aim(world: World):
             d = world.get(did)
             p = np.asarray(d.pose.position, dtype=float)
-            handle = np.array([p[0] - d.size[0] / 2 - 0.025, p[1], top(d) - 0.03])
-            plan["handle"] = handle
+            plan["handle"] = p + np.array([-d.size[0] / 2 - cfg.handle_standoff, 0.0, d.size[2] / 2])
+            plan["shift"] = -cfg.drawer_travel * (fraction - (d.state.open_fraction or 0.0))
             plan["cruise"] = cruise_height(world, cfg)
-            return move((handle[0], handle[1], plan["cruise"]), yaw=math.pi / 2, speed=cfg.speed)
+            return SetGripper(width=cfg.handle_width)
 
-        direction = -1.0 if opening else 1.0
+        def slid():
+            return plan["handle"] + np.array([plan["shift"], 0.0, 0.0])
+
         return [
-            lambda w: SetGripper(width=cfg.open_width),
-            over_handle,
-            lambda w: move(plan["handle"], speed=cfg.slow),
-            lambda w: Grasp(object_id=f"{did}_handle"),
-            lambda w: move(plan["handle"] + np.array([direction * travel, 0.0, 0.0]), speed=cfg.slow),
-            lambda w: Release(width=cfg.open_width),
-            lambda w: move((w.robot.ee_pose.position[0], w.robot.ee_pose.position[1], plan["cruise"]), speed=cfg.speed),
+            self.clear_up(),
+            aim,
+            lambda w: move(plan["handle"] + np.array([0.0, 0.0, 0.08]), yaw=yaw, speed=cfg.speed),
+            lambda w: move(plan["handle"], yaw=yaw, speed=cfg.slow),
+            lambda w: Grasp(object_id=did),
+            lambda w: move(slid(), yaw=yaw, speed=0.1),
+            lambda w: Release(width=cfg.handle_width),
+            lambda w: move(slid() + np.array([0.0, 0.0, 0.10]), yaw=yaw, speed=cfg.speed),
         ]
 
     # ---- pouring, rotating, pushing ---------------------------------------------------------
     def pour(self, oid: str, container: str, angle: float) -> list[Step]:
-        """Hold the object beside the container's axis and tilt it toward the container."""
+        """Hold the (side-grasped) object beside the container (+x of it) and tilt it about world y
+        so its opening turns toward the container; hold while the contents fall; tilt back."""
         cfg = self.cfg
-        plan: dict = {}
 
         def over(world: World):
-            c, held = world.get(container), world.get(oid)
-            ee = np.asarray(world.robot.ee_pose.position)
-            obj_h = held.size[2] if held else 0.1
-            side = 1.0 if c.pose.position[1] < ee[1] else -1.0  # stand on the side facing the arm
-            x, y = c.pose.position[0], c.pose.position[1] + side * cfg.pour_offset
-            plan["sign"] = side
-            plan["over"] = (x, y, top(c) + obj_h / 2 + 0.06)
-            return move(plan["over"], speed=cfg.slow)
+            c = world.get(container)
+            return move((c.pose.position[0] + cfg.pour_offset, c.pose.position[1], cfg.pour_height), speed=cfg.slow)
 
         return [
             over,
-            lambda w: Tilt(angle=plan["sign"] * angle, axis=(1.0, 0.0, 0.0), speed=1.0),
-            lambda w: Tilt(angle=-plan["sign"] * angle, axis=(1.0, 0.0, 0.0), speed=1.5),
+            lambda w: Tilt(angle=-angle, axis=(0.0, 1.0, 0.0), speed=1.0),
+            lambda w: Wait(seconds=cfg.pour_wait_s),
+            lambda w: Tilt(angle=angle, axis=(0.0, 1.0, 0.0), speed=1.0),
         ]
 
     def rotate_held(self, angle: float) -> list[Step]:
@@ -229,6 +259,7 @@ class Recipes:
             return move((start[0], start[1], plan["cruise"]), yaw=math.atan2(d[1], d[0]), speed=cfg.speed)
 
         return [
+            self.clear_up(),
             lambda w: SetGripper(width=0.0),
             behind,
             lambda w: move(plan["start"], speed=cfg.slow),

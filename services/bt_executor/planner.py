@@ -107,10 +107,11 @@ class Planner:
 
     def drawer_state(self, run: Run, did: str, opening: bool) -> Behaviour:
         verb = "open" if opening else "close"
-        goal = Condition(f"{did} {verb}ed?", run, (lambda w: w.is_open(did)) if opening else (lambda w: w.is_closed(did)))
-        travel = lambda: run.world.get(did).size[0] * 0.8  # noqa: E731 - how far the slide runs
-        return self.achieve(f"{did} {verb}", goal, self.hand_free(run),
-                            Motion(f"{verb} {did}", run, lambda: self.recipes.slide_drawer(did, opening, travel())))
+        fraction = 0.97 if opening else -0.02  # a little past closed, so it shuts fully
+        slide = Motion(f"{verb} {did}", run, lambda: self.recipes.slide_drawer(did, fraction), let_go_first=True)
+        reached = (lambda w: w.is_open(did)) if opening else (lambda w: w.is_closed(did))
+        goal = Condition(f"{did} {verb}ed?", run, lambda w: reached(w) and not slide.holding_on)
+        return self.achieve(f"{did} {verb}", goal, self.hand_free(run), slide)
 
     def container_ready(self, run: Run, cid: str, for_object: str) -> Behaviour:
         kind = run.world.get(cid).kind
@@ -125,9 +126,9 @@ class Planner:
         return self.achieve(f"{cid} free", free, self.hand_free(run), Motion(f"empty {cid}", run, clear_container))
 
     def placed(self, run: Run, oid: str, xy, name: Optional[str] = None) -> Behaviour:
+        place = Motion(f"place {oid}", run, lambda: self.recipes.place_at(oid, xy))
         return self.achieve(name or f"{oid} at {xy[0]:.2f},{xy[1]:.2f}",
-                            Condition(f"{oid} there?", run, lambda w: w.at(oid, xy)),
-                            self.holding(run, oid), Motion(f"place {oid}", run, lambda: self.recipes.place_at(oid, xy)))
+                            Condition(f"{oid} there?", run, lambda w: w.at(oid, xy)), *self.carry(run, oid, place))
 
     # ---- one builder per action -----------------------------------------------------------------
     def _pick(self, intent: Intent, run: Run) -> Behaviour:
@@ -145,9 +146,15 @@ class Planner:
         return self._put_into(run, intent.objects[0], intent.objects[-1])
 
     def _put_into(self, run: Run, oid: str, cid: str) -> Behaviour:
+        put = Motion(f"put {oid} into {cid}", run, lambda: self.recipes.put_into(oid, cid), watch=(cid,))
         return self.achieve(f"{oid} in {cid}", Condition(f"{oid} in {cid}?", run, lambda w: w.inside(oid, cid)),
-                            self.container_ready(run, cid, oid), self.holding(run, oid),
-                            Motion(f"put {oid} into {cid}", run, lambda: self.recipes.put_into(oid, cid), watch=(cid,)))
+                            self.container_ready(run, cid, oid), *self.carry(run, oid, put))
+
+    def carry(self, run: Run, oid: str, motion: Motion) -> list[Behaviour]:
+        """Hold ``oid``, then run ``motion``, which lets go of it: once it has, being empty-handed
+        is progress, not a reason to pick the object up again before the scene shows it arrived."""
+        released = Condition(f"{oid} let go?", run, lambda w: motion.released)
+        return [Selector(f"carrying {oid}", memory=False, children=[released, self.holding(run, oid)]), motion]
 
     def _pour(self, intent: Intent, run: Run) -> Behaviour:
         *sources, cid = intent.objects
@@ -211,11 +218,11 @@ class Planner:
         objs = intent.objects
         steps = []
         for base, oid in zip(objs, objs[1:]):
+            stack = Motion(f"stack {oid} on {base}", run, lambda o=oid, b=base: self.recipes.place_on(o, b),
+                           watch=(base,))
             steps.append(self.achieve(f"{oid} on {base}", Condition(f"{oid} on {base}?", run,
                                                                      lambda w, o=oid, b=base: w.on_top_of(o, b)),
-                                      self.holding(run, oid),
-                                      Motion(f"stack {oid} on {base}", run, lambda o=oid, b=base: self.recipes.place_on(o, b),
-                                             watch=(base,))))
+                                      *self.carry(run, oid, stack)))
         return Sequence("stack", memory=True, children=steps)
 
     def _tidy(self, intent: Intent, run: Run) -> Behaviour:

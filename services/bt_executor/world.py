@@ -76,15 +76,17 @@ class World:
         return np.asarray(self.get(oid).pose.position)
 
     def held(self) -> Optional[str]:
-        if self.robot is not None and self.robot.holding:
-            return self.robot.holding
-        return next((o.id for o in self.objects() if o.state.held), None)
+        """What the gripper carries; a drawer handle in the hand is not a load."""
+        held = self.robot.holding if self.robot is not None and self.robot.holding else \
+            next((o.id for o in self.objects() if o.state.held), None)
+        obj = self.get(held) if held else None
+        return None if obj is not None and obj.kind in FIXED else held
 
     def is_open(self, oid: str, fraction: float = 0.8) -> bool:
         obj = self.get(oid)
         return bool(obj and (obj.state.open_fraction or 0.0) >= fraction)
 
-    def is_closed(self, oid: str, fraction: float = 0.05) -> bool:
+    def is_closed(self, oid: str, fraction: float = 0.02) -> bool:
         obj = self.get(oid)
         return bool(obj and (obj.state.open_fraction or 0.0) <= fraction)
 

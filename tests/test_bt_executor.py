@@ -1,0 +1,152 @@
+"""The behaviour-tree executor against the real simulator and perception, in the closed loop:
+preconditions expanded, recovery from a changing world, refusals, idempotence, stop."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from pipelines.catalog import make_node
+from pipelines.closed_loop import ClosedLoop
+from pipelines.scenarios import inside_box
+from runtime.codec import decode
+from schemas import BtStatus, Intent, RobotCommand
+
+TERMINAL = ("succeeded", "failed", "refused", "cancelled")
+
+
+class Rig:
+    """sim_robot + pose_source + bt_executor; records bt/status and robot/cmd."""
+
+    def __init__(self, scene: str, seed: int = 0, perception: dict | None = None) -> None:
+        self.status: dict[str, list[BtStatus]] = {}
+        self.commands: list[RobotCommand] = []
+        self.sim = make_node("sim_robot", {"scene": scene, "seed": seed})
+        self.executor = make_node("bt_executor")
+        self.loop = ClosedLoop(self.sim, [make_node("pose_source", perception or {}), self.executor], tap=self.tap)
+        self.loop.run_until(lambda: False, 0.4)
+
+    def tap(self, now, topic, payload):
+        if topic == "bt/status":
+            msg = decode(payload, BtStatus)
+            self.status.setdefault(msg.intent_id, []).append(msg)
+        elif topic == "robot/cmd":
+            self.commands.append(decode(payload, RobotCommand))
+
+    def final(self, intent_id: str) -> BtStatus | None:
+        return (self.status.get(intent_id) or [None])[-1]
+
+    def run(self, action: str, *objects: str, timeout: float = 120.0, during=None, **params) -> BtStatus:
+        intent = Intent(stamp=self.loop.now, id=f"{action}-{len(self.status)}", action=action,
+                        objects=list(objects), params=params)
+        self.loop.publish("intent", intent)
+        done = lambda: self.final(intent.id) is not None and self.final(intent.id).state in TERMINAL  # noqa: E731
+        if during is not None:
+            self.loop.run_until(lambda: done() or during(self), timeout)
+        self.loop.run_until(done, timeout)
+        self.loop.run_until(lambda: False, 1.0)  # let things settle before judging
+        return self.final(intent.id)
+
+    def pos(self, name: str):
+        return next(b.pose.position for b in self.sim.sim_state().bodies if b.name == name)
+
+    def inside(self, name: str, container: str) -> bool:
+        bodies = {b.name: b for b in self.sim.sim_state().bodies}
+        return inside_box(bodies[name], bodies[container])
+
+
+def test_put_into_occupied_bowl_takes_the_occupant_out_first():
+    rig = Rig("occupied_bowl")
+    result = rig.run("put", "can", "bowl")
+    assert result.state == "succeeded", result.reason
+    assert rig.inside("can", "bowl") and not rig.inside("cube", "bowl")
+    assert result.plan[0] == "empty bowl"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_put_into_closed_drawer_opens_it_first(seed):
+    rig = Rig("drawer", seed=seed)
+    result = rig.run("put", "spam", "drawer")
+    assert result.state == "succeeded", result.reason
+    assert result.plan[0] == "open drawer"
+    assert rig.inside("spam", "drawer")
+
+
+def test_stack_three_unstacks_nothing_but_stacks_in_order():
+    rig = Rig("stack")
+    result = rig.run("stack", "cube_red", "cube_green", "cube_blue")
+    assert result.state == "succeeded", result.reason
+    red, green, blue = (rig.pos(c) for c in ("cube_red", "cube_green", "cube_blue"))
+    assert math.dist(red[:2], green[:2]) < 0.02 and math.dist(green[:2], blue[:2]) < 0.02
+    assert green[2] == pytest.approx(0.075, abs=0.01) and blue[2] == pytest.approx(0.125, abs=0.01)
+
+
+def test_swap_can_and_bowl():
+    rig = Rig("swap")
+    can0, bowl0 = rig.pos("can"), rig.pos("bowl")
+    result = rig.run("swap", "can", "bowl")
+    assert result.state == "succeeded", result.reason
+    assert math.dist(rig.pos("can")[:2], bowl0[:2]) < 0.05
+    assert math.dist(rig.pos("bowl")[:2], can0[:2]) < 0.05
+
+
+def test_object_moved_during_execution_is_followed():
+    """Someone moves the can while the arm approaches it: the pick re-plans to the new pose."""
+    moved = {}
+
+    def shove(rig):
+        if not moved and rig.loop.now > 1.5:
+            moved["at"] = rig.loop.now
+            body = rig.sim.model.body("can")
+            adr = rig.sim.model.jnt_qposadr[body.jntadr[0]]
+            rig.sim.data.qpos[adr:adr + 2] += (0.06, 0.08)
+        return False
+
+    rig = Rig("bowl_can")
+    result = rig.run("put", "can", "bowl", during=shove)
+    assert moved and result.state == "succeeded", result.reason
+    assert rig.inside("can", "bowl")
+
+
+def test_ghosts_and_misses_do_not_derail_a_task():
+    rig = Rig("bowl_can", perception={"miss_rate": 0.2, "ghost_rate": 0.2, "jitter_m": 0.002, "seed": 3})
+    result = rig.run("put", "can", "bowl")
+    assert result.state == "succeeded", result.reason
+    assert rig.inside("can", "bowl")
+
+
+def test_vanished_object_is_reported():
+    rig = Rig("bowl_can")
+
+    def remove(rig):
+        if rig.loop.now > 1.0:
+            body = rig.sim.model.body("can")
+            adr = rig.sim.model.jnt_qposadr[body.jntadr[0]]
+            rig.sim.data.qpos[adr:adr + 3] = (2.0, 2.0, 0.05)  # off the table, out of view
+        return False
+
+    result = rig.run("pick", "can", during=remove, timeout=20)
+    assert result.state == "failed"
+    assert "can" in result.reason
+
+
+def test_infeasible_intents_are_refused_with_a_reason():
+    rig = Rig("bowl_can")
+    assert "not in the scene" in rig.run("pick", "teapot").reason
+    assert "not a container" in rig.run("put", "can", "spam").reason
+    assert "only drawers open" in rig.run("open", "bowl").reason
+    assert not rig.commands
+
+
+def test_an_intent_id_runs_once_and_stop_halts():
+    rig = Rig("bowl_can")
+    intent = Intent(stamp=rig.loop.now, id="dup", action="pick", objects=["can"])
+    rig.loop.publish("intent", intent)
+    rig.loop.run_until(lambda: False, 1.0)
+    sent = len(rig.commands)
+    rig.loop.publish("intent", intent)  # the same id again: ignored
+    rig.loop.run_until(lambda: False, 0.05)
+    assert len(rig.commands) == sent
+    rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="halt", action="stop"))
+    assert rig.final("dup").state == "cancelled"
+    assert type(rig.commands[-1].op).__name__ == "Stop"
