@@ -349,14 +349,12 @@ class Runner:
         when nothing failed."""
         if install_signals and threading.current_thread() is threading.main_thread():
             def on_signal(signum, _frame):
-                if self.stop_requested.is_set() or self._stopping:
+                if self.stop_requested.is_set():  # a second Ctrl-C: no more grace
                     self.force = True
-                self._stopping = True
                 self.stop_requested.set()
 
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, on_signal)
-        self._stopping = False
         try:
             self._open_health()
             while not self.stop_requested.is_set():
@@ -371,5 +369,3 @@ class Runner:
         bad_exit = [n for n, p in self.procs.items()
                     if p.state == "exited" and p.returncode not in (0, None)]
         return 1 if failed or bad_exit else 0
-
-    _stopping = False
