@@ -8,6 +8,7 @@ narrow side; side grasps for pouring); it is a test client, not part of the driv
 from __future__ import annotations
 
 import math
+import time
 from typing import Optional
 
 import numpy as np
@@ -42,13 +43,13 @@ class Client:
 
     def __init__(self, node: SimRobotNode, speed: float = 0.35, slow: float = 0.12) -> None:
         self.node, self.speed, self.slow = node, speed, slow
-        self.log: list[tuple[str, CommandStatus, float]] = []
+        self.log: list[tuple[str, CommandStatus, float, float]] = []  # op, status, sim s, wall s
         self.hold_offset = 0.0  # EE z minus held object's centre z
 
     def do(self, op: Operation, timeout: float = 20.0) -> CommandStatus:
-        t0 = self.node.time
+        t0, w0 = self.node.time, time.perf_counter()  # wall time only for the benchmark's log
         st = self.node.execute(op, timeout)
-        self.log.append((type(op).__name__, st, self.node.time - t0))
+        self.log.append((type(op).__name__, st, self.node.time - t0, time.perf_counter() - w0))
         if st.state != "succeeded":
             raise StepFailed(op, st)
         return st

@@ -275,7 +275,7 @@ def tilt(axis, angle: float, speed: float) -> FollowTrajectory:
     return FollowTrajectory(plan, block_tol=0.2)
 
 
-def rotate_wrist(angle: float, relative: bool, speed_scale: float = 0.5) -> FollowTrajectory:
+def rotate_wrist(angle: float, relative: bool, speed_scale: float = 0.8) -> FollowTrajectory:
     def plan(arm: Arm) -> Trajectory:
         q = arm.q_des.copy()
         target = q[6] + angle if relative else angle
