@@ -67,7 +67,7 @@ def k_medoids(D: np.ndarray, k: int, rng: np.random.Generator, iters: int = 20) 
     return med
 
 
-def learn_templates(seed: int = 0, n_users: int = 24, reps: int = 2, per_class: int = 8, n_none: int = 24,
+def learn_templates(seed: int = 0, n_users: int = 24, reps: int = 2, per_class: int = 30, n_none: int = 60,
                     max_none_windows: int = 600, progress: bool = True, log=print) -> TemplateSet:
     rng = np.random.default_rng(seed)
     W, L, _ = demo_windows(seed, n_users, reps, progress=progress)

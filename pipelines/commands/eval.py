@@ -1,0 +1,150 @@
+"""``gesturebot eval static|dynamic|datasets``: accuracy on real (or any) labelled data.
+
+  gesturebot eval static --leap57 FILE.npz [--model M] [--json] [--plot PNG]
+      toolbox-format file (X, y or X_test, y_test; labels 0..7 = grab, pinch, point, two, three,
+      four, five, thumbsup) against the shipped leap57 model (trained on generated hands only)
+  gesturebot eval dynamic --trajectories FILE.npz [--templates T] [--json]
+      palm (concatenated, m), offsets (N+1), labels (N), fps; swipe recall, balanced accuracy,
+      false activations on the other motions
+  gesturebot eval datasets [--data ../shared/data] [--out out/eval]
+      build those files from SFINGE3D and GestureMidAir (kept outside the repository)
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def register(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate classifiers on labelled files")
+    p.add_argument("what", choices=["static", "dynamic", "datasets"])
+    p.add_argument("--leap57", metavar="FILE")
+    p.add_argument("--trajectories", metavar="FILE")
+    p.add_argument("--model", help="static model .npz (default data/models/static_leap57.npz)")
+    p.add_argument("--templates", help="swipe templates .npz (default data/templates/swipes.npz)")
+    p.add_argument("--plot", help="where to save the confusion-matrix plot (default out/<name>_confusion.png)")
+    p.add_argument("--data", default=str(Path(__file__).resolve().parents[3] / "shared" / "data"))
+    p.add_argument("--out", default="out/eval")
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if args.what == "static":
+        if not args.leap57:
+            print("gesturebot eval static: --leap57 FILE.npz is required")
+            return 2
+        result = eval_static(args.leap57, args.model, args.plot)
+    elif args.what == "dynamic":
+        if not args.trajectories:
+            print("gesturebot eval dynamic: --trajectories FILE.npz is required")
+            return 2
+        result = eval_dynamic(args.trajectories, args.templates)
+    else:
+        result = build_datasets(args.data, args.out)
+    report(result, args.json)
+    return 0
+
+
+def static_metrics(y: np.ndarray, pred: np.ndarray, classes: list[str], n_true: int) -> dict:
+    cm = np.zeros((n_true, len(classes)), int)
+    np.add.at(cm, (y, pred), 1)
+    present = cm.sum(1) > 0
+    recall = {classes[i]: float(cm[i, i] / cm[i].sum()) for i in range(n_true) if present[i]}
+    return dict(balanced_accuracy=float(np.mean(list(recall.values()))), per_class_recall=recall,
+                accuracy=float(np.mean(pred == y)), n=int(len(y)),
+                confusion=dict(rows=classes[:n_true], cols=classes, counts=cm.tolist()))
+
+
+def eval_static(path: str, model_path: str | None = None, plot: str | None = None) -> dict:
+    from pipelines.commands.train import load_leap57
+    from schemas.gesture import STATIC_GESTURES
+    from services.static_classifier.model import StaticModel, default_model_path
+
+    X, y = load_leap57(path, "test")
+    model = StaticModel.load(model_path or default_model_path("leap57"))
+    pred = model.predict(X)
+    result = static_metrics(y, pred, model.classes, len(STATIC_GESTURES))
+    result.update(kind="static", file=str(path), model=str(model_path or default_model_path("leap57")),
+                  model_trained_on=model.meta.get("sources"))
+    result["plot"] = save_confusion_plot(result["confusion"], plot or f"out/{Path(path).stem}_confusion.png",
+                                         f"{Path(path).name}: balanced accuracy {result['balanced_accuracy']:.3f}")
+    return result
+
+
+def eval_dynamic(path: str, templates: str | None = None) -> dict:
+    from pipelines.evaluation.datasets import read_trajectories
+    from pipelines.evaluation.dynamic import evaluate
+    from services.dtw_classifier.dtw import TemplateSet, default_templates_path
+
+    trajs, labels, fps = read_trajectories(path)
+    ts = TemplateSet.load(templates or default_templates_path())
+    result = evaluate(ts, trajs, labels, fps)
+    result.update(kind="dynamic", file=str(path), templates=str(templates or default_templates_path()))
+    return result
+
+
+def build_datasets(data: str, out: str) -> dict:
+    from pipelines.evaluation import datasets as DS
+
+    outd = Path(out)
+    outd.mkdir(parents=True, exist_ok=True)
+    X, y, g = DS.sfinge_static(data, "leap57")
+    files = {"sfinge3d_static_leap57": str(DS.write_leap57(outd / "sfinge3d_static_leap57.npz", X, y, groups=g))}
+    tr, lab, who = DS.gesturemidair_trajectories(data)
+    files["gesturemidair_trajectories"] = str(DS.write_trajectories(outd / "gesturemidair_trajectories.npz", tr, lab, 60.0, users=np.array(who)))
+    tr, lab, who = DS.sfinge_trajectories(data)
+    files["sfinge3d_trajectories"] = str(DS.write_trajectories(outd / "sfinge3d_trajectories.npz", tr, lab, 20.0))
+    return dict(kind="datasets", files=files, static_frames=int(len(y)))
+
+
+def save_confusion_plot(conf: dict, path: str, title: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cm = np.asarray(conf["counts"], float)
+    norm = cm / np.maximum(cm.sum(1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+    ax.set_xticks(range(len(conf["cols"])), conf["cols"], rotation=45, ha="right")
+    ax.set_yticks(range(len(conf["rows"])), conf["rows"])
+    for i in range(cm.shape[0]):
+        for j in range(cm.shape[1]):
+            if cm[i, j]:
+                ax.text(j, i, int(cm[i, j]), ha="center", va="center", fontsize=7,
+                        color="white" if norm[i, j] > 0.5 else "black")
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def report(result: dict, as_json: bool) -> None:
+    kind = result.get("kind")
+    if kind in ("static", "dynamic"):
+        print(f"{result['file']}")
+        for c, r in result["per_class_recall"].items():
+            print(f"  recall {c:12s} {r:.4f}")
+        print(f"  balanced accuracy {result['balanced_accuracy']:.4f}")
+        if kind == "dynamic":
+            print(f"  false activation rate {result['false_activation_rate']:.4f} "
+                  f"({result['n_negatives']} non-swipe motions)")
+        conf = result["confusion"]
+        print("  confusion (rows true, cols predicted): " + " ".join(f"{c[:6]:>6s}" for c in conf["cols"]))
+        for name, row in zip(conf["rows"], conf["counts"]):
+            print(f"  {name:>38s} " + " ".join(f"{v:6d}" for v in row))
+        if result.get("plot"):
+            print(f"  plot: {result['plot']}")
+    else:
+        for k, v in result.get("files", {}).items():
+            print(f"{k}: {v}")
+    if as_json:
+        print(json.dumps(result, sort_keys=True))

@@ -1,0 +1,83 @@
+"""``gesturebot train static|dynamic``: train the static-gesture models and learn swipe templates.
+
+  gesturebot train static                      both shipped models (native, leap57) from generated hands
+  gesturebot train static --leap57 FILE.npz    a leap57 model on a toolbox-format file (X, y or
+                                               X_train, y_train), optionally plus generated hands
+  gesturebot train dynamic                     swipe templates from generated demonstrations
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train static models / learn swipe templates")
+    p.add_argument("what", choices=["static", "dynamic"])
+    p.add_argument("--layout", choices=["native", "leap57", "both"], default="both")
+    p.add_argument("--leap57", metavar="FILE", help="toolbox-format .npz to train a leap57 model on")
+    p.add_argument("--with-generated", action="store_true", help="with --leap57: add generated hands too")
+    p.add_argument("--out", help="output file (default: data/models/static_<layout>.npz, data/templates/swipes.npz)")
+    p.add_argument("--n-per-class", type=int, default=8000)
+    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def load_leap57(path: str, split: str = "train"):
+    """(X, y) of a toolbox-format file: X/y, or X_train/y_train (split 'train') / X_test/y_test."""
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as z:
+        if f"X_{split}" in z:
+            return np.asarray(z[f"X_{split}"], float), np.asarray(z[f"y_{split}"]).astype(int)
+        if "X" in z:
+            return np.asarray(z["X"], float), np.asarray(z["y"]).astype(int)
+        raise KeyError(f"{path}: expected arrays X, y or X_{split}, y_{split}; found {', '.join(z.files)}")
+
+
+def run(args) -> int:
+    from runtime.service import data_dir
+
+    progress = not args.no_progress
+    if args.what == "dynamic":
+        from pipelines.training.dynamic import learn_templates
+
+        ts = learn_templates(seed=args.seed, progress=progress)
+        out = Path(args.out or data_dir() / "templates" / "swipes.npz")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        ts.save(out)
+        print(f"wrote {out} ({len(ts.labels)} templates)")
+        return 0
+    from pipelines.training import static as T
+
+    if args.leap57:
+        import numpy as np
+
+        from services.static_classifier import features as F
+        from services.static_classifier.model import StaticModel
+
+        X, y = load_leap57(args.leap57, "train")
+        if args.with_generated:
+            model = T.train_static("leap57", seed=args.seed, n_per_class=args.n_per_class, epochs=args.epochs,
+                                   extra=(X, y), progress=progress)
+        else:
+            classes = T.CLASSES[: int(y.max()) + 1] if y.max() < len(T.CLASSES) else T.CLASSES
+            layers, mean, std = T.fit_mlp(X, y, len(classes), epochs=args.epochs, seed=args.seed,
+                                          prepare=F.wrap_leap57, progress=progress)
+            model = StaticModel(layers, mean, std, classes, "leap57",
+                                meta=dict(sources=[f"{args.leap57}: {len(y)} frames"]))
+            model.temperature = T.fit_temperature(model, X, y)
+            print(f"training accuracy {float(np.mean(model.predict(X) == y)):.4f}")
+        out = Path(args.out or Path("out") / f"static_leap57_{Path(args.leap57).stem}.npz")
+        T.save(model, out)
+        print(f"wrote {out}")
+        return 0
+    layouts = ["native", "leap57"] if args.layout == "both" else [args.layout]
+    for layout in layouts:
+        model = T.train_static(layout, seed=args.seed, n_per_class=args.n_per_class, epochs=args.epochs,
+                               progress=progress)
+        out = Path(args.out) if args.out and len(layouts) == 1 else data_dir() / "models" / f"static_{layout}.npz"
+        T.save(model, out)
+        print(f"wrote {out} ({out.stat().st_size // 1024} KiB)")
+    return 0
