@@ -326,7 +326,8 @@ class Runner:
             while p.popen.poll() is None and time.monotonic() < deadline and not self.force:
                 time.sleep(0.01)
             if p.popen.poll() is None:
-                self.note(f"{n} did not stop within {p.spec.stop_grace_period:g}s: SIGKILL")
+                self.note(f"{n}: second interrupt: SIGKILL" if self.force else
+                          f"{n} did not stop within {p.spec.stop_grace_period:g}s: SIGKILL")
                 self._signal(p, signal.SIGKILL)
                 p.popen.wait()
             self._signal(p, signal.SIGKILL)  # anything it left behind in its group
