@@ -1,0 +1,6 @@
+# dtw_classifier in the secure profile: a client of the router, so every message passes its ACL.
+# DEMO credentials (data/secure/README.md); never use them outside a test or demo.
+mode: client
+connect: ["tcp/127.0.0.1:7447"]
+user: dtw_classifier
+password: demo-dtw-classifier-9d04

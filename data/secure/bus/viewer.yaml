@@ -1,0 +1,6 @@
+# viewer in the secure profile: a client of the router, so every message passes its ACL.
+# DEMO credentials (data/secure/README.md); never use them outside a test or demo.
+mode: client
+connect: ["tcp/127.0.0.1:7447"]
+user: viewer
+password: demo-viewer-d21c

@@ -1,0 +1,19 @@
+# Access control for the secure profile (services/router/node.py: AclPolicy -> zenoh access_control).
+# Deny by default. Every principal listed here may observe `read` (subscribe, query, receive) and
+# declare its own health token @<ns>/health/<name> and stats queryable @<ns>/stats/<name>;
+# it may put/delete ONLY its `publish` topics. An authenticated user not listed may do nothing.
+# Topics are relative to the namespace (gb/robot/cmd is `robot/cmd`).
+identity: username          # or cert_common_name (mutual TLS: the client certificate's CN)
+default_permission: deny
+read: ["**"]
+principals:
+  hand_source:       {publish: [hand/frame]}          # the operator's hand source, and only it
+  static_classifier: {publish: [gesture/static]}
+  dtw_classifier:    {publish: [gesture/dynamic]}
+  intent_fuser:      {publish: [deixis, sentence, intent, feedback, robot/teleop]}
+  bt_executor:       {publish: [robot/cmd, bt/status]}  # the only one that may command the robot
+  sim_robot:         {publish: [robot/state, sim/state]}
+  pose_source:       {publish: [scene/objects]}
+  recorder:          {}                                # read-only
+  viewer:            {}                                # read-only (also for echo / ps by hand)
+  runner:            {services: []}                    # the supervisor's health watcher: read-only

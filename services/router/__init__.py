@@ -1,0 +1,1 @@
+"""router: a Zenoh router with authentication and access control (see node.py)."""
