@@ -1,0 +1,302 @@
+"""Viewer: the pure translation from bus messages to draw records, the Rerun sink, and an end-to-end
+check that `gesturebot view` serves a web viewer that headless Chromium renders offline."""
+from __future__ import annotations
+
+import io
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from schemas import (Bone, BtNode, BtStatus, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
+                     HandFrame, HandGesture, Intent, Pose, RobotState, SceneObject, SceneObjects, Sentence, SimState,
+                     Slot, StaticGesture)
+from schemas.scene import BodyState
+from services.viewer.node import SELECTED, TARGET, Viewer, ViewerConfig, panda_joint_origins
+
+ROOT = Path(__file__).resolve().parent.parent
+SENSOR = Pose(position=(1.05, 0.0, 0.0), orientation=(0.5, 0.5, 0.5, 0.5))
+GRID = [(f"obj{i}", (x, y)) for i, (x, y) in enumerate((x, y) for x in (0.35, 0.55, 0.75) for y in (-0.2, 0.0, 0.2))]
+
+
+def sensor_to_world(p):
+    """Leap x = world +y, Leap y = world +z, Leap z = world +x; the sensor at (1.05, 0, 0)."""
+    return np.array([1.05 + p[2], p[0], p[1]])
+
+
+def make_hand(side="right", height=0.2, dx=0.0) -> Hand:
+    """A flat hand over the sensor, fingers toward the robot (Leap -z), in the sensor frame."""
+    fingers = []
+    for i in range(5):
+        x = dx + (i - 2) * 0.02
+        joints = [(x, height, 0.02 - 0.025 * k) for k in range(5)]
+        fingers.append(Finger(bones=[Bone(prev_joint=joints[k], next_joint=joints[k + 1]) for k in range(4)]))
+    return Hand(side=side, palm_position=(dx, height, 0.0), palm_normal=(0.0, -1.0, 0.0), direction=(0.0, 0.0, -1.0),
+                wrist=(dx, height, 0.06), fingers=fingers)
+
+
+def scene(stamp=0.0) -> SceneObjects:
+    return SceneObjects(stamp=stamp, objects=[SceneObject(id=oid, kind="cube", pose=Pose(position=(x, y, 0.03)),
+                                                          size=(0.06, 0.06, 0.06)) for oid, (x, y) in GRID])
+
+
+def deixis(stamp=0.1, target="obj4") -> Deixis:
+    origin = (0.95, 0.0, 0.25)
+    tp = (0.55, 0.0, 0.0)
+    d = np.subtract(tp, origin)
+    return Deixis(stamp=stamp, episode_id=1, side="right", ray_origin=origin,
+                  ray_direction=tuple((d / np.linalg.norm(d)).tolist()), target_object=target, table_point=tp,
+                  candidates=[DeixisCandidate(object_id=target, likelihood=0.8, angle_deg=2.0),
+                              DeixisCandidate(object_id="obj3", likelihood=0.2, angle_deg=9.0)])
+
+
+def sentence(stamp=0.2) -> Sentence:
+    return Sentence(stamp=stamp, episode_id=1, state="building", action="put", gesture="grab",
+                    slots=[Slot(name="object", kind="object", filled=True, value="obj1"),
+                           Slot(name="location", kind="location")], missing=["location"], complexity=2)
+
+
+def by_path(draws):
+    return {d.path: d for d in draws}
+
+
+# ----------------------------------------------------------------------------- translation
+
+
+def test_hand_frame_gives_five_finger_strips_in_world():
+    v = Viewer()
+    hand = make_hand()
+    draws = by_path(v.draw("hand/frame", HandFrame(stamp=1.0, seq=1, hands=[hand], sensor_pose=SENSOR)))
+    fingers = draws["world/hand/right/fingers"]
+    assert fingers.kind == "LineStrips3D"
+    strips = fingers.data["strips"]
+    assert len(strips) == 5
+    for strip, finger in zip(strips, hand.fingers):
+        assert np.asarray(strip).shape == (5, 3)
+        np.testing.assert_allclose(strip[0], sensor_to_world(finger.bones[0].prev_joint), atol=1e-9)
+        np.testing.assert_allclose(strip[-1], sensor_to_world(finger.bones[3].next_joint), atol=1e-9)
+        assert np.allclose(np.asarray(strip)[:, 2], 0.2)  # 0.2 m above the sensor = world z 0.2
+    assert "world/table" in draws and draws["world/table"].static
+    assert draws["world/sensor"].data["positions"] == [(1.05, 0.0, 0.0)]
+
+
+def test_hand_drawing_is_throttled_by_stamp_and_cleared_when_the_hand_leaves():
+    v = Viewer(ViewerConfig(hand_hz=30))
+    drawn = 0
+    for i in range(120):  # 1 s at 120 Hz
+        out = v.draw("hand/frame", HandFrame(stamp=i / 120, seq=i, hands=[make_hand()], sensor_pose=SENSOR))
+        drawn += any(d.path == "world/hand/right/fingers" for d in out)
+    assert 28 <= drawn <= 31
+    out = v.draw("hand/frame", HandFrame(stamp=1.5, seq=200, hands=[], sensor_pose=SENSOR))
+    assert [(d.path, d.kind) for d in out] == [("world/hand/right", "Clear")]
+
+
+def test_deixis_gives_a_ray_and_highlights_the_target():
+    v = Viewer()
+    v.draw("scene/objects", scene())
+    draws = by_path(v.draw("deixis", deixis()))
+    ray = draws["world/hand/right/ray"]
+    assert ray.kind == "Arrows3D"
+    assert ray.data["origins"] == [(0.95, 0.0, 0.25)]
+    vec = np.asarray(ray.data["vectors"][0])
+    # 0.8 m long, or shorter when it meets the table first (here after ~0.47 m)
+    assert math.isclose(np.linalg.norm(vec), np.linalg.norm(np.subtract((0.55, 0, 0), (0.95, 0, 0.25))), rel_tol=1e-6)
+    far = Viewer().draw("deixis", Deixis(stamp=0, episode_id=1, side="left", ray_origin=(1.0, 0, 0.3),
+                                         ray_direction=(0.0, 0.0, 1.0)))
+    assert math.isclose(np.linalg.norm(by_path(far)["world/hand/left/ray"].data["vectors"][0]), 0.8)
+    assert vec[0] < 0 and vec[2] < 0  # toward the robot and down to the table
+    assert draws["world/hand/right/table_point"].data["positions"] == [(0.55, 0.0, 0.0)]
+    target = draws["world/objects/obj4"]
+    assert target.kind == "Boxes3D" and tuple(target.data["colors"][0]) == TARGET
+    assert "world/objects/obj3" in draws  # a candidate is tinted
+    assert "world/objects/obj0" not in draws  # unchanged boxes are not re-sent
+    # pointing elsewhere: the old target goes back to its plain colour
+    draws = by_path(v.draw("deixis", deixis(0.2, target="obj7")))
+    assert tuple(draws["world/objects/obj7"].data["colors"][0]) == TARGET
+    assert tuple(draws["world/objects/obj4"].data["colors"][0]) != TARGET
+    # no deixis for longer than ray_hold_s: the ray is cleared at the next hand frame
+    out = v.draw("hand/frame", HandFrame(stamp=1.0, seq=1, hands=[make_hand()], sensor_pose=SENSOR))
+    assert ("world/hand/right/ray", "Clear") in [(d.path, d.kind) for d in out]
+
+
+def test_sim_state_gives_boxes_for_bodies_until_perception_speaks():
+    v = Viewer()
+    q = (0.0, 0.0, math.sin(0.3), math.cos(0.3))
+    sim = SimState(stamp=0.0, step=1, bodies=[
+        BodyState(name="mug", kind="mug", pose=Pose(position=(0.5, 0.1, 0.05), orientation=q), size=(0.08, 0.08, 0.1)),
+        BodyState(name="drawer", kind="drawer", pose=Pose(position=(0.6, -0.3, 0.1)), size=(0.3, 0.2, 0.2),
+                  open_fraction=0.5)])
+    draws = by_path(v.draw("sim/state", sim))
+    mug = draws["world/objects/mug"]
+    assert mug.kind == "Boxes3D"
+    assert mug.data["centers"] == [(0.5, 0.1, 0.05)]
+    np.testing.assert_allclose(mug.data["half_sizes"][0], (0.04, 0.04, 0.05))
+    assert mug.data["quaternions"] == [q]
+    assert "open 50%" in draws["world/objects/drawer"].data["labels"][0]
+    assert not v.draw("sim/state", SimState(stamp=0.01, step=2, bodies=sim.bodies))  # 10 Hz throttle
+    v.draw("scene/objects", scene(0.2))
+    assert not v.draw("sim/state", SimState(stamp=0.5, step=50, bodies=sim.bodies))
+    # objects that vanish from the scene are cleared
+    out = v.draw("scene/objects", SceneObjects(stamp=0.9, objects=scene().objects[1:]))
+    assert ("world/objects/obj0", "Clear") in [(d.path, d.kind) for d in out]
+
+
+def test_sentence_gives_text_with_filled_and_missing_slots_and_selects_objects():
+    v = Viewer()
+    v.draw("scene/objects", scene())
+    draws = by_path(v.draw("sentence", sentence()))
+    doc = draws["sentence"]
+    assert doc.kind == "TextDocument" and doc.data["media_type"] == "text/markdown"
+    text = doc.data["text"]
+    assert "put" in text and "building" in text
+    assert "[x] **object**" in text and "obj1" in text
+    assert "[ ] **location**" in text and "*missing*" in text
+    assert "**missing:** location" in text
+    assert tuple(draws["world/objects/obj1"].data["colors"][0]) == SELECTED
+    assert not v.draw("sentence", sentence(0.3))  # unchanged text is not re-sent
+
+
+def test_plan_marks_done_active_and_reason():
+    v = Viewer()
+    msg = BtStatus(stamp=1.0, intent_id="i1", state="running", active_node="MoveTo", plan_index=1,
+                   plan=["open drawer", "pick mug", "place mug"],
+                   tree=[BtNode(name="root", kind="Sequence", status="RUNNING", depth=0)])
+    text = by_path(v.draw("bt/status", msg))["plan"].data["text"]
+    assert "1. \u2713 open drawer" in text and "2. \u25b6 **pick mug**" in text and "3. \u00b7 place mug" in text
+    assert "MoveTo" in text and "root [RUNNING]" in text
+    failed = BtStatus(stamp=2.0, intent_id="i1", state="refused", reason="the bowl is full", plan=["pour"])
+    text = by_path(v.draw("bt/status", failed))["plan"].data["text"]
+    assert "\u2717 pour" in text and "the bowl is full" in text
+
+
+def test_gestures_feedback_intent_and_robot():
+    v = Viewer()
+    probs = {"point": 0.7, "grab": 0.1, "none": 0.2}
+    draws = v.draw("gesture/static", StaticGesture(stamp=0.0, frame_seq=1, hands=[
+        HandGesture(side="left", label="point", confidence=0.7, probabilities=probs)]))
+    scal = {d.path: d.data["scalars"] for d in draws if d.kind == "Scalars"}
+    assert scal == {"gestures/static/left/point": 0.7, "gestures/static/left/grab": 0.1,
+                    "gestures/static/left/none": 0.2}
+    assert not v.draw("gesture/dynamic", DynamicGesture(stamp=0.1, side="left", label="none", confidence=0.9,
+                                                        scores={}, window_start=-0.9))
+    dyn = v.draw("gesture/dynamic", DynamicGesture(stamp=0.2, side="left", label="swipe_left", confidence=0.9,
+                                                   scores={}, window_start=-0.8))
+    assert dyn[0].kind == "TextLog" and "swipe_left" in dyn[0].data["text"]
+    fb = v.draw("feedback", Feedback(stamp=0.3, text="point at a place", level="warning", missing=["location"]))
+    assert fb[0].data["level"] == "WARN" and "location" in fb[0].data["text"]
+    it = v.draw("intent", Intent(stamp=0.4, id="i1", action="put", objects=["obj1"], target_location=(0.5, 0.1, 0.0)))
+    assert "put obj1 at (0.50, 0.10, 0.00)" in it[0].data["text"]
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    draws = by_path(v.draw("robot/state", RobotState(stamp=0.5, q=ready, ee_pose=Pose(position=(0.31, 0.0, 0.49)),
+                                                     gripper_width=0.04, holding="obj1")))
+    assert draws["world/robot/ee"].data["positions"] == [(0.31, 0.0, 0.49)]
+    assert "holding obj1" in draws["world/robot/ee"].data["labels"][0]
+    assert len(draws["world/robot/ee_axes"].data["vectors"]) == 3
+    arm = np.asarray(draws["world/robot/arm"].data["strips"][0])
+    assert arm.shape == (10, 3) and arm[1][2] == pytest.approx(0.333)
+
+
+def test_panda_forward_kinematics_matches_the_published_zero_pose():
+    # all joints at zero: the flange sits at x = 0.0825 - 0.0825 + 0.088 = 0.088, z = 0.333+0.316+0.384-0.107
+    flange = panda_joint_origins([0.0] * 7)[-1]
+    np.testing.assert_allclose(flange, (0.088, 0.0, 0.926), atol=1e-9)
+
+
+def test_rerun_sink_writes_an_rrd(tmp_path):
+    pytest.importorskip("rerun")
+    from services.viewer.sink import RerunSink
+
+    out = tmp_path / "s.rrd"
+    sink = RerunSink(save=str(out))
+    v = Viewer(sink=sink)
+    for topic, msg in session():
+        v.handle(topic, msg)
+    sink.close()
+    assert sink.logged > 100
+    assert out.stat().st_size > 10_000
+
+
+# ----------------------------------------------------------------------------- end to end
+
+
+def session(seconds=2.0):
+    """A small scripted session: scene, robot, a right hand pointing at obj4, gestures, sentence, plan."""
+    yield "scene/objects", scene(0.0)
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    n = int(seconds * 60)
+    for i in range(n):
+        t = i / 60
+        yield "hand/frame", HandFrame(stamp=t, seq=i, sensor_pose=SENSOR,
+                                      hands=[make_hand("right", 0.2 + 0.03 * math.sin(t * 3), 0.05),
+                                             make_hand("left", 0.25, -0.12)])
+        p = 0.5 + 0.4 * math.sin(t * 2)
+        yield "gesture/static", StaticGesture(stamp=t, frame_seq=i, hands=[HandGesture(
+            side="right", label="point", confidence=p,
+            probabilities={"point": p, "grab": (1 - p) * 0.6, "none": (1 - p) * 0.4})])
+        if i % 6 == 0:
+            yield "robot/state", RobotState(stamp=t, q=[a + 0.2 * math.sin(t) for a in ready],
+                                            ee_pose=Pose(position=(0.31, 0.0, 0.49), orientation=(1.0, 0.0, 0.0, 0.0)),
+                                            gripper_width=0.08)
+        if i >= n // 2 and i % 3 == 0:
+            yield "deixis", deixis(t)
+    t = seconds
+    yield "sentence", sentence(t)
+    yield "feedback", Feedback(stamp=t, text="put obj1: point at where it should go", missing=["location"])
+    yield "bt/status", BtStatus(stamp=t, intent_id="i0", state="running", plan=["open drawer", "pick obj1",
+                                                                                   "place obj1"],
+                                plan_index=1, active_node="pick obj1")
+
+
+def write_recording(path: Path) -> None:
+    from runtime.codec import encode
+    from services.recorder.node import McapSink
+
+    sink = McapSink(path, "gb", {"namespace": "gb"})
+    for topic, msg in session():
+        sink.put(f"gb/{topic}", encode(msg), int(1e9 + msg.stamp * 1e9))
+    sink.close()
+
+
+def colour_stats(png: bytes):
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    flat = img.reshape(-1, 3)
+    _, counts = np.unique(flat[::7], axis=0, return_counts=True)
+    near = lambda c, tol=40: int((np.abs(flat.astype(int) - np.array(c)).max(axis=1) < tol).sum())  # noqa: E731
+    return {"distinct": len(counts), "dominant": float(counts.max() / counts.sum()),
+            "std": float(img.std()), "target_px": near(TARGET), "hand_px": near((255, 120, 160))}
+
+
+def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
+    pytest.importorskip("rerun")
+    pytest.importorskip("PIL")
+    from services.viewer.browser import find_chromium
+    from services.viewer.web import free_port
+
+    if find_chromium() is None:
+        pytest.skip("chromium is not installed (Debian: apt-get install chromium); the web viewer is untested")
+    rec = tmp_path / "session.mcap"
+    write_recording(rec)
+    shot = tmp_path / "viewer.png"
+    cmd = [sys.executable, "-m", "pipelines.cli", "view", str(rec), "--web", "--port", str(free_port()),
+           "--grpc-port", str(free_port()), "--bind", "127.0.0.1", "--screenshot", str(shot), "--wait", "60"]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=150,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert shot.exists(), r.stderr[-3000:]
+    png = shot.read_bytes()
+    if os.environ.get("GB_VIEWER_SHOT"):
+        Path(os.environ["GB_VIEWER_SHOT"]).write_bytes(png)
+    stats = colour_stats(png)
+    print("screenshot", stats, r.stderr.strip().splitlines()[-1])
+    assert stats["distinct"] > 300, stats          # the viewer drew its UI and a scene, not a blank page
+    assert stats["dominant"] < 0.9, stats           # no single colour covers the page (blank / loading screen)
+    assert stats["std"] > 25, stats
+    assert stats["target_px"] > 50, stats          # the highlighted target box is on screen (yellow)
+    assert stats["hand_px"] > 20, stats            # and the right hand's skeleton (pink)
+    assert ", 0 to other hosts" in r.stderr, r.stderr[-2000:]  # offline: nothing fetched from the internet
