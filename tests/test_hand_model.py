@@ -1,0 +1,99 @@
+"""The kinematic hand, the operator node and hand_source's robustness."""
+import numpy as np
+import pytest
+
+from schemas.hand import HandFrame
+from services.hand_source import hand_model as hm
+from services.hand_source.node import HandSource, HandSourceConfig
+from services.hand_source.script import ScriptError, parse
+
+
+def _ext(gesture, n=200, seed=0):
+    rng = np.random.default_rng(seed)
+    users = hm.sample_users(rng, n)
+    return hm.finger_extension(hm.forward_local(users, hm.sample_shape(rng, gesture, n, users=users)))
+
+
+def test_point_extends_index_only():
+    e = _ext("point")
+    assert (e[:, 1] > 0.93).all() and (e[:, 2:] < 0.85).all()
+
+
+def test_shapes_match_their_definition():
+    assert (_ext("five") > 0.93).all()
+    assert (_ext("grab")[:, 1:] < 0.85).all()
+    e = _ext("four")
+    assert (e[:, 1:] > 0.93).all()
+
+
+def test_pinch_reaches_requested_width():
+    rng = np.random.default_rng(1)
+    users = hm.sample_users(rng, 100)
+    for w in (0.01, 0.05):
+        P = hm.sample_shape(rng, "pinch", 100, users=users, width=w)
+        assert np.median(hm.pinch_error(users, P, w)) < 0.002
+
+
+def test_left_hand_is_mirror_image():
+    rng = np.random.default_rng(2)
+    users = hm.sample_users(rng, 1)
+    P = hm.sample_shape(rng, "three", 1)
+    d, n, palm = np.array([[0, 0, -1.0]]), np.array([[0, -1.0, 0]]), np.array([[0, 0.2, 0]])
+    r = hm.pose_hands(users, P, palm, d, n, np.array([1.0])).J
+    l = hm.pose_hands(users, P, palm, d, n, np.array([-1.0])).J
+    assert np.allclose(r[..., 0], -l[..., 0]) and np.allclose(r[..., 1:], l[..., 1:])
+    assert r[0, 0, 4, 0] < 0  # right hand palm down, fingers away: thumb on the left
+
+
+def test_script_grammar():
+    s = parse("point mug; grab | swipe left; pinch 0.05 hold=1; roll 90; wait 1; leave")
+    assert [len(x) for x in s] == [3, 5]
+    assert s[1][1].arg == 0.05 and s[1][1].opts["hold"] == 1
+    y = parse("- [point mug, grab]\n- [{step: swipe, direction: up}]\n")
+    assert y[1][0].arg == "swipe_up"
+    with pytest.raises(ScriptError):
+        parse("jump")
+
+
+def _run(node, until, dt=0.01):
+    out, t = [], 0.0
+    while t < until:
+        out += [m for _, m in node.tick(t)]
+        t += dt
+    return out
+
+
+def test_operator_rate_and_episodes():
+    node = HandSource(HandSourceConfig(script="five | grab", rate_hz=120, drop_rate=0.0, gap_s=0.8))
+    frames = _run(node, 8.0)
+    st = np.array([f.stamp for f in frames])
+    assert abs(1 / np.median(np.diff(st)) - 120) < 1
+    assert np.all(np.diff([f.seq for f in frames]) == 1)
+    has = np.array([len(f.hands) > 0 for f in frames])
+    changes = np.flatnonzero(np.diff(has.astype(int)))
+    assert len(changes) >= 3          # enter, leave, enter (, leave)
+    assert all(isinstance(f, HandFrame) for f in frames)
+
+
+def test_operator_points_at_target_with_small_error():
+    from runtime.geometry import quat_to_matrix
+    cfg = HandSourceConfig(script="point 0.55,0.2,0.0 hold=1.5", point_bias_deg=2.0, point_jitter_deg=0.5,
+                           noise_mm=0.0, drop_rate=0.0)
+    node = HandSource(cfg)
+    frames = [f for f in _run(node, 3.0) if f.hands]
+    R, t = quat_to_matrix(cfg.sensor_orientation), np.array(cfg.sensor_position)
+    h = frames[-10].hands[0].fingers[1].bones
+    knuckle, tip = R @ np.array(h[1].prev_joint) + t, R @ np.array(h[3].next_joint) + t
+    ray = (tip - knuckle) / np.linalg.norm(tip - knuckle)
+    want = np.array([0.55, 0.2, 0.0]) - tip
+    ang = np.degrees(np.arccos(ray @ want / np.linalg.norm(want)))
+    assert ang < 8.0
+
+
+def test_hand_source_handles_bad_inputs():
+    from runtime.node import Dispatcher
+    node = HandSource(HandSourceConfig())
+    d = Dispatcher(node)
+    assert d.deliver("scene/objects", b"\x00garbage") == []
+    assert d.deliver("deixis", b"") == []
+    assert d.errors == {} and sum(d.rejected.values()) == 2
