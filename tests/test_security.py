@@ -1,0 +1,228 @@
+"""Security (issue 7, part 4): loopback-only defaults, the router's authentication and ACL.
+
+A real router (``python -m services.router`` with the shipped data/secure config) on the test's own
+loopback port; clients authenticated with the shipped demo credentials. Figures are printed as
+``FIGURE name=value`` lines (run with ``-s`` to see them; docs/reliability.md quotes them).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+zenoh = pytest.importorskip("zenoh")
+
+from runtime.bus import Bus  # noqa: E402
+from runtime.config import BusConfig, load_bus_config, zenoh_config  # noqa: E402
+from schemas.keys import TOPICS  # noqa: E402
+from services.router.node import AclPolicy, RouterConfig, acl_config, load_policy  # noqa: E402
+
+pytestmark = pytest.mark.reliability
+
+ROOT = Path(__file__).resolve().parent.parent
+SECURE = ROOT / "data" / "secure"
+
+
+def users() -> dict[str, str]:
+    return dict(line.strip().split(":", 1) for line in (SECURE / "users.txt").read_text().splitlines() if line.strip())
+
+
+def figure(name: str, value) -> None:
+    print(f"FIGURE {name}={value}")
+
+
+def client_config(user: str | None, port: int, namespace: str, password: str | None = None) -> BusConfig:
+    """The shipped bus config of ``user`` pointed at the test's router (or no credentials)."""
+    if user is None:
+        return load_bus_config(mode="client", namespace=namespace, connect=[f"tcp/127.0.0.1:{port}"])
+    over = {"password": password} if password is not None else {}
+    return load_bus_config(str(SECURE / "bus" / f"{user}.yaml"), namespace=namespace,
+                           connect=[f"tcp/127.0.0.1:{port}"], **over)
+
+
+def wait_for(pred, timeout: float, step: float = 0.02) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(step)
+    return pred()
+
+
+@pytest.fixture
+def router(bus_config, tmp_path):
+    """The shipped secure router on the test's port and namespace; the dictionary also holds an
+    ``intruder`` that authenticates but is not in the policy."""
+    users_file = tmp_path / "users.txt"
+    users_file.write_text((SECURE / "users.txt").read_text() + "intruder:intruder-pw\n")
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "services.router", "--config", str(SECURE / "router.yaml"),
+         "--set", f"users_file={users_file}", "--bus", str(SECURE / "bus" / "router.yaml")],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        # the router is up when the runner's own (read-only) user can see its health token
+        with Bus(client_config("runner", bus_config.port, bus_config.namespace)) as probe:
+            assert wait_for(lambda: "router" in probe.alive(timeout=0.3), 10.0), "router never healthy"
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+# ----------------------------------------------------------------------------- static checks
+
+
+def test_default_bus_and_router_bind_loopback_only():
+    import json
+
+    for cfg in (BusConfig(), BusConfig(mode="router"), BusConfig(mode="client", connect=["tcp/127.0.0.1:7447"])):
+        listen = json.loads(zenoh_config(cfg).get_json("listen/endpoints"))
+        assert all(e.startswith("tcp/127.0.0.1:") for e in listen), (cfg.mode, listen)
+        assert json.loads(zenoh_config(cfg).get_json("scouting/multicast/enabled")) is False
+    from services.router.node import router_zenoh_config
+
+    zc = router_zenoh_config(load_cfg_router(), BusConfig(port=7999))
+    assert json.loads(zc.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7999"]
+
+
+def load_cfg_router() -> RouterConfig:
+    from runtime.config import load_struct, read_yaml
+
+    cfg = load_struct(RouterConfig, read_yaml(SECURE / "router.yaml"), "router")
+    return RouterConfig(name=cfg.name, listen=cfg.listen, users_file=str(SECURE / "users.txt"),
+                        policy_file=str(SECURE / "policy.yaml"))
+
+
+def test_shipped_policy_grants_each_topic_to_one_publisher_only():
+    policy = load_policy(load_cfg_router())
+    owners: dict[str, list[str]] = {}
+    for who, grant in policy.principals.items():
+        for topic in grant.publish:
+            owners.setdefault(topic, []).append(who)
+    assert owners["robot/cmd"] == ["bt_executor"]
+    assert owners["hand/frame"] == ["hand_source"]
+    assert all(len(v) == 1 for v in owners.values()), owners
+    assert set(owners) == set(TOPICS)
+    acl = acl_config(policy, "gb")
+    assert acl["default_permission"] == "deny"
+    puts = [r for r in acl["rules"] if "put" in r["messages"] and r["flows"] == ["ingress"]]
+    assert any(r["key_exprs"] == ["gb/robot/cmd", "gb/bt/status"] for r in puts)
+    # every principal has credentials and a client bus config with those credentials
+    known = users()
+    for who in policy.principals:
+        assert who in known, who
+        cfg = load_bus_config(str(SECURE / "bus" / f"{who}.yaml"))
+        assert (cfg.user, cfg.password) == (who, known[who])
+        assert cfg.mode == ("peer" if who == "runner" else "client")
+        assert cfg.listen == [] and all(e.startswith("tcp/127.0.0.1:") for e in cfg.connect)
+
+
+def test_policy_refuses_unknown_topics_and_auth_less_acl():
+    from runtime.config import ConfigError, load_struct
+    from services.router.node import router_zenoh_config
+
+    with pytest.raises(ConfigError, match="unknown topic"):
+        load_struct(AclPolicy, {"principals": {"x": {"publish": ["robot/cmdd"]}}}, "policy")
+    with pytest.raises(ConfigError, match="needs authentication"):
+        router_zenoh_config(RouterConfig(policy_file=str(SECURE / "policy.yaml")), BusConfig())
+
+
+# ----------------------------------------------------------------------------- live router
+
+
+def test_rogue_publishers_never_reach_the_robot(router, bus_config):
+    """Only bt_executor's robot/cmd and only hand_source's hand/frame get through."""
+    port, ns, n = bus_config.port, bus_config.namespace, 20
+    got: dict[str, list[bytes]] = {"robot/cmd": [], "hand/frame": []}
+    lock = threading.Lock()
+
+    def keep(topic):
+        def on(_key, payload):
+            with lock:
+                got[topic].append(payload)
+        return on
+
+    with Bus(client_config("sim_robot", port, ns)) as robot, \
+            Bus(client_config("static_classifier", port, ns)) as classifier, \
+            Bus(client_config("bt_executor", port, ns)) as executor, \
+            Bus(client_config("hand_source", port, ns)) as hand, \
+            Bus(client_config("viewer", port, ns)) as viewer, \
+            Bus(load_bus_config(mode="client", namespace=ns, connect=[f"tcp/127.0.0.1:{port}"],
+                                user="intruder", password="intruder-pw")) as intruder:
+        robot.subscribe_topic("robot/cmd", keep("robot/cmd"))
+        classifier.subscribe_topic("hand/frame", keep("hand/frame"))
+        assert executor.wait_matched(["robot/cmd"], 5.0)
+        assert hand.wait_matched(["hand/frame"], 5.0)
+        rogues = [(viewer, "viewer"), (intruder, "intruder"), (hand, "hand_source")]
+        for i in range(n):
+            executor.put("robot/cmd", b"legit-cmd-%d" % i)
+            hand.put("hand/frame", b"legit-frame-%d" % i)
+            for bus, who in rogues:
+                bus.put("robot/cmd", f"rogue-cmd-{who}-{i}".encode())  # the legit code path
+            for bus, who in ((viewer, "viewer"), (intruder, "intruder"), (executor, "bt_executor")):
+                bus.put("hand/frame", f"rogue-frame-{who}-{i}".encode())
+        # legit traffic is in order behind the rogue puts: once the last legit one is here, any
+        # rogue message would have been too
+        assert wait_for(lambda: len(got["robot/cmd"]) >= n and len(got["hand/frame"]) >= n, 5.0)
+        time.sleep(0.3)
+    with lock:
+        cmds, frames = list(got["robot/cmd"]), list(got["hand/frame"])
+    rogue_cmds = [c for c in cmds if c.startswith(b"rogue")]
+    rogue_frames = [f for f in frames if f.startswith(b"rogue")]
+    figure("legit_commands_delivered", f"{len(cmds) - len(rogue_cmds)}/{n}")
+    figure("rogue_commands_sent", n * len(rogues))
+    figure("rogue_commands_delivered", len(rogue_cmds))
+    figure("rogue_hand_frames_sent", n * 3)
+    figure("rogue_hand_frames_delivered", len(rogue_frames))
+    assert rogue_cmds == [] and rogue_frames == []
+    assert cmds == [b"legit-cmd-%d" % i for i in range(n)]
+    assert frames == [b"legit-frame-%d" % i for i in range(n)]
+
+
+def test_clients_without_valid_credentials_cannot_connect(router, bus_config):
+    port, ns = bus_config.port, bus_config.namespace
+    attempts = {
+        "no credentials": client_config(None, port, ns),
+        "wrong password": client_config("bt_executor", port, ns, password="guess"),
+        "unknown user": load_bus_config(mode="client", namespace=ns, connect=[f"tcp/127.0.0.1:{port}"],
+                                        user="mallory", password="x"),
+    }
+    refused = 0
+    for what, cfg in attempts.items():
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(zenoh_config(cfg)).close()
+            pytest.fail(f"{what}: the session opened")
+        refused += 1
+    # a peer does not fail to open (it retries in the background), but it never gets a link
+    peer = load_bus_config(mode="peer", namespace=ns, connect=[f"tcp/127.0.0.1:{port}"], listen=[])
+    got = []
+    with Bus(peer) as p, Bus(client_config("bt_executor", port, ns)) as executor:
+        p.subscribe(f"{ns}/**", lambda k, payload: got.append(k))
+        time.sleep(1.2)
+        assert list(p.session.info.routers_zid()) == [] and list(p.session.info.peers_zid()) == []
+        for i in range(5):
+            executor.session.put(executor.key("robot/cmd"), b"x")
+        time.sleep(0.3)
+    assert got == []
+    figure("unauthenticated_connects_refused", f"{refused}/{len(attempts)}")
+    figure("unauthenticated_peer_links", 0)
+
+
+def test_router_stops_on_sigterm(router):
+    router.send_signal(signal.SIGTERM)
+    assert router.wait(5) == 0
+    out = router.stdout.read()
+    assert "router up" in out and "router down" in out, out
