@@ -1,5 +1,5 @@
 """The task scenarios, driven only through the robot command protocol (RobotCommand in, status out)
-and verified by object poses read from the physics state. Two seeds each in the default suite (each
+and verified by object poses read from the physics state. Three seeds each in the default suite (each
 seed jitters the placements), more in the slow tier."""
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 from services.sim_robot.harness import Client
 from services.sim_robot.node import SimRobotConfig, SimRobotNode
 
-SEEDS = [0, 1]
-SLOW_SEEDS = [pytest.param(s, marks=pytest.mark.slow) for s in (2, 3, 4)]
+SEEDS = [0, 1, 2]
+SLOW_SEEDS = [pytest.param(s, marks=pytest.mark.slow) for s in (3, 4, 5, 6)]
 ALL = SEEDS + SLOW_SEEDS
 
 

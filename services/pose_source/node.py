@@ -26,6 +26,7 @@ from typing import Optional
 import msgspec
 import numpy as np
 
+from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from schemas.base import Pose
 from schemas.scene import ObjectState, SceneObject, SceneObjects, SimState
@@ -59,15 +60,6 @@ class PoseSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
             raise ValueError("jitter and rate must be >= 0")
 
 
-def _mat(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def _yaw_quat(q, dyaw: float) -> tuple:
     """Rotate quaternion (x, y, z, w) by dyaw about world z."""
     cz, sz = math.cos(dyaw / 2), math.sin(dyaw / 2)
@@ -82,7 +74,7 @@ class _Geo:
     def __init__(self, o: SceneObject) -> None:
         self.o = o
         self.p = np.array(o.pose.position, float)
-        self.R = _mat(o.pose.orientation)
+        self.R = quat_to_matrix(o.pose.orientation)
         half = np.asarray(o.size, float) / 2
         self.half = np.abs(self.R) @ half  # world AABB half extents
         self.bottom, self.top = self.p[2] - self.half[2], self.p[2] + self.half[2]
