@@ -179,6 +179,7 @@ def test_gestures_feedback_intent_and_robot():
     draws = v.draw("gesture/static", StaticGesture(stamp=0.0, frame_seq=1, hands=[
         HandGesture(side="left", label="point", confidence=0.7, probabilities=probs)]))
     scal = {d.path: d.data["scalars"] for d in draws if d.kind == "Scalars"}
+    assert {d.path for d in draws if d.kind == "SeriesLines" and d.static} == set(scal)
     assert scal == {"gestures/static/left/point": 0.7, "gestures/static/left/grab": 0.1,
                     "gestures/static/left/none": 0.2}
     assert not v.draw("gesture/dynamic", DynamicGesture(stamp=0.1, side="left", label="none", confidence=0.9,
@@ -300,3 +301,56 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     assert stats["target_px"] > 50, stats          # the highlighted target box is on screen (yellow)
     assert stats["hand_px"] > 20, stats            # and the right hand's skeleton (pink)
     assert ", 0 to other hosts" in r.stderr, r.stderr[-2000:]  # offline: nothing fetched from the internet
+
+
+def test_live_viewer_service_draws_the_bus_and_serves_the_offline_page(tmp_path, bus_config):
+    pytest.importorskip("rerun")
+    import signal
+    import time
+    import urllib.request
+
+    from runtime.bus import Bus
+    from runtime.codec import encode
+    from services.viewer.web import free_port
+
+    web, grpc, rrd = free_port(), free_port(), tmp_path / "live.rrd"
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port), PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "service", "viewer", "--set", f"web_port={web}",
+                             "--set", f"grpc_port={grpc}", "--set", "bind=127.0.0.1", "--set", f"save={rrd}"],
+                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        with Bus(bus_config) as bus:
+            deadline = time.monotonic() + 30
+            while "viewer" not in bus.alive(timeout=0.5) and time.monotonic() < deadline:
+                assert proc.poll() is None, proc.stderr.read()[-3000:]
+                time.sleep(0.05)
+            topics = sorted({t for t, _ in session(0.5)})
+            assert bus.wait_matched(topics, 10), "viewer never subscribed"
+            sent = 0
+            for topic, msg in session(0.5):
+                bus.put(topic, encode(msg))
+                sent += 1
+            deadline = time.monotonic() + 10
+            stats = {}
+            while time.monotonic() < deadline:
+                stats = bus.query_stats("viewer") or {}
+                if sum(stats.get("received", {}).values()) >= sent:
+                    break
+                time.sleep(0.1)
+        assert sum(stats["received"].values()) == sent and not stats["rejected"] and not stats["errors"], stats
+        # the page: a bare URL redirects to the viewer connected to this host's data server ...
+        with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as r:
+            page, final = r.read().decode(), r.geturl()
+        assert f"url=rerun%2Bhttp://127.0.0.1:{grpc}/proxy" in final
+        # ... served without external links and with the offline guard in front of the viewer
+        assert "fonts.googleapis.com" not in page and "gesturebot viewer is offline" in page
+        assert "re_viewer.js" in page
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, proc.stderr.read()[-3000:]
+    assert rrd.stat().st_size > 5_000

@@ -34,7 +34,8 @@ from runtime.node import Node, on
 from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState, SceneObjects,
                      Sentence, SimState, StaticGesture)
 
-KINDS = ("Boxes3D", "LineStrips3D", "Points3D", "Arrows3D", "Scalars", "TextDocument", "TextLog", "Clear")
+KINDS = ("Boxes3D", "LineStrips3D", "Points3D", "Arrows3D", "Scalars", "SeriesLines", "TextDocument", "TextLog",
+         "Clear")
 
 # colours (RGB)
 OBJECT = (120, 150, 190)
@@ -46,6 +47,9 @@ HAND = {"left": (90, 170, 255), "right": (255, 120, 160)}
 RAY = (255, 80, 80)
 ROBOT = (200, 200, 200)
 AXES = ((230, 60, 60), (60, 200, 60), (60, 110, 240))
+GESTURE = {"grab": (228, 26, 28), "pinch": (55, 126, 184), "point": (77, 175, 74), "two": (152, 78, 163),
+           "three": (255, 127, 0), "four": (166, 86, 40), "five": (247, 129, 191), "thumbsup": (0, 170, 170),
+           "none": (150, 150, 150)}
 
 # Franka Panda modified-DH rows (a_{i-1}, d_i, alpha_{i-1}) for joints 1..7 and the flange, from
 # Franka's published kinematics: enough to draw the arm's centre line from RobotState.q.
@@ -171,6 +175,7 @@ class Viewer(Node):
         self._candidates: dict[str, float] = {}
         self._selected: set[str] = set()
         self._docs: dict[str, str] = {}              # last text per document: log only changes
+        self._series: set[str] = set()
 
     # ------------------------------------------------------------------ Node API
     def handle(self, topic: str, msg) -> list:
@@ -236,7 +241,12 @@ class Viewer(Node):
             if not self._gesture(msg.stamp, hand.side):
                 continue
             for label, p in sorted(hand.probabilities.items()):
-                out.append(Draw(f"gestures/static/{hand.side}/{label}", "Scalars", {"scalars": float(p)}))
+                path = f"gestures/static/{hand.side}/{label}"
+                if path not in self._series:  # one fixed colour per label, the same for both hands
+                    self._series.add(path)
+                    out.append(Draw(path, "SeriesLines", {"colors": [GESTURE.get(label, (90, 90, 90))],
+                                                          "names": [f"{hand.side} {label}"]}, static=True))
+                out.append(Draw(path, "Scalars", {"scalars": float(p)}))
         return out
 
     @on("gesture/dynamic")
