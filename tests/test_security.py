@@ -226,3 +226,61 @@ def test_router_stops_on_sigterm(router):
     assert router.wait(5) == 0
     out = router.stdout.read()
     assert "router up" in out and "router down" in out, out
+
+
+# ----------------------------------------------------------------------------- the secure compose file
+
+
+def test_secure_compose_file_puts_every_service_behind_the_router():
+    from pipelines.compose import load, service_invocation
+
+    compose = load(ROOT / "compose.secure.yaml")
+    assert compose.order[0] == "router"
+    for name, spec in compose.services.items():
+        inv = service_invocation(spec.command)
+        assert inv is not None and inv[0] == name, spec.command
+        opts = inv[1]
+        assert opts[opts.index("--bus") + 1] == f"data/secure/bus/{name}.yaml"
+        assert (SECURE / "bus" / f"{name}.yaml").exists()
+        if name != "router":
+            assert spec.depends_on["router"] == "service_healthy", name
+            assert load_bus_config(str(SECURE / "bus" / f"{name}.yaml")).mode == "client"
+
+
+def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_config, tmp_path):
+    """`gesturebot up -f compose.secure.yaml` with the runner's bus config: the router first, then a
+    client service (bt_executor's credentials) once the router is healthy; both healthy."""
+    port, ns = bus_config.port, bus_config.namespace
+    for who in ("runner", "bt_executor"):
+        text = (SECURE / "bus" / f"{who}.yaml").read_text().replace("127.0.0.1:7447", f"127.0.0.1:{port}")
+        (tmp_path / f"{who}.yaml").write_text(text)
+    router = yaml.safe_load((ROOT / "compose.secure.yaml").read_text())["services"]["router"]
+    service = ("import signal, sys, time; from runtime.bus import Bus; from runtime.config import load_bus_config; "
+               f"b = Bus(load_bus_config({str(tmp_path / 'bt_executor.yaml')!r})); b.declare_health('bt_executor'); "
+               "print('client up', flush=True); "
+               "signal.signal(signal.SIGTERM, lambda *_: (b.close(), sys.exit(0))); time.sleep(60)")
+    compose = {"services": {
+        "router": {**router, "working_dir": str(ROOT)},
+        "bt_executor": {"command": ["python", "-c", service], "healthcheck": {"interval": "200ms"},
+                        "depends_on": {"router": {"condition": "service_healthy"}}, "stop_grace_period": "5s"}}}
+    (tmp_path / "compose.yaml").write_text(yaml.safe_dump(compose))
+    env = dict(os.environ, GB_NAMESPACE=ns, GB_PORT=str(port), GB_BUS_CONFIG=str(tmp_path / "runner.yaml"),
+               PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "up", "-f", str(tmp_path / "compose.yaml"),
+                             "--no-color"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, cwd=ROOT, start_new_session=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    try:
+        assert wait_for(lambda: any("bt_executor healthy" in l for l in lines), 30.0), "".join(lines)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGINT)
+        proc.wait(30)
+        reader.join(5)
+    out = "".join(lines)
+    idx = lambda needle: next(i for i, l in enumerate(lines) if needle in l)  # noqa: E731
+    assert idx("router healthy") < idx("bt_executor started") < idx("bt_executor healthy"), out
+    assert "router stopped (exited with code 0)" in out, out
+    assert proc.returncode == 0, out
