@@ -1,8 +1,10 @@
 # The default dataflow: `gesturebot up` (add `--profile record` to record everything to MCAP).
 # Docker Compose field names; see docs/dataflow.md for what the runner supports.
-# Start order is consumers first, sources last (depends_on ... service_healthy), so a source never
-# publishes before its consumers listen; Ctrl-C stops in the reverse order (sources first, the
-# recorder last), so a recording holds every output of every recorded input.
+# Start order is consumers first, sources next, the simulator (the run's clock) last
+# (depends_on ... service_healthy): no source publishes before its consumers listen, and every
+# sim-clocked source sees the clock from its first tick, so `gesturebot replay --check` can
+# regenerate the run. Ctrl-C stops in the reverse order (the clock first, the recorder last), so
+# a recording holds every output of every recorded input.
 name: gesturebot
 
 x-gesturebot:
@@ -28,7 +30,6 @@ services:
       static_classifier: {condition: service_healthy}
       dtw_classifier: {condition: service_healthy}
       intent_fuser: {condition: service_healthy}
-      sim_robot: {condition: service_healthy}
 
   static_classifier:
     <<: *service
@@ -49,6 +50,7 @@ services:
       MUJOCO_GL: egl
     depends_on:
       <<: *recorded
+      hand_source: {condition: service_healthy}
       pose_source: {condition: service_healthy}
       bt_executor: {condition: service_healthy}
 

@@ -152,6 +152,7 @@ class CheckResult:
     compared: dict[str, int]                    # topic -> messages compared
     difference: Optional[dict] = None           # the first one, or None when identical
     plan: Optional[Plan] = None
+    topics: dict[str, dict] = field(default_factory=dict)  # topic -> recorded, regenerated, identical prefix
 
     @property
     def ok(self) -> bool:
@@ -174,14 +175,16 @@ def check(messages: Sequence, plan: Plan, namespace: str = "gb", truncated: bool
     regenerated: dict[str, list[Emitted]] = defaultdict(list)
     for e in emitted:
         regenerated[e.topic].append(e)
-    compared, first = {}, None
+    compared, first, topics = {}, None, {}
     for topic in sorted(set(recorded) | set(regenerated)):
         rec, gen = recorded[topic], regenerated[topic]
         # a truncated recording (recorder killed) may lack the outputs of its last inputs, or
         # the inputs of its last outputs: only the common prefix is compared
         n = min(len(rec), len(gen)) if truncated else max(len(rec), len(gen))
         compared[topic] = n
-        for i in range(n):
+        same = next((i for i in range(n) if i >= len(rec) or i >= len(gen) or rec[i].payload != gen[i].payload), n)
+        topics[topic] = {"recorded": len(rec), "regenerated": len(gen), "identical_prefix": same}
+        for i in range(same, n):
             a = rec[i] if i < len(rec) else None
             b = gen[i] if i < len(gen) else None
             if a is not None and b is not None and a.payload == b.payload:
@@ -194,4 +197,4 @@ def check(messages: Sequence, plan: Plan, namespace: str = "gb", truncated: bool
                          "node": b.node if b else "",
                          "recorded_count": len(rec), "regenerated_count": len(gen)}
             break
-    return CheckResult(inputs=len(inputs), compared=compared, difference=first, plan=plan)
+    return CheckResult(inputs=len(inputs), compared=compared, difference=first, plan=plan, topics=topics)

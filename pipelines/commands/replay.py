@@ -85,6 +85,9 @@ def check_command(args) -> int:
           f"regenerated {d['regenerated_count']}; produced by {d['node'] or '?'})")
     print(f"  recorded:    {d['recorded']}")
     print(f"  regenerated: {d['regenerated']}")
+    for topic, t in sorted(result.topics.items()):
+        print(f"  {topic:16s} recorded {t['recorded']:6d}  regenerated {t['regenerated']:6d}  "
+              f"identical for the first {t['identical_prefix']}")
     return 1
 
 
