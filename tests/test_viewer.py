@@ -303,9 +303,20 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     assert ", 0 to other hosts" in r.stderr, r.stderr[-2000:]  # offline: nothing fetched from the internet
 
 
+def stop_service(proc: subprocess.Popen, grace: float = 20.0) -> str:
+    """SIGTERM (the service closes its sink and the .rrd), SIGKILL after ``grace``; its stderr."""
+    import signal
+
+    proc.send_signal(signal.SIGTERM)
+    try:
+        return proc.communicate(timeout=grace)[1]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    return "killed after SIGTERM grace: " + proc.communicate()[1]
+
+
 def test_live_viewer_service_draws_the_bus_and_serves_the_offline_page(tmp_path, bus_config):
     pytest.importorskip("rerun")
-    import signal
     import time
     import urllib.request
 
@@ -346,11 +357,6 @@ def test_live_viewer_service_draws_the_bus_and_serves_the_offline_page(tmp_path,
         assert "fonts.googleapis.com" not in page and "gesturebot viewer is offline" in page
         assert "re_viewer.js" in page
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 0, proc.stderr.read()[-3000:]
+        err = stop_service(proc)
+    assert proc.returncode == 0, err[-3000:]
     assert rrd.stat().st_size > 5_000
