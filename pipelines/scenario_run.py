@@ -145,7 +145,7 @@ def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]]
 
 def finished(trace: Trace, hand) -> bool:
     """The operator is done and every intent it caused has ended."""
-    if not getattr(hand, "finished", False):
+    if not getattr(getattr(hand, "operator", None), "done", False):
         return False
     user = [i for i in trace.intents if not i.id.startswith("setup")]
     return all(i.id in trace.status and trace.status[i.id].state in TERMINAL for i in user)

@@ -89,11 +89,18 @@ def test_wrong_kind_is_refused_with_a_reason(fuser):
 
 def test_stop_is_immediate_while_busy(fuser):
     fuser.handle("robot/state", RobotState(q=[0.0] * 7, mode="busy"))
-    out = perform(fuser, [("five", 0.5, None)])
+    out = perform(fuser, [("none", 0.5, None), ("five", 1.0, None)])
     stop = of(out, "intent")
     assert [i.action for i in stop] == ["stop"]
-    # emitted at activation (0.3 s hold), not when the hand leaves
-    assert stop[0].stamp < 0.45
+    # emitted once held 0.6 s, not when the hand leaves (at 1.5 s)
+    assert stop[0].stamp < 1.25
+
+
+def test_entering_with_an_open_hand_is_neutral(fuser):
+    fuser.handle("robot/state", RobotState(q=[0.0] * 7, mode="busy"))
+    out = perform(fuser, [("five", 1.0, None), ("grab", 0.8, None), ("none", 0.2, None),
+                          ("point", 0.8, objects_at("can"))])
+    assert [(i.action, i.objects) for i in of(out, "intent")] == [("pick", ["can"])]
 
 
 def test_timeout_ends_the_episode(fuser):

@@ -13,7 +13,7 @@ from typing import Callable, Optional
 import msgspec
 import numpy as np
 
-from runtime.geometry import quat_about_z, yaw_of
+from runtime.geometry import matrix_to_quat, quat_about_z, yaw_of
 from schemas import Grasp, MoveTo, Operation, Push, Release, RotateWrist, SceneObject, SetGripper, Tilt
 
 from .world import World
@@ -21,8 +21,8 @@ from .world import World
 Step = Callable[[World], Optional[Operation]]
 
 # Gripper pointing horizontally along +y (approaching from -y), fingers closing along world x: the
-# pouring grasp, which leaves the opening free. (x, y, z, w) of the matrix [[0,1,0],[0,0,-1],[-1,0,0]].
-SIDE_GRASP = (-0.5, 0.5, -0.5, 0.5)
+# pouring grasp, which leaves the opening free.
+SIDE_GRASP = matrix_to_quat([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
 ROUND = ("soup_can", "mug", "cup")
 
 
@@ -121,6 +121,8 @@ class Recipes:
 
         def over(world: World):
             e = plan["entry"]
+            if side:  # straight to the side of the object: a horizontal hand can't descend past the table
+                return None
             return move((e[0], e[1], max(e[2], plan["cruise"])), orientation=plan["orient"], speed=cfg.speed)
 
         return [

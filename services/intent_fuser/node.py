@@ -1,15 +1,14 @@
 """intent_fuser: hand frames + gestures + scene + robot state -> deixis, sentence, intent, feedback.
 
 An episode lasts while the primary hand is in view (ended ``leave_s`` after it leaves, or at
-``timeout_s``). Within it, gestures activate after holding ``hold_s``; pointing holds commit the
-object (or table point) the ray selected over their last ``commit_window_s``; stable hand roll and
+``timeout_s``). Within it, gestures activate after holding ``hold_s``; pointing holds select the
+objects (or table point) the ray dwelt on (see pointing.py); stable hand roll and
 pinch aperture become parameters. The action gesture is the non-pointing gesture with the most
 evidence; the grammar maps it to an action given the context. When the episode ends, a complete,
 feasible sentence becomes an intent; otherwise the operator is told what is missing or wrong.
 """
 from __future__ import annotations
 
-from collections import deque
 from typing import Literal, Optional
 
 import msgspec
@@ -25,6 +24,7 @@ from .deixis import object_likelihoods, table_point
 from .grammar import Context, Grammar, actions_for, load_grammar
 from .handgeo import WorldHand
 from .holds import Hold, HoldTracker, StableValue
+from .pointing import PointingSegmenter
 from .sentence import Gathered, Pointing, fill
 
 IMMEDIATE_ACTIONS = ("stop", "teleop")
@@ -43,13 +43,17 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     sigma_deg: float = 7.0
     max_angle_deg: float = 20.0
     min_likelihood: float = 0.35
-    commit_window_s: float = 0.3
+    smooth_s: float = 0.2
+    dwell_s: float = 0.4
     deixis_rate_hz: float = 30.0
     roll_min_deg: float = 25.0
     roll_tolerance_deg: float = 12.0
     aperture_range: tuple[float, float] = (0.012, 0.15)
     aperture_tolerance: float = 0.012
     swipe_evidence_s: float = 0.6
+    neutral_gesture: str = "five"  # the relaxed open hand: an action only when nothing else was shown
+    entry_grace_s: float = 0.5  # what the hand does while entering does not trigger stop or teleop
+    immediate_hold_s: float = 0.6  # stop and teleop fire after this much deliberate hold
     swipe_min_confidence: float = 0.5
     table_z: float = 0.0
 
@@ -71,8 +75,7 @@ class Episode:
         self.action_holds: list[Hold] = []
         self.swipes: list[DynamicGesture] = []
         self.gathered = Gathered()
-        self.pointing: Optional[Hold] = None
-        self.aim: deque = deque()  # (stamp, candidates, table point) during the pointing hold
+        self.pointing = PointingSegmenter(cfg.smooth_s, cfg.dwell_s, cfg.min_likelihood)
         self.roll = StableValue(cfg.hold_s, np.radians(cfg.roll_tolerance_deg))
         self.aperture = StableValue(cfg.hold_s, cfg.aperture_tolerance)
         self.done = False  # an immediate intent was already sent
@@ -96,6 +99,7 @@ class IntentFuser(Node):
         self.last_static: Optional[StaticGesture] = None
         self.last_deixis_stamp = -1e9
         self.last_sentence: Optional[bytes] = None
+        self.last_feedback: Optional[tuple] = None
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
         self.sensor_pose = Pose()
 
@@ -128,15 +132,14 @@ class IntentFuser(Node):
         activated, ended = ep.holds.update(msg.stamp, hand.probabilities)
         out: list[Output] = []
         for hold in activated:
-            if hold.label == "point":
-                ep.pointing = hold
-                ep.aim.clear()
-            else:
+            if hold.label != "point":
                 ep.action_holds.append(hold)
-                out += self._on_action_activated(msg.stamp, hold)
+        out += self._immediate(msg.stamp)
         for hold in ended:
             if hold.label == "point":
-                out += self._commit_pointing(msg.stamp)
+                self._add_pointing(ep.pointing.finish())
+        if "point" not in ep.holds.current and ep.pointing.active and not any(h.label == "point" for h in ended):
+            ep.pointing.reset()  # a pointing shape too brief to count
         if activated or ended:
             out += self._sentence_outputs(msg.stamp)
         return out
@@ -170,6 +173,7 @@ class IntentFuser(Node):
         self.episodes += 1
         self.episode = Episode(self.episodes, stamp, self.cfg)
         self.last_sentence = None
+        self.last_feedback = None
         return self.episode
 
     def _end_episode(self, stamp: float, timed_out: bool) -> list[Output]:
@@ -177,7 +181,7 @@ class IntentFuser(Node):
         self.wait_for_leave = timed_out
         for hold in ep.holds.end_all():
             if hold.label == "point":
-                self._commit_pointing(stamp)
+                self._add_pointing(ep.pointing.finish())
         out: list[Output] = []
         if not ep.done:
             out += self._conclude(stamp, timed_out)
@@ -187,17 +191,13 @@ class IntentFuser(Node):
     # ---- deixis and metrics ----------------------------------------------------------------
     def _track_pointing(self, msg: HandFrame, world: WorldHand) -> list[Output]:
         ep = self.episode
-        pointing_now = "point" in ep.holds.current
-        if not pointing_now:
+        if "point" not in ep.holds.current:
             return []
         origin, direction = world.ray(self.cfg.ray)
         objects = self.scene.objects if self.scene else []
         cands = object_likelihoods(origin, direction, objects, self.cfg.sigma_deg, self.cfg.max_angle_deg)
         point = table_point(origin, direction, self.cfg.table_z)
-        if ep.pointing is not None:
-            ep.aim.append((msg.stamp, cands, point))
-            while ep.aim and msg.stamp - ep.aim[0][0] > self.cfg.commit_window_s:
-                ep.aim.popleft()
+        self._add_pointing(ep.pointing.update(msg.stamp, cands, point))
         if msg.stamp - self.last_deixis_stamp < 1.0 / self.cfg.deixis_rate_hz:
             return []
         self.last_deixis_stamp = msg.stamp
@@ -207,25 +207,9 @@ class IntentFuser(Node):
                                   candidates=cands[:5], target_object=best.object_id if best else None,
                                   table_point=point))]
 
-    def _commit_pointing(self, stamp: float) -> list[Output]:
-        """A pointing hold ended: add what it selected, averaged over its last moments."""
-        ep = self.episode
-        if ep is None or ep.pointing is None:
-            return []
-        ep.pointing = None
-        if not ep.aim:
-            return []
-        scores: dict[str, float] = {}
-        for _, cands, _ in ep.aim:
-            for c in cands:
-                scores[c.object_id] = scores.get(c.object_id, 0.0) + c.likelihood / len(ep.aim)
-        best = max(scores.items(), key=lambda kv: kv[1], default=None)
-        points = [p for *_, p in ep.aim if p is not None]
-        ep.gathered.pointings.append(Pointing(
-            object=best[0] if best is not None and best[1] >= self.cfg.min_likelihood else None,
-            point=tuple(float(v) for v in np.mean(points, axis=0)) if points else None))
-        ep.aim.clear()
-        return []
+    def _add_pointing(self, pointing: Optional[Pointing]) -> None:
+        if pointing is not None and self.episode is not None:
+            self.episode.gathered.pointings.append(pointing)
 
     def _track_metrics(self, stamp: float, world: WorldHand, msg: HandFrame) -> None:
         ep = self.episode
@@ -251,20 +235,20 @@ class IntentFuser(Node):
 
     # ---- the sentence ---------------------------------------------------------------------
     def _action_gesture(self) -> tuple[Optional[str], float]:
-        """The gesture with the most evidence: static holds (not overlapping a swipe) or swipes."""
+        """The gesture with the most evidence: static holds (not overlapping a swipe) or swipes;
+        the neutral open hand only when nothing else was shown."""
         ep = self.episode
         windows = [(s.window_start, s.stamp) for s in ep.swipes]
-        best: tuple[Optional[str], float] = (None, 0.0)
+        scored: dict[str, float] = {}
         for hold in ep.action_holds:
-            if any(hold.start < end and hold.last > start for start, end in windows):
-                continue
-            if hold.label in self.grammar.gestures and hold.evidence > best[1]:
-                best = (hold.label, hold.evidence)
+            if hold.label in self.grammar.gestures and not any(hold.start < end and hold.last > start
+                                                                for start, end in windows):
+                scored[hold.label] = max(scored.get(hold.label, 0.0), hold.evidence)
         for swipe in ep.swipes:
-            evidence = swipe.confidence * self.cfg.swipe_evidence_s
-            if evidence > best[1]:
-                best = (swipe.label, evidence)
-        return best
+            scored[swipe.label] = max(scored.get(swipe.label, 0.0), swipe.confidence * self.cfg.swipe_evidence_s)
+        if len(scored) > 1:
+            scored.pop(self.cfg.neutral_gesture, None)
+        return max(scored.items(), key=lambda kv: kv[1], default=(None, 0.0))
 
     def _context(self) -> Context:
         kinds = self._kinds()
@@ -303,14 +287,17 @@ class IntentFuser(Node):
                                 gesture=gesture, slots=filled.slots, missing=filled.missing,
                                 complexity=filled.complexity)
             text = self._describe(actions[0], filled)
-        wire = msgspec.msgpack.encode(sentence)
+        wire = msgspec.msgpack.encode(msgspec.structs.replace(sentence, stamp=0.0))
         if wire == self.last_sentence:
             return []
         self.last_sentence = wire
+        out: list[Output] = [("sentence", sentence)]
         selected = ep.gathered.objects[-1] if ep.gathered.objects else None
-        return [("sentence", sentence),
-                ("feedback", Feedback(stamp=stamp, text=text, episode_id=ep.number, selected_object=selected,
-                                      missing=sentence.missing))]
+        if (text, selected) != self.last_feedback:
+            self.last_feedback = (text, selected)
+            out.append(("feedback", Feedback(stamp=stamp, text=text, episode_id=ep.number, selected_object=selected,
+                                             missing=sentence.missing)))
+        return out
 
     @staticmethod
     def _describe(action: str, filled) -> str:
@@ -319,12 +306,19 @@ class IntentFuser(Node):
             return f"{' '.join(parts)}: point at the {filled.missing[0]}"
         return f"{' '.join(parts)}: ready"
 
-    def _on_action_activated(self, stamp: float, hold: Hold) -> list[Output]:
-        """Stop and teleop act at once, without waiting for the hand to leave."""
-        actions = actions_for(self.grammar, hold.label, self._context())
-        if actions and actions[0] in IMMEDIATE_ACTIONS:
-            self.episode.done = True
-            return self._emit(stamp, hold.label, actions, None, hold.mean_probability)
+    def _immediate(self, stamp: float) -> list[Output]:
+        """Stop and teleop act at once, without waiting for the hand to leave, once held
+        deliberately (counted from the end of the hand's entry)."""
+        ep = self.episode
+        if ep.done:
+            return []
+        for hold in ep.holds.current.values():
+            if not hold.active or stamp - max(hold.start, ep.start + self.cfg.entry_grace_s) < self.cfg.immediate_hold_s:
+                continue
+            actions = actions_for(self.grammar, hold.label, self._context())
+            if actions and actions[0] in IMMEDIATE_ACTIONS:
+                ep.done = True
+                return self._emit(stamp, hold.label, actions, None, hold.mean_probability)
         return []
 
     def _conclude(self, stamp: float, timed_out: bool) -> list[Output]:

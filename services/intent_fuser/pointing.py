@@ -1,0 +1,94 @@
+"""Splitting a pointing hold into the objects it picked out.
+
+People keep the pointing shape while they move from one object to the next ("point at the can,
+then the bowl"), so one pointing hold can select several things. The ray's choice is smoothed over
+``smooth_s``; a target counts once the smoothed choice has dwelt on it for ``dwell_s``, and is
+committed when the aim moves on to something else or the hold ends. A brief pass over other
+objects on the way (shorter than the dwell) selects nothing; returning to the same target does
+not select it twice. Aim corrections shorter than the dwell are therefore free.
+"""
+from __future__ import annotations
+
+from collections import deque
+from typing import Optional
+
+import numpy as np
+
+from schemas import DeixisCandidate
+
+from .sentence import Pointing
+
+
+class Segment:
+    def __init__(self, target: Optional[str], stamp: float) -> None:
+        self.target = target
+        self.start = stamp
+        self.last = stamp
+        self.points: list[tuple] = []
+
+    @property
+    def dwell(self) -> float:
+        return self.last - self.start
+
+
+class PointingSegmenter:
+    def __init__(self, smooth_s: float, dwell_s: float, min_likelihood: float, final_dwell_s: float = 0.12) -> None:
+        self.smooth_s = smooth_s
+        self.dwell_s = dwell_s
+        self.min_likelihood = min_likelihood
+        self.final_dwell_s = final_dwell_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.trail: deque = deque()
+        self.segment: Optional[Segment] = None
+        self.last_committed: object = ()  # nothing yet (None would mean "the table")
+        self.commits = 0
+
+    @property
+    def active(self) -> bool:
+        return self.segment is not None
+
+    def choice(self) -> Optional[str]:
+        """The smoothed best object over the trailing window, or None (the table)."""
+        scores: dict[str, float] = {}
+        for _, cands in self.trail:
+            for c in cands:
+                scores[c.object_id] = scores.get(c.object_id, 0.0) + c.likelihood / len(self.trail)
+        best = max(scores.items(), key=lambda kv: kv[1], default=None)
+        return best[0] if best is not None and best[1] >= self.min_likelihood else None
+
+    def update(self, stamp: float, cands: list[DeixisCandidate], point: Optional[tuple]) -> Optional[Pointing]:
+        self.trail.append((stamp, cands))
+        while stamp - self.trail[0][0] > self.smooth_s:
+            self.trail.popleft()
+        target = self.choice()
+        committed = None
+        seg = self.segment
+        if seg is not None and target != seg.target:
+            if seg.dwell >= self.dwell_s:
+                committed = self._commit(seg)
+            seg = None
+        if seg is None:
+            seg = self.segment = Segment(target, stamp)
+        seg.last = stamp
+        if point is not None:
+            seg.points.append(point)
+        return committed
+
+    def finish(self) -> Optional[Pointing]:
+        """The hold ended: the last target counts if it dwelt (briefly, if it is the only one)."""
+        seg, self.segment = self.segment, None
+        self.trail.clear()
+        if seg is None:
+            return None
+        need = self.final_dwell_s if self.commits == 0 else self.dwell_s
+        return self._commit(seg) if seg.dwell >= need else None
+
+    def _commit(self, seg: Segment) -> Optional[Pointing]:
+        if seg.target == self.last_committed:
+            return None
+        self.last_committed = seg.target
+        self.commits += 1
+        point = tuple(float(v) for v in np.mean(seg.points, axis=0)) if seg.points else None
+        return Pointing(object=seg.target, point=point)
