@@ -284,3 +284,77 @@ def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_con
     assert idx("router healthy") < idx("bt_executor started") < idx("bt_executor healthy"), out
     assert "router stopped (exited with code 0)" in out, out
     assert proc.returncode == 0, out
+
+
+# ----------------------------------------------------------------------------- mutual TLS
+
+
+def make_pki(d: Path, names: list[str]) -> None:
+    """A throwaway CA (ca.pem) with one certificate per name (CN=name), and a forged one
+    (forged.pem, CN=bt_executor) from another CA."""
+    def run(*argv):
+        subprocess.run(["openssl", *argv], check=True, capture_output=True, cwd=d, timeout=30)
+
+    def cert(cn: str, out: str, ca: str) -> None:
+        run("req", "-newkey", "rsa:2048", "-nodes", "-keyout", f"{out}.key", "-out", f"{out}.csr", "-subj", f"/CN={cn}")
+        (d / f"{out}.ext").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
+        run("x509", "-req", "-in", f"{out}.csr", "-CA", f"{ca}.pem", "-CAkey", f"{ca}.key", "-CAcreateserial",
+            "-out", f"{out}.pem", "-days", "1", "-extfile", f"{out}.ext")
+
+    for ca in ("ca", "evil"):
+        run("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", f"{ca}.key", "-out", f"{ca}.pem",
+            "-days", "1", "-subj", f"/CN=gesturebot-test-{ca}")
+    for n in names:
+        cert(n, n, "ca")
+    cert("bt_executor", "forged", "evil")
+
+
+def test_mutual_tls_identities_and_acl(bus_config, tmp_path):
+    """Mutual TLS instead of passwords: the ACL subject is the client certificate's common name."""
+    import shutil
+
+    from runtime.config import TlsConfig
+    from services.router.node import Grant, Router
+
+    if shutil.which("openssl") is None:
+        pytest.skip("needs the openssl command to make a test CA")
+    make_pki(tmp_path, ["router", "bt_executor", "sim_robot", "viewer"])
+    port, ns = bus_config.port, bus_config.namespace
+
+    def tls(who: str | None) -> TlsConfig:
+        if who is None:
+            return TlsConfig(root_ca_certificate=str(tmp_path / "ca.pem"))
+        return TlsConfig(root_ca_certificate=str(tmp_path / "ca.pem"), certificate=str(tmp_path / f"{who}.pem"),
+                         private_key=str(tmp_path / f"{who}.key"), mutual=True)
+
+    def client(who):
+        return BusConfig(namespace=ns, mode="client", connect=[f"tls/localhost:{port}"], tls=tls(who))
+
+    policy = AclPolicy(identity="cert_common_name", principals={
+        "bt_executor": Grant(publish=["robot/cmd"]), "sim_robot": Grant(), "viewer": Grant()})
+    stop, ready = threading.Event(), threading.Event()
+    router_bus = BusConfig(namespace=ns, mode="router", listen=[f"tls/127.0.0.1:{port}"], tls=tls("router"))
+    thread = threading.Thread(target=Router(RouterConfig(policy=policy)).serve, args=(router_bus, stop, ready))
+    thread.start()
+    try:
+        assert ready.wait(10)
+        got = []
+        with Bus(client("sim_robot")) as robot, Bus(client("bt_executor")) as executor, Bus(client("viewer")) as viewer:
+            robot.subscribe_topic("robot/cmd", lambda _t, p: got.append(p))
+            assert executor.wait_matched(["robot/cmd"], 5.0)
+            for i in range(10):
+                viewer.put("robot/cmd", b"rogue")
+                executor.put("robot/cmd", b"legit")
+            assert wait_for(lambda: len(got) >= 10, 5.0)
+            time.sleep(0.3)
+        assert got == [b"legit"] * 10
+        forged = client("bt_executor")
+        forged.tls.certificate, forged.tls.private_key = str(tmp_path / "forged.pem"), str(tmp_path / "forged.key")
+        for cfg in (client(None), forged, BusConfig(namespace=ns, mode="client", connect=[f"tcp/127.0.0.1:{port}"])):
+            with pytest.raises(zenoh.ZError):
+                zenoh.open(zenoh_config(cfg)).close()
+        figure("mtls_rogue_commands_delivered", got.count(b"rogue"))
+        figure("mtls_refused_connects", "3/3 (no client certificate, certificate from another CA, plain TCP)")
+    finally:
+        stop.set()
+        thread.join(10)
