@@ -6,7 +6,7 @@
 #
 # A separate file because a Compose profile can add services but not change the commands (--bus)
 # of the default ones in compose.yaml. The order mirrors compose.yaml: the router first, consumers
-# before sources. The credentials are DEMO credentials (data/secure/README.md, docs/security.md).
+# before sources, the simulator (the clock) last. The credentials are DEMO credentials (data/secure/README.md, docs/security.md).
 name: gesturebot-secure
 
 x-gesturebot:
@@ -70,6 +70,7 @@ services:
       MUJOCO_GL: egl
     depends_on:
       <<: *behind_router
+      hand_source: {condition: service_healthy}
       pose_source: {condition: service_healthy}
       bt_executor: {condition: service_healthy}
 
@@ -78,12 +79,13 @@ services:
     command: gesturebot service hand_source --bus data/secure/bus/hand_source.yaml
     depends_on:
       <<: *behind_router
+      static_classifier: {condition: service_healthy}
+      dtw_classifier: {condition: service_healthy}
       intent_fuser: {condition: service_healthy}
-      sim_robot: {condition: service_healthy}
 
   recorder:
     <<: *service
-    command: gesturebot service recorder --set path=recordings/session.mcap --bus data/secure/bus/recorder.yaml
+    command: gesturebot service recorder --set "path=recordings/session-{time}.mcap" --bus data/secure/bus/recorder.yaml
     depends_on:
       router: {condition: service_healthy}
     profiles: [record]

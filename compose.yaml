@@ -1,5 +1,6 @@
 # The default dataflow: `gesturebot up` (add `--profile record` to record everything to MCAP).
 # Docker Compose field names; see docs/dataflow.md for what the runner supports.
+# Authenticated, access-controlled variant (every service a client of one router): compose.secure.yaml.
 # Start order is consumers first, sources next, the simulator (the run's clock) last
 # (depends_on ... service_healthy): no source publishes before its consumers listen, and every
 # sim-clocked source sees the clock from its first tick, so `gesturebot replay --check` can

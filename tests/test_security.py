@@ -235,7 +235,13 @@ def test_secure_compose_file_puts_every_service_behind_the_router():
     from pipelines.compose import load, service_invocation
 
     compose = load(ROOT / "compose.secure.yaml")
+    default = load(ROOT / "compose.yaml")
     assert compose.order[0] == "router"
+    # the same dataflow as compose.yaml (services and their start dependencies), behind the router
+    assert set(compose.services) == set(default.services) | {"router"}
+    for name, spec in default.services.items():
+        secure = {k: v for k, v in compose.services[name].depends_on.items() if k != "router"}
+        assert secure == spec.depends_on, name
     for name, spec in compose.services.items():
         inv = service_invocation(spec.command)
         assert inv is not None and inv[0] == name, spec.command
