@@ -189,7 +189,9 @@ def check(messages: Sequence, plan: Plan, namespace: str = "gb", truncated: bool
             b = gen[i] if i < len(gen) else None
             if a is not None and b is not None and a.payload == b.payload:
                 continue
-            when = min(x.log_time for x in (a, b) if x is not None)
+            # order differences by cause: the log time of the input that regenerated the message
+            # (a recorded message's own log time is its later arrival at the recorder)
+            when = b.log_time if b is not None else a.log_time
             if first is None or when < first["log_time"]:
                 first = {"topic": topic, "index": i, "log_time": when,
                          "recorded": describe(topic, a.payload) if a else "<missing: not in the recording>",
