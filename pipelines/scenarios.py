@@ -128,11 +128,11 @@ def evaluate(check: Check, start: SimState, end: SimState, ee_start, ee_end) -> 
         return end.grasped != check.not_held, f"grasped {end.grasped}"
     if check.open_at_least:
         d, frac = check.open_at_least
-        value = end.joints.get(d, 0.0)
-        return value >= frac, f"{d} open {value:.2f}"
+        value = body(d).open_fraction or 0.0
+        return value >= frac, f"{d} {value:.0%} open"
     if check.closed:
-        value = end.joints.get(check.closed, 1.0)
-        return value <= 0.05, f"{check.closed} open {value:.2f}"
+        value = body(check.closed).open_fraction
+        return value is not None and value <= 0.05, f"{check.closed} {value or 0:.0%} open"
     if check.moved:
         o, lo, hi = check.moved
         d = math.dist(s[o].pose.position[:2], body(o).pose.position[:2])
@@ -155,11 +155,14 @@ def evaluate(check: Check, start: SimState, end: SimState, ee_start, ee_end) -> 
         err = math.dist(d, check.ee_moved)
         return err <= 0.03, f"gripper moved {fmt(d)}"
     if check.in_row:
-        ys = sorted(body(o).pose.position[1] for o in check.in_row)
-        xs = [body(o).pose.position[0] for o in check.in_row]
-        ok = max(xs) - min(xs) <= 0.05 or all(b - a >= 0.06 for a, b in zip(ys, ys[1:]))
+        pts = [body(o).pose.position for o in check.in_row]
+        xs, ys = sorted(p[0] for p in pts), sorted(p[1] for p in pts)
+
+        def spaced(v):
+            return all(b - a >= 0.06 for a, b in zip(v, v[1:]))
+        aligned = (ys[-1] - ys[0] <= 0.05 and spaced(xs)) or (xs[-1] - xs[0] <= 0.05 and spaced(ys))
         on_table = all(body(o).pose.position[2] <= body(o).size[2] / 2 + 0.02 for o in check.in_row)
-        return ok and on_table and end.grasped not in check.in_row, f"at {[fmt(body(o).pose.position) for o in check.in_row]}"
+        return aligned and on_table and end.grasped not in check.in_row, f"at {[fmt(p) for p in pts]}"
     raise ValueError("empty check")
 
 

@@ -103,7 +103,7 @@ def _accuracy(data: str, result: dict) -> str:
     from pipelines.evaluation import datasets as DS
     from pipelines.evaluation.dynamic import evaluate
     from schemas.gesture import STATIC_GESTURES
-    from services.dtw_classifier.dtw import TemplateSet, default_templates_path
+    from services.dtw_classifier.dtw import default_templates_path, load_swipe_model
     from services.static_classifier.model import StaticModel, default_model_path
 
     rows = []
@@ -113,11 +113,11 @@ def _accuracy(data: str, result: dict) -> str:
         r = static_metrics(y, m.predict(X), m.classes, len(STATIC_GESTURES))
         result[f"static_sfinge3d_{layout}"] = r
         rows.append([f"static {layout}", "SFINGE3D held poses", r["n"], r["balanced_accuracy"], "-"])
-    ts = TemplateSet.load(default_templates_path())
+    ts = load_swipe_model(default_templates_path())
     for name, (tr, lab, _), fps in (("GestureMidAir", DS.gesturemidair_trajectories(data), 60.0),
                                     ("SFINGE3D", DS.sfinge_trajectories(data), 20.0)):
         r = evaluate(ts, tr, lab, fps)
         result[f"dynamic_{name.lower()}"] = r
-        rows.append(["dtw swipes", name, len(lab), r["balanced_accuracy"], r["false_activation_rate"]])
+        rows.append(["swipes", name, len(lab), r["balanced_accuracy"], r["false_activation_rate"]])
     return table(["model", "data", "n", "balanced acc", "false act."], rows,
                  "accuracy on real hands never used for training (SFINGE3D: Caputo, Giachetti et al. 2020; GestureMidAir)")

@@ -77,10 +77,10 @@ def eval_static(path: str, model_path: str | None = None, plot: str | None = Non
 def eval_dynamic(path: str, templates: str | None = None) -> dict:
     from pipelines.evaluation.datasets import read_trajectories
     from pipelines.evaluation.dynamic import evaluate
-    from services.dtw_classifier.dtw import TemplateSet, default_templates_path
+    from services.dtw_classifier.dtw import default_templates_path, load_swipe_model
 
     trajs, labels, fps = read_trajectories(path)
-    ts = TemplateSet.load(templates or default_templates_path())
+    ts = load_swipe_model(templates or default_templates_path())
     result = evaluate(ts, trajs, labels, fps)
     result.update(kind="dynamic", file=str(path), templates=str(templates or default_templates_path()))
     return result

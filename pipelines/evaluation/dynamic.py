@@ -3,7 +3,8 @@
 Each trajectory is streamed through the same SwipeDetector the dtw_classifier node runs, sample
 by sample at the file's fps, deciding every 0.1 s. Segmented recordings start and end with the
 motion, so each is padded with ``pad_s`` of the hand held still at its first and last position
-(the hand is in view before and after a gesture). A trajectory's outcome is the first swipe the
+(the hand is in view before and after a gesture; 1 s after, so a decision that waits for
+the end of a stroke can be made). A trajectory's outcome is the first swipe the
 detector fires, or ``none``. Swipe recall is per swipe class; balanced accuracy is their mean over
 the swipe classes present; the false-activation rate is the fraction of non-swipe trajectories
 on which any swipe fired.
@@ -13,13 +14,14 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
-from services.dtw_classifier.dtw import SwipeDetector, TemplateSet
+from services.dtw_classifier.dtw import TemplateSet, make_detector
 
 
-def detect(ts: TemplateSet, pos: np.ndarray, fps: float, pad_s: float = 0.5, decide_hz: float = 10.0) -> str:
-    det = SwipeDetector(ts)
+def detect(ts, pos: np.ndarray, fps: float, pad_s: float = 0.5, decide_hz: float = 10.0,
+           pad_after_s: float = 1.0) -> str:
+    det = make_detector(ts)
     pad = int(round(pad_s * fps))
-    path = np.concatenate([np.repeat(pos[:1], pad, 0), pos, np.repeat(pos[-1:], pad, 0)])
+    path = np.concatenate([np.repeat(pos[:1], pad, 0), pos, np.repeat(pos[-1:], int(round(pad_after_s * fps)), 0)])
     step = 1.0 / decide_hz
     next_decision = step
     for i, p in enumerate(path):
@@ -33,7 +35,7 @@ def detect(ts: TemplateSet, pos: np.ndarray, fps: float, pad_s: float = 0.5, dec
     return NO_GESTURE
 
 
-def evaluate(ts: TemplateSet, trajs: list[np.ndarray], labels: list[str], fps: float, **kw) -> dict:
+def evaluate(ts, trajs: list[np.ndarray], labels: list[str], fps: float, **kw) -> dict:
     preds = [detect(ts, p, fps, **kw) for p in trajs]
     swipes = [c for c in DYNAMIC_GESTURES if c in labels]
     recall = {}

@@ -23,7 +23,7 @@ Step = Callable[[World], Optional[Operation]]
 # Gripper pointing horizontally along +y (approaching from -y), fingers closing along world x: the
 # pouring grasp, which leaves the opening free.
 SIDE_GRASP = matrix_to_quat([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
-ROUND = ("soup_can", "mug", "cup")
+ROUND = ("soup_can", "cup")  # any yaw will do; a mug's handle (+y) wants the fingers along x
 
 
 class Wait(msgspec.Struct, kw_only=True):
@@ -64,6 +64,8 @@ def grasp_yaw(obj: SceneObject) -> float:
     """Close the fingers across the object's narrower horizontal side (round things: any yaw)."""
     if obj.kind in ROUND:
         return 0.0
+    if obj.kind == "mug":
+        return math.pi / 2
     yaw = yaw_of(obj.pose.orientation)
     if obj.size[1] > obj.size[0]:
         yaw += math.pi / 2
@@ -97,7 +99,7 @@ class Recipes:
 
     def __init__(self, cfg: MotionConfig) -> None:
         self.cfg = cfg
-        self.grasp_offset: dict[str, float] = {}  # EE height above the held object's bottom
+        self.side_held: dict[str, bool] = {}  # how each object was last grasped (side or top)
 
     # ---- picking and placing -------------------------------------------------------------
     def pick(self, oid: str, side: bool = False) -> list[Step]:
@@ -117,6 +119,7 @@ class Recipes:
                 plan["grasp"], plan["orient"], plan["width"] = point, quat_about_z(yaw), width
                 plan["entry"] = point + np.array([0.0, 0.0, 0.08])
             plan["cruise"] = cruise_height(world, cfg)
+            self.side_held[oid] = side
             return SetGripper(width=plan["width"])
 
         def over(world: World):
@@ -187,11 +190,14 @@ class Recipes:
         return self.lower_onto(oid, target)
 
     def put_into(self, oid: str, container: str) -> list[Step]:
+        """Lower ``oid`` into the container, at the free spot farthest from what is inside."""
+        plan: dict = {}
+
         def target(world: World):
-            c = world.get(container)
-            # into a drawer's front half, the part that sticks out of its housing
-            x = c.pose.position[0] - (0.03 if c.kind == "drawer" else 0.0)
-            return (x, c.pose.position[1], bottom(c) + 0.008)
+            c, obj = world.get(container), world.get(oid)
+            if "xy" not in plan:
+                plan["xy"] = world.spot_in(container, 0.5 * max(obj.size[:2]), self.cfg.drawer_travel)
+            return (plan["xy"][0], plan["xy"][1], bottom(c) + 0.008)
         return self.lower_onto(oid, target)
 
     # ---- drawer -----------------------------------------------------------------------------

@@ -31,7 +31,7 @@ class Infeasible(Exception):
 
 
 class Planner:
-    def __init__(self, recipes: Recipes, tidy_row: tuple[float, float, float] = (0.35, -0.30, 0.12)) -> None:
+    def __init__(self, recipes: Recipes, tidy_row: tuple[float, float, float] = (0.40, -0.30, 0.12)) -> None:
         self.recipes = recipes
         self.tidy_row = tidy_row  # x of the first slot, y of the row, spacing (m)
 
@@ -77,17 +77,21 @@ class Planner:
     def achieve(self, name: str, goal: Behaviour, *steps: Behaviour) -> Behaviour:
         return Selector(name, memory=False, children=[goal, Sequence(f"do {name}", memory=False, children=list(steps))])
 
-    def hand_free(self, run: Run, keep: Optional[str] = None) -> Behaviour:
-        """The gripper is empty (or holds ``keep``); else put down what it holds nearby."""
+    def hand_free(self, run: Run, keep: Optional[str] = None, side: bool = False) -> Behaviour:
+        """The gripper is empty (or holds ``keep``, from the side if ``side``); else put down what
+        it holds nearby."""
         world = run.world
+
+        def free(w: World) -> bool:
+            held = w.held()
+            return held is None or (held == keep and (not side or self.recipes.side_held.get(keep, False)))
 
         def place_held():
             held = world.held()
             spot = world.free_spot(footprint=0.5 * max(world.get(held).size[:2]), near=self._home_of(run, held))
             return self.recipes.place_at(held, spot or self._home_of(run, held))
 
-        return self.achieve("hand free", Condition("hand empty", run, lambda w: w.held() in (None, keep)),
-                            Motion("put down held object", run, place_held))
+        return self.achieve("hand free", Condition("hand empty", run, free), Motion("put down held object", run, place_held))
 
     def holding(self, run: Run, oid: str, side: bool = False) -> Behaviour:
         """Holding ``oid``: free the hand, clear what is on top of it, open its drawer, pick it."""
@@ -97,19 +101,24 @@ class Planner:
 
         clear = self.achieve(f"{oid} clear", Condition(f"nothing on {oid}", run, lambda w: not w.above(oid)),
                              self.hand_free(run), Motion(f"unstack from {oid}", run, clear_top))
-        steps = [self.hand_free(run, keep=oid), clear]
+        # holding it the wrong way counts as not holding it: put it down and take it again
+        steps = [self.hand_free(run, keep=oid, side=side), clear]
         container = self._container_of(run, oid)
         if container is not None and run.world.get(container).kind == "drawer":
             steps.append(self.drawer_state(run, container, opening=True))
-            steps.append(self.hand_free(run, keep=oid))
+            steps.append(self.hand_free(run, keep=oid, side=side))
         steps.append(Motion(f"pick {oid}", run, lambda: self.recipes.pick(oid, side=side), watch=(oid,)))
-        return self.achieve(f"holding {oid}", Condition(f"holding {oid}?", run, lambda w: w.held() == oid), *steps)
+        grip = "side-" if side else ""
+        held = Condition(f"holding {oid}{' from the side' if side else ''}?", run,
+                         lambda w: w.held() == oid and (not side or self.recipes.side_held.get(oid, False)))
+        return self.achieve(f"{grip}holding {oid}", held, *steps)
 
-    def drawer_state(self, run: Run, did: str, opening: bool) -> Behaviour:
+    def drawer_state(self, run: Run, did: str, opening: bool, enough: float = 0.6) -> Behaviour:
+        """The drawer open (at least ``enough``: room to put something in) or shut."""
         verb = "open" if opening else "close"
         fraction = 0.97 if opening else -0.02  # a little past closed, so it shuts fully
         slide = Motion(f"{verb} {did}", run, lambda: self.recipes.slide_drawer(did, fraction), let_go_first=True)
-        reached = (lambda w: w.is_open(did)) if opening else (lambda w: w.is_closed(did))
+        reached = (lambda w: w.is_open(did, enough)) if opening else (lambda w: w.is_closed(did))
         goal = Condition(f"{did} {verb}ed?", run, lambda w: reached(w) and not slide.holding_on)
         return self.achieve(f"{did} {verb}", goal, self.hand_free(run), slide)
 
@@ -134,7 +143,8 @@ class Planner:
     def _pick(self, intent: Intent, run: Run) -> Behaviour:
         oid = intent.objects[0]
         lifted = Condition(f"{oid} held up?", run, lambda w: w.held() == oid and w.lifted(oid))
-        return self.achieve(f"pick {oid}", lifted, self.holding(run, oid),
+        side = intent.params.get("side_grasp", 0.0) > 0.5
+        return self.achieve(f"pick {oid}", lifted, self.holding(run, oid, side=side),
                             Motion(f"lift {oid}", run, lambda: self.recipes.lift(oid)))
 
     def _place(self, intent: Intent, run: Run) -> Behaviour:
@@ -196,7 +206,7 @@ class Planner:
         return Selector(f"swap {a} {b}", memory=False, children=[done, steps])
 
     def _open(self, intent: Intent, run: Run) -> Behaviour:
-        return self.drawer_state(run, intent.objects[0], opening=True)
+        return self.drawer_state(run, intent.objects[0], opening=True, enough=0.85)
 
     def _close(self, intent: Intent, run: Run) -> Behaviour:
         return self.drawer_state(run, intent.objects[0], opening=False)
@@ -226,16 +236,21 @@ class Planner:
         return Sequence("stack", memory=True, children=steps)
 
     def _tidy(self, intent: Intent, run: Run) -> Behaviour:
-        """Everything pointed goes into the drawer (opened first, closed after), or the bowl."""
+        """Line the pointed objects up side by side along the tidy row, each to the nearest free
+        slot (an object already there stays)."""
         world = run.world
-        drawers = [o.id for o in world.objects() if o.kind == "drawer"]
-        bowls = [o.id for o in world.objects() if o.kind == "bowl"]
-        if not drawers and not bowls:
-            raise Infeasible("nothing to tidy into: no drawer or bowl in the scene")
-        cid = drawers[0] if drawers else bowls[0]
-        steps = [self._put_into(run, oid, cid) for oid in intent.objects]
-        if drawers:
-            steps.append(self.drawer_state(run, cid, opening=False))
+        x0, y, spacing = self.tidy_row
+        objs = list(intent.objects)
+        footprint = max(0.5 * max(world.get(o).size[:2]) for o in objs)
+        slots = [world.free_spot(footprint, near=(x0 + i * spacing, y), exclude=objs) or (x0 + i * spacing, y)
+                 for i in range(len(objs))]
+        pairs = sorted(((math.dist(world.position(o)[:2], s), o, i) for o in objs for i, s in enumerate(slots)))
+        assigned: dict[str, tuple] = {}
+        taken: set[int] = set()
+        for _, oid, i in pairs:
+            if oid not in assigned and i not in taken:
+                assigned[oid], _ = slots[i], taken.add(i)
+        steps = [self.placed(run, oid, assigned[oid], name=f"tidy {oid}") for oid in objs]
         return Sequence("tidy", memory=True, children=steps)
 
     # ---- helpers -------------------------------------------------------------------------------

@@ -134,5 +134,32 @@ class World:
                         best = (d, (float(x), float(y)))
         return best[1] if best else None
 
+    def spot_in(self, container: str, footprint: float, travel: float, margin: float = 0.012) -> tuple[float, float]:
+        """Where in a container an object of radius ``footprint`` goes, as far as possible from
+        what is already inside: a bowl's centre; in a drawer, its open part (the front ``travel``
+        x open fraction of the tray)."""
+        c = self.get(container)
+        (cx, cy, _), (sx, sy, _) = c.pose.position, c.size
+        if c.kind != "drawer":
+            return (cx, cy)
+        front = cx - sx / 2
+        exposed = min(sx, travel * (c.state.open_fraction or 0.0))
+        back = 0.04  # the hand must stay clear of the housing behind the open part
+        xs = np.linspace(front + margin + footprint, front + max(exposed - back - footprint, margin + footprint), 4)
+        fingers = 0.06  # the open fingers reach this far either side of the object's centre
+        ys = np.linspace(cy - sy / 2 + fingers, cy + sy / 2 - fingers, 9)
+        others = [self.get(o) for o in self.contents(container)]
+        centre = ((xs[0] + xs[-1]) / 2, cy)
+        best, best_score = centre, -1e9
+        for x in xs:
+            for y in ys:
+                # room around it first (enough room is enough), then near the middle, away from walls
+                gap = min((math.dist((x, y), o.pose.position[:2]) - 0.5 * max(o.size[:2]) - footprint
+                           for o in others if o), default=1.0)
+                score = min(gap, 0.03) - 0.2 * math.dist((x, y), centre)
+                if score > best_score + 1e-9:
+                    best, best_score = (float(x), float(y)), score
+        return best
+
     def command(self, cid: str) -> Optional[CommandStatus]:
         return self.command_log.get(cid)

@@ -17,7 +17,7 @@ import numpy as np
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, Output, on
 from runtime.service import data_dir
-from schemas import (Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
+from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
                      SceneObjects, Sentence, StaticGesture)
 
 from .deixis import object_likelihoods, table_point
@@ -100,6 +100,7 @@ class IntentFuser(Node):
         self.last_deixis_stamp = -1e9
         self.last_sentence: Optional[bytes] = None
         self.last_feedback: Optional[tuple] = None
+        self.executing = False  # the executor is carrying out an intent
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
         self.sensor_pose = Pose()
 
@@ -112,6 +113,11 @@ class IntentFuser(Node):
     @on("robot/state")
     def on_robot(self, msg: RobotState) -> list[Output]:
         self.robot = msg
+        return []
+
+    @on("bt/status")
+    def on_bt(self, msg: BtStatus) -> list[Output]:
+        self.executing = msg.state == "running"
         return []
 
     @on("gesture/dynamic")
@@ -193,6 +199,10 @@ class IntentFuser(Node):
         ep = self.episode
         if "point" not in ep.holds.current:
             return []
+        if abs(world.roll()) >= np.radians(self.cfg.roll_min_deg):
+            # a rolled hand is giving an angle, not pointing: what it pointed at so far stands
+            self._add_pointing(ep.pointing.finish())
+            return []
         origin, direction = world.ray(self.cfg.ray)
         objects = self.scene.objects if self.scene else []
         cands = object_likelihoods(origin, direction, objects, self.cfg.sigma_deg, self.cfg.max_angle_deg)
@@ -254,7 +264,7 @@ class IntentFuser(Node):
         kinds = self._kinds()
         objects = self.episode.gathered.objects if self.episode else []
         last = self._object(objects[-1]) if objects else None
-        busy = self.robot is not None and self.robot.mode in ("busy", "teleop")
+        busy = self.executing or (self.robot is not None and self.robot.mode == "teleop")
         return Context(holding=bool(self.robot and self.robot.holding), robot_busy=busy,
                        object_kinds=[kinds.get(o, "unknown") for o in objects],
                        last_open=bool(last and last.state.open_fraction and last.state.open_fraction > 0.5))
