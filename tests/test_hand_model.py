@@ -15,8 +15,12 @@ def _ext(gesture, n=200, seed=0):
 
 
 def test_point_extends_index_only():
+    # The pointing index may be bent as trackers report it (real Leap taps: straightness
+    # 0.87-0.93), but it stays straighter than the curled fingers and than a fist's index.
     e = _ext("point")
-    assert (e[:, 1] > 0.93).all() and (e[:, 2:] < 0.85).all()
+    assert (e[:, 1] > 0.78).all() and np.median(e[:, 1]) > 0.93 and (e[:, 2:] < 0.92).all()
+    assert (e[:, 1] > e[:, 2:].max(axis=1)).mean() > 0.9
+    assert np.median(e[:, 1]) > np.percentile(_ext("grab")[:, 1], 99)
 
 
 def test_shapes_match_their_definition():

@@ -78,5 +78,5 @@ def test_sfinge3d_static_target(shared_data, tmp_path):
                           "--plot", str(tmp_path / "c.png")], capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert set(res) >= {"balanced_accuracy", "per_class_recall", "confusion"}
-    # Measured 0.955 (issue target 0.97: not reached for 'point', see docs/gestures.md).
-    assert res["balanced_accuracy"] >= 0.94
+    # Measured 0.970 (target 0.97); 'point' is the weakest class (0.87), see docs/gestures.md.
+    assert res["balanced_accuracy"] >= 0.96

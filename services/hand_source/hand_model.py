@@ -203,6 +203,11 @@ _RANGES = {
     "E": ((-12, 25), (0, 30), (0.3, 0.8)),   # trackers report pointing fingers slightly bent
     "C": ((35, 90), (55, 105), (0.5, 0.9)),
     "P": ((22, 40), (28, 48), (0.4, 0.8)),
+    # A pointing index as trackers report it: often visibly bent at the knuckles (real Leap
+    # pointing hands in taps and drawn strokes: straightness 0.87-0.93, PIP up to ~45 deg).
+    "I": ((-12, 32), (0, 50), (0.3, 0.9)),
+    # Fingers curled beside a pointing index: loosely, from half to fully curled.
+    "L": ((25, 90), (40, 105), (0.5, 0.9)),
 }
 _THUMB = {
     "E": ((38, 75), (-15, 20), (0, 15), (0, 20)),
@@ -213,7 +218,7 @@ _THUMB = {
 # Gesture -> (thumb state(s), index, middle, ring, pinky); pinch is built by IK below.
 SHAPES = {
     "grab": "[WF]CCCC",
-    "point": "[FM]ECCC",
+    "point": "[FMW]ILLL",
     "two": "FEECC",
     "three": "EEECC",
     "four": "FEEEE",
@@ -288,7 +293,9 @@ def _sample_none(rng: np.random.Generator, n: int, half_bent: float = 0.0) -> np
     base = rng.choice([g for g in SHAPES if g != "pinch"], size=rest)
     Q = np.concatenate([sample_combo(rng, SHAPES[g], 1) for g in base]) if rest else np.zeros((0, 5, 4))
     for i in range(rest):
-        for f in rng.choice([1, 2, 3, 4], size=rng.integers(1, 3), replace=False):
+        # A pointing hand with a bent index is still pointing (state "I"): never a "none" example.
+        fingers = [1, 2, 3, 4] if base[i] != "point" else [2, 3, 4]
+        for f in rng.choice(fingers, size=min(rng.integers(1, 3), len(fingers)), replace=False):
             (a, b), (c, e), (r0, r1) = _RANGES["P"]
             Q[i, f, 1:] = [rng.uniform(a, b) * D, rng.uniform(c, e) * D, 0]
             Q[i, f, 3] = Q[i, f, 2] * rng.uniform(r0, r1)
