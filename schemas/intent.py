@@ -33,13 +33,16 @@ class Deixis(Message, kw_only=True):
 
 
 class Slot(msgspec.Struct, kw_only=True):
-    """One slot of a sentence. ``kind`` is object, location or parameter; ``value`` an object id,
-    a world point [x, y, z] (m) or a number in ``unit``."""
+    """One slot of a sentence. ``kind`` is object, location or parameter. An object slot lists the
+    ids it holds in ``objects`` (``value`` is the first); a location slot holds a world ``point``
+    (m); a parameter slot holds a number ``value`` in ``unit``."""
 
     name: str
     kind: Literal["object", "location", "parameter"]
     filled: bool = False
-    value: Union[str, Finite, list[Finite], None] = None
+    value: Union[str, Finite, None] = None
+    objects: list[str] = []
+    point: Optional[Vec3] = None
     unit: str = ""
     optional: bool = False
 

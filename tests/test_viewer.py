@@ -56,7 +56,7 @@ def deixis(stamp=0.1, target="obj4") -> Deixis:
 
 def sentence(stamp=0.2) -> Sentence:
     return Sentence(stamp=stamp, episode_id=1, state="building", action="put", gesture="grab",
-                    slots=[Slot(name="object", kind="object", filled=True, value="obj1"),
+                    slots=[Slot(name="object", kind="object", filled=True, value="obj1", objects=["obj1"]),
                            Slot(name="location", kind="location")], missing=["location"], complexity=2)
 
 

@@ -23,7 +23,8 @@ actions:
     slots:
       - {name: objects, kind: object, from_held: true, repeat: 1, accepts: [mug, cup, soup_can, potted_meat, cube]}
       - {name: container, kind: object, accepts: [bowl, mug, cup]}
-      - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 2.0}
+      # the pouring angle: how far the container's axis dips below horizontal (0 = level, tilt 90 deg)
+      - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 0.45}
   rotate:
     slots:
       - {name: object, kind: object, from_held: true, rejects: [drawer]}

@@ -168,7 +168,8 @@ class Planner:
 
     def _pour(self, intent: Intent, run: Run) -> Behaviour:
         *sources, cid = intent.objects
-        angle = intent.params.get("angle", 2.0)
+        # the pouring angle is the container axis below horizontal: tilt = 90 deg + angle
+        angle = math.pi / 2 + min(max(intent.params.get("angle", 0.45), 0.0), math.radians(80))
         steps = []
         for oid in sources:
             key = f"poured {oid}"
@@ -176,8 +177,13 @@ class Planner:
                                       Motion(f"pour {oid} into {cid}", run, lambda o=oid: self.recipes.pour(o, cid, angle),
                                              latch=key, watch=(cid,))))
             if len(sources) > 1:
-                home = self._home_of(run, oid)
-                steps.append(self.placed(run, oid, self._spot(run, oid, near=home), name=f"return {oid}"))
+                # set it down out of the way of the side approach (from -y) to the ones still to pour
+                later = [self._home_of(run, o) for o in sources[sources.index(oid) + 1:]]
+                corridor = [((x, y - d), 0.06) for x, y in later for d in (0.06, 0.12, 0.18, 0.24)]
+                obj = run.world.get(oid)
+                spot = run.world.free_spot(0.5 * max(obj.size[:2]), near=self._home_of(run, oid),
+                                           exclude=(oid,), avoid=corridor) or self._home_of(run, oid)
+                steps.append(self.placed(run, oid, spot, name=f"set {oid} down"))
         return Sequence("pour", memory=True, children=steps)
 
     def _rotate(self, intent: Intent, run: Run) -> Behaviour:

@@ -118,16 +118,18 @@ class World:
         (x0, x1), (y0, y1) = self.cfg.workspace_x, self.cfg.workspace_y
         return x0 - 0.05 <= xy[0] <= x1 + 0.05 and y0 - 0.05 <= xy[1] <= y1 + 0.05
 
-    def free_spot(self, footprint: float, near=(0.5, 0.0), exclude: Iterable[str] = ()) -> Optional[tuple]:
+    def free_spot(self, footprint: float, near=(0.5, 0.0), exclude: Iterable[str] = (),
+                  avoid: Iterable[tuple[tuple[float, float], float]] = ()) -> Optional[tuple]:
         """A table point (x, y) inside the workspace where a footprint of radius ``footprint`` touches
-        nothing, nearest to ``near``; deterministic."""
+        nothing (and no ``avoid`` disc: (centre, radius), e.g. where the hand must pass later),
+        nearest to ``near``; deterministic."""
         (x0, x1), (y0, y1) = self.cfg.workspace_x, self.cfg.workspace_y
         others = [o for o in self.objects() if o.id not in exclude and o.id != self.held()]
+        discs = [(o.pose.position[:2], 0.5 * max(o.size[:2])) for o in others] + list(avoid)
         best = None
         for x in np.arange(x0 + 0.05, x1 - 0.02, 0.025):
             for y in np.arange(y0 + 0.03, y1 - 0.03 + 1e-9, 0.025):
-                ok = all(math.dist((x, y), o.pose.position[:2]) >= footprint + 0.5 * max(o.size[:2])
-                         + self.cfg.free_spot_clearance for o in others)
+                ok = all(math.dist((x, y), c) >= footprint + r + self.cfg.free_spot_clearance for c, r in discs)
                 if ok:
                     d = math.dist((x, y), near)
                     if best is None or d < best[0]:

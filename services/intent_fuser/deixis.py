@@ -28,7 +28,7 @@ def object_likelihoods(origin: np.ndarray, direction: np.ndarray, objects: list[
         angle = math.degrees(angle_between(direction, to_obj))
         radius = 0.5 * max(obj.size[0], obj.size[1])
         apparent = math.degrees(math.atan2(radius, dist))
-        off = max(0.0, angle - apparent)
+        off = max(0.0, angle - 0.5 * apparent)  # half: a near, big object must not swallow its neighbours
         scored.append((obj.id, angle, math.exp(-0.5 * (off / sigma_deg) ** 2)))
     nothing = math.exp(-0.5 * (max_angle_deg / sigma_deg) ** 2)
     total = sum(s for *_, s in scored) + nothing

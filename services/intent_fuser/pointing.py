@@ -32,7 +32,9 @@ class Segment:
 
 
 class PointingSegmenter:
-    def __init__(self, smooth_s: float, dwell_s: float, min_likelihood: float, final_dwell_s: float = 0.12) -> None:
+    def __init__(self, smooth_s: float, dwell_s: float, min_likelihood: float, final_dwell_s: float = 0.12,
+                 switch_ratio: float = 1.4) -> None:
+        self.switch_ratio = switch_ratio
         self.smooth_s = smooth_s
         self.dwell_s = dwell_s
         self.min_likelihood = min_likelihood
@@ -50,12 +52,18 @@ class PointingSegmenter:
         return self.segment is not None
 
     def choice(self) -> Optional[str]:
-        """The smoothed best object over the trailing window, or None (the table)."""
+        """The smoothed best object over the trailing window, or None (the table). The current
+        target is kept unless another clearly beats it (hysteresis), so two neighbours that the
+        ray hovers between do not split the dwell into pieces too short to count."""
         scores: dict[str, float] = {}
         for _, cands in self.trail:
             for c in cands:
                 scores[c.object_id] = scores.get(c.object_id, 0.0) + c.likelihood / len(self.trail)
         best = max(scores.items(), key=lambda kv: kv[1], default=None)
+        current = self.segment.target if self.segment is not None else None
+        if current is not None and scores.get(current, 0.0) >= self.min_likelihood * 0.7:
+            if best is None or best[1] < self.switch_ratio * scores[current]:
+                return current
         return best[0] if best is not None and best[1] >= self.min_likelihood else None
 
     def update(self, stamp: float, cands: list[DeixisCandidate], point: Optional[tuple]) -> Optional[Pointing]:

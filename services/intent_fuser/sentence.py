@@ -70,14 +70,14 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
             objects += values
             need = max(1, spec_slot.repeat)
             slot.filled = len(values) >= need
-            slot.value = values[0] if len(values) == 1 and not spec_slot.repeat else (values or None)
+            slot.objects, slot.value = list(values), (values[0] if values else None)
             if not slot.filled and not spec_slot.optional:
                 more = need - len(values)
                 missing.append(spec_slot.name if more == 1 else f"{spec_slot.name} (x{more})")
         elif spec_slot.kind == "location":
             if points:
                 location = points[-1]
-                slot.filled, slot.value = True, list(location)
+                slot.filled, slot.point = True, location
                 complexity += 1
             elif not spec_slot.optional:
                 missing.append(spec_slot.name)

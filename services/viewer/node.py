@@ -119,8 +119,10 @@ def _text(path: str, text: str) -> Draw:
 
 def _fmt_value(slot) -> str:
     v = slot.value
-    if isinstance(v, list):
-        return "(" + ", ".join(f"{x:.2f}" for x in v) + ") m"
+    if slot.point is not None:
+        return "(" + ", ".join(f"{x:.2f}" for x in slot.point) + ") m"
+    if len(slot.objects) > 1:
+        return ", ".join(slot.objects)
     if isinstance(v, float):
         return f"{v:.3g} {slot.unit}".strip()
     return str(v)
@@ -366,7 +368,7 @@ class Viewer(Node):
     # ------------------------------------------------------------------ language and plan
     @on("sentence")
     def on_sentence(self, msg: Sentence) -> list[Draw]:
-        self._selected = ({s.value for s in msg.slots if s.kind == "object" and s.filled and isinstance(s.value, str)}
+        self._selected = ({o for s in msg.slots if s.kind == "object" for o in s.objects}
                           if msg.state in ("building", "complete") else set())
         lines = [f"## {msg.action or '(no action yet)'}  \u2014 {msg.state}",
                  f"episode {msg.episode_id}" + (f", gesture *{msg.gesture}*" if msg.gesture else "")

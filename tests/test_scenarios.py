@@ -1,0 +1,32 @@
+"""Every task scenario end to end in the closed loop: simulated operator -> hand frames ->
+classifiers -> fuser -> executor -> simulated arm, judged on the simulator's ground truth."""
+from __future__ import annotations
+
+import pytest
+
+from pipelines.scenario_run import run_scenario
+from pipelines.scenarios import load_scenario, scenario_names
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_scenario(name):
+    out = run_scenario(name, seed=0)
+    failed = [f"{check}: {detail}" for check, ok, detail in out.checks if not ok]
+    assert out.success, f"{name}: {out.reason or failed}; intents {out.intents} -> {out.results}"
+    assert out.intents, "the operator's gestures produced no intent"
+
+
+@pytest.mark.parametrize("name", ["put_into_bowl", "swap", "put_into_occupied_bowl"])
+def test_study_tasks_hold_for_another_user_and_world(name):
+    """Another seed changes the simulated user (hand size, timing, pointing bias) and the object
+    placements."""
+    out = run_scenario(name, seed=3)
+    assert out.success, f"{name}: {out.checks}"
+
+
+def test_every_scenario_declares_a_valid_checkable_goal():
+    for name in scenario_names():
+        s = load_scenario(name)
+        assert s.success and s.operator.strip(), name
+        assert 0 <= s.complexity <= 3
+    assert {n for n in scenario_names() if load_scenario(n).study} == {"put_into_bowl", "swap", "put_into_occupied_bowl"}
