@@ -12,6 +12,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object per line of results")
     p.add_argument("--quiet", action="store_true", help="no live trace")
+    p.add_argument("--live", action="store_true",
+                   help="over live Zenoh, every service in its own process (default: in-process lock-step)")
+    p.add_argument("--speed", type=float, default=2.0, help="with --live: sim seconds per wall second")
     p.set_defaults(func=run)
 
 
@@ -36,7 +39,12 @@ def run(args) -> int:
         echo = None if args.quiet else (lambda line: print(line, flush=True))
         if echo:
             print(f"== {name}")
-        out = run_scenario(name, seed=args.seed, echo=echo)
+        if args.live:
+            from pipelines.live_scenario import run_live
+
+            out = run_live(name, seed=args.seed, speed=args.speed, log=sys.stdout if echo else None)
+        else:
+            out = run_scenario(name, seed=args.seed, echo=echo)
         failures += not out.success
         rows.append((name, "ok" if out.success else "FAILED", out.completion_s, out.user_s, out.wall_s,
                      "; ".join(d for _, ok, d in out.checks if not ok) or out.reason))
