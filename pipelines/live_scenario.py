@@ -109,8 +109,7 @@ def run_live(name: str, seed: int = 0, speed: float = 2.0, bus_cfg: Optional[Bus
                        reason="the simulator never published sim/state")
     checks = []
     for check in scenario.success:
-        ok, detail = evaluate(check, watch.first_sim, watch.last_sim, watch.first_robot.ee_pose.position,
-                              watch.last_robot.ee_pose.position)
+        ok, detail = evaluate(check, watch.first_sim, watch.last_sim, watch.first_robot, watch.last_robot)
         checks.append((describe(check), ok, detail))
     t0 = watch.first_hand or watch.first_sim.stamp
     done = max([watch.status[i.id].stamp for i in watch.intents if i.id in watch.status] + [t0])

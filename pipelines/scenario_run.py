@@ -121,16 +121,16 @@ def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]]
         loop.run_until(lambda: trace.sim is not None and len(loop.dispatchers) > 0, 1.0)
         loop.run_until(lambda: False, 0.3)  # perception settles
         problem = run_setup(loop, scenario, trace)
-        start_state, ee_start = loop.sim.sim_state(), loop.sim.robot_state().ee_pose.position
+        start_state, robot_start = loop.sim.sim_state(), loop.sim.robot_state()
         if not problem:
             loop.add(hand)
             loop.run_until(lambda: finished(trace, hand), scenario.timeout_s)
-        end_state, ee_end = loop.sim.sim_state(), loop.sim.robot_state().ee_pose.position
+        end_state, robot_end = loop.sim.sim_state(), loop.sim.robot_state()
     finally:
         loop.close()
     checks = []
     for check in scenario.success:
-        ok, detail = evaluate(check, start_state, end_state, ee_start, ee_end)
+        ok, detail = evaluate(check, start_state, end_state, robot_start, robot_end)
         checks.append((describe(check), ok, detail))
     user = [i for i in trace.intents if not i.id.startswith("setup")]
     results = [trace.status[i.id].state if i.id in trace.status else "none" for i in user]

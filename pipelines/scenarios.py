@@ -21,7 +21,7 @@ import msgspec
 from runtime.config import ConfigError, load_struct, read_yaml
 from runtime.geometry import angle_between, quat_to_matrix
 from runtime.service import data_dir
-from schemas import BodyState, SimState
+from schemas import BodyState, RobotState, SimState
 
 
 class SetupIntent(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -44,6 +44,8 @@ class Check(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, omit_defau
     at_start_of: Optional[tuple[str, str]] = None       # object ends where the other began
     contents_in: Optional[tuple[str, str, float]] = None  # holder, container, min fraction
     ee_moved: Optional[tuple[float, float, float]] = None  # expected end-effector displacement (m)
+    ee_toward: Optional[tuple[float, float, float, float]] = None  # direction x y z, at least this far (m)
+    mode: Optional[str] = None  # the robot's mode at the end (idle, teleop ...)
     in_row: Optional[list[str]] = None                  # objects side by side on the table
 
 
@@ -107,8 +109,10 @@ def _turn_deg(a: BodyState, b: BodyState) -> float:
     return math.degrees(angle_between(xa[:2].tolist() + [0.0], xb[:2].tolist() + [0.0]))
 
 
-def evaluate(check: Check, start: SimState, end: SimState, ee_start, ee_end) -> tuple[bool, str]:
+def evaluate(check: Check, start: SimState, end: SimState, robot_start: RobotState,
+             robot_end: RobotState) -> tuple[bool, str]:
     """(passed, what was measured) for one check between the first and last ground truth."""
+    ee_start, ee_end = robot_start.ee_pose.position, robot_end.ee_pose.position
     s, e = _bodies(start), _bodies(end)
 
     def body(name: str) -> BodyState:
@@ -154,6 +158,12 @@ def evaluate(check: Check, start: SimState, end: SimState, ee_start, ee_end) -> 
         d = [b - a for a, b in zip(ee_start, ee_end)]
         err = math.dist(d, check.ee_moved)
         return err <= 0.03, f"gripper moved {fmt(d)}"
+    if check.ee_toward:
+        *direction, least = check.ee_toward
+        along = sum((b - a) * u for a, b, u in zip(ee_start, ee_end, direction))
+        return along >= least, f"gripper moved {along:.3f} m that way"
+    if check.mode:
+        return robot_end.mode == check.mode, f"robot {robot_end.mode}"
     if check.in_row:
         pts = [body(o).pose.position for o in check.in_row]
         xs, ys = sorted(p[0] for p in pts), sorted(p[1] for p in pts)

@@ -19,10 +19,14 @@ def hand_pointing(palm, direction, normal=(0.0, 0.0, -1.0), side="right", apertu
         joints = [base + 0.025 * k * d for k in range(5)]
         if f == 0 and aperture is not None:
             joints[-1] = joints[-1] + np.cross(d, normal) * aperture
-        bones = [Bone(prev_joint=tuple(joints[k]), next_joint=tuple(joints[k + 1])) for k in range(4)]
+        bones = [Bone(prev_joint=vec(joints[k]), next_joint=vec(joints[k + 1])) for k in range(4)]
         fingers.append(Finger(bones=bones))
-    return Hand(side=side, palm_position=tuple(palm), palm_normal=tuple(normal), direction=tuple(d),
-                wrist=tuple(palm - 0.06 * d), fingers=fingers)
+    return Hand(side=side, palm_position=vec(palm), palm_normal=vec(normal), direction=vec(d),
+                wrist=vec(palm - 0.06 * d), fingers=fingers)
+
+
+def vec(v) -> tuple:
+    return tuple(float(x) for x in v)
 
 
 def frame(stamp, seq, hands) -> HandFrame:

@@ -150,3 +150,30 @@ def test_an_intent_id_runs_once_and_stop_halts():
     rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="halt", action="stop"))
     assert rig.final("dup").state == "cancelled"
     assert type(rig.commands[-1].op).__name__ == "Stop"
+
+
+def test_ambiguous_intent_asks_the_user_to_take_over_and_teleop_hands_back():
+    from schemas import IntentAlternative, RobotTeleop
+    from tests.fuser_kit import frame, hand_pointing
+
+    teleop = []
+    rig = Rig("bowl_can")
+    intent = Intent(stamp=rig.loop.now, id="amb", action="pick", objects=["can"], target_object="can",
+                    confidence=0.6, alternatives=[IntentAlternative(action="pick", target_object="spam", confidence=0.55)])
+    rig.loop.publish("intent", intent)
+    assert rig.final("amb").state == "refused" and "take over" in rig.final("amb").reason
+    tap = rig.loop.tap
+    rig.loop.tap = lambda now, t, p: (teleop.append(decode(p, RobotTeleop)) if t == "robot/teleop" else None, tap(now, t, p))
+    ee0 = rig.sim.robot_state().ee_pose.position
+    for i in range(90):  # the palm moves 10 cm toward -y over 1.5 s
+        palm = (0.9, -0.1 * i / 89, 0.25)
+        rig.loop.publish("hand/frame", frame(rig.loop.now, i, [hand_pointing(palm, (-1.0, 0.0, -0.2))]))
+        rig.loop.run_until(lambda: False, 1 / 60)
+    rig.loop.run_until(lambda: False, 1.0)
+    assert teleop and all(t.active for t in teleop)
+    assert rig.sim.robot_state().mode == "teleop"
+    moved = rig.sim.robot_state().ee_pose.position[1] - ee0[1]
+    assert moved < -0.08  # scale 1.5 x 10 cm, limited by the workspace and speed clamps
+    rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="back", action="teleop", params={"active": 0.0}))
+    rig.loop.run_until(lambda: False, 0.2)
+    assert teleop[-1].active is False and rig.sim.robot_state().mode == "idle"

@@ -7,7 +7,7 @@ import pytest
 
 from pipelines.catalog import make_node
 from runtime.config import ConfigError
-from schemas import RobotState
+from schemas import BtStatus, RobotState
 from tests.fuser_kit import of, perform, scene
 
 SCENE = scene(("can", "soup_can", (0.45, -0.2, 0.05)), ("bowl", "bowl", (0.5, 0.2, 0.03)),
@@ -88,7 +88,7 @@ def test_wrong_kind_is_refused_with_a_reason(fuser):
 
 
 def test_stop_is_immediate_while_busy(fuser):
-    fuser.handle("robot/state", RobotState(q=[0.0] * 7, mode="busy"))
+    fuser.handle("bt/status", BtStatus(state="running", intent_id="ep0"))
     out = perform(fuser, [("none", 0.5, None), ("five", 1.0, None)])
     stop = of(out, "intent")
     assert [i.action for i in stop] == ["stop"]
@@ -97,8 +97,8 @@ def test_stop_is_immediate_while_busy(fuser):
 
 
 def test_entering_with_an_open_hand_is_neutral(fuser):
-    fuser.handle("robot/state", RobotState(q=[0.0] * 7, mode="busy"))
-    out = perform(fuser, [("five", 1.0, None), ("grab", 0.8, None), ("none", 0.2, None),
+    fuser.handle("bt/status", BtStatus(state="running", intent_id="ep0"))
+    out = perform(fuser, [("five", 0.5, None), ("grab", 0.8, None), ("none", 0.2, None),
                           ("point", 0.8, objects_at("can"))])
     assert [(i.action, i.objects) for i in of(out, "intent")] == [("pick", ["can"])]
 
@@ -113,3 +113,14 @@ def test_bad_config_is_refused():
         make_node("intent_fuser", {"threshold": 2.0})
     with pytest.raises(ConfigError, match="no_such"):
         make_node("intent_fuser", {"no_such": 1})
+
+
+def test_ambiguous_pointing_offers_the_near_miss_as_an_alternative():
+    node = make_node("intent_fuser")
+    node.handle("scene/objects", scene(("cup", "cup", (0.5, 0.0, 0.04)), ("mug", "mug", (0.5, 0.05, 0.04))))
+    node.handle("robot/state", RobotState(q=[0.0] * 7))
+    out = perform(node, [("grab", 0.8, None), ("none", 0.2, None), ("point", 0.8, (0.5, 0.025, 0.04))])
+    (intent,) = of(out, "intent")
+    rival = [a for a in intent.alternatives if a.action == "pick" and a.target_object != intent.target_object]
+    assert rival and rival[0].target_object in ("cup", "mug")
+    assert rival[0].confidence > 0.5 * intent.confidence

@@ -20,6 +20,7 @@ def register(sub) -> None:
     p.add_argument("--n-per-class", type=int, default=8000)
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dtw", action="store_true", help="dynamic: the former DTW template matcher instead of the stroke detector")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -41,13 +42,13 @@ def run(args) -> int:
 
     progress = not args.no_progress
     if args.what == "dynamic":
-        from pipelines.training.dynamic import learn_templates
+        from pipelines.training.dynamic import learn_strokes, learn_templates
 
-        ts = learn_templates(seed=args.seed, progress=progress)
+        ts = learn_templates(seed=args.seed, progress=progress) if args.dtw else learn_strokes(seed=args.seed, progress=progress)
         out = Path(args.out or data_dir() / "templates" / "swipes.npz")
         out.parent.mkdir(parents=True, exist_ok=True)
         ts.save(out)
-        print(f"wrote {out} ({len(ts.labels)} templates)")
+        print(f"wrote {out} ({len(ts.labels)} templates)" if args.dtw else f"wrote {out} (stroke detector)")
         return 0
     from pipelines.training import static as T
 

@@ -124,3 +124,139 @@ def calibrate(ts: TemplateSet, seed: int, n_users: int = 10, reps: int = 2, max_
     ts.meta.update(threshold_fa_per_window=fa, heldout_swipe_window_accuracy=acc_pos)
     log(f"templates calibrated on held-out users: threshold {thr:.3f}, temperature {best_T:.3f}, "
         f"swipe windows correct {acc_pos:.3f}, false activations per window {fa:.4f}")
+
+
+# ----------------------------------------------------------------------------- stroke detector
+# The default swipe model (services/dtw_classifier/strokes.py): the stroke segmentation and the
+# context rules are fixed; what is learned from generated demonstrations is the logistic score of
+# a candidate stroke (its features: length, peak speed, axis alignment, straightness, DTW distance
+# to the ideal minimum-jerk stroke, duration, context strokes) and the firing threshold.
+
+def stroke_demos(seed: int, n_users: int, reps: int, fps: float = 60.0, progress: bool = False):
+    """Generated demonstrations: (trajectories, labels, (swipe stroke start, end) or None, user)."""
+    from tqdm import tqdm
+
+    from services.hand_source.motion import DRAWN_MOTIONS, SWIPE_VARIANTS
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for u in tqdm(range(n_users), desc="demonstrations", disable=not progress, leave=False):
+        style = Style.sample(rng)
+        for kind in DYNAMIC_GESTURES:
+            for v in SWIPE_VARIANTS:
+                for _ in range(reps):
+                    t, pos, s0, s1 = demo_trajectory(kind, rng, style, fps=fps, variant=v)
+                    out.append((pos, kind, (s0, s1), u))
+        for kind in list(NEGATIVE_MOTIONS) + list(DRAWN_MOTIONS):
+            for _ in range(reps):
+                t, pos, _, _ = demo_trajectory(kind, rng, style, fps=fps)
+                out.append((pos, kind, None, u))
+    return out
+
+
+def judged_strokes(params, pos: np.ndarray, fps: float, pad_s: float = 0.5, pad_after_s: float = 1.0):
+    """Every stroke the detector judges on one trajectory (padded like the evaluation), with the
+    scorer switched off so that all candidates are logged: list of log dicts."""
+    from services.dtw_classifier.strokes import StrokeDetector
+
+    det = StrokeDetector(params)
+    det.keep_log = True
+    det.prm = _no_fire(params)
+    path = np.concatenate([np.repeat(pos[:1], int(pad_s * fps), 0), pos, np.repeat(pos[-1:], int(pad_after_s * fps), 0)])
+    nd = 0.1
+    for i, p in enumerate(path):
+        t = i / fps
+        det.push(t, p)
+        if t + 1e-9 >= nd:
+            nd += 0.1
+            det.decide(t)
+    for e in det.log:
+        e["t0"] -= pad_s
+        e["t1"] -= pad_s
+    return det.log
+
+
+def _no_fire(params):
+    import copy
+
+    p = copy.copy(params)
+    p.p_fire = 2.0
+    return p
+
+
+def candidate_set(params, demos, fps: float = 60.0):
+    """(features, is the swipe, demo index) of candidates passing the rules and the gates."""
+    X, y, idx = [], [], []
+    for i, (pos, kind, span, _) in enumerate(demos):
+        for e in judged_strokes(params, pos, fps):
+            if not (e["ok"] and e["geo"]):
+                continue
+            pos_ok = span is not None and e["label"] == kind and e["t0"] < span[1] and e["t1"] > span[0]
+            X.append(e["features"])
+            y.append(1.0 if pos_ok else 0.0)
+            idx.append(i)
+    return np.array(X), np.array(y), np.array(idx)
+
+
+def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-2, iters: int = 50):
+    """(weights incl. bias, mean, std): L2-regularised logistic regression by Newton steps."""
+    mu, sd = X.mean(0), X.std(0) + 1e-9
+    Z = np.concatenate([np.ones((len(X), 1)), (X - mu) / sd], 1)
+    w = np.zeros(Z.shape[1])
+    for _ in range(iters):
+        p = 1 / (1 + np.exp(-np.clip(Z @ w, -40, 40)))
+        g = Z.T @ (p - y) / len(y) + l2 * np.r_[0, w[1:]]
+        H = (Z * (p * (1 - p))[:, None]).T @ Z / len(y) + l2 * np.diag(np.r_[0, np.ones(len(w) - 1)])
+        step = np.linalg.solve(H, g)
+        w -= step
+        if np.abs(step).max() < 1e-8:
+            break
+    return w, mu, sd
+
+
+# Scale- and speed-free features only: real swipes are drawn at 0.15-1 m/s and 7-40 cm, wider than
+# any generated user (GestureMidAir swipes are slow, deliberate strokes of the fingertip).
+SCORE_FEATURES = ("axis_cos", "straightness", "dtw", "n_context")
+
+
+def learn_strokes(seed: int = 0, n_users: int = 12, reps: int = 2, fa_weight: float = 2.0,
+                  use=SCORE_FEATURES, progress: bool = True, log=print):
+    """The shipped stroke detector: the scorer fitted on generated users, the firing threshold
+    chosen on other generated users (the best swipe recall - fa_weight x false activations per
+    negative demonstration; the fuser ignores swipes below confidence 0.5, so >= 0.5)."""
+    from services.dtw_classifier.strokes import StrokeDetector, StrokeParams
+
+    from services.dtw_classifier.strokes import FEATURES
+
+    prm = StrokeParams()
+    demos = stroke_demos(seed, n_users, reps, progress=progress)
+    X, y, _ = candidate_set(prm, demos)
+    cols = [FEATURES.index(f) for f in use]
+    w, mu, sd = fit_logistic(X[:, cols], y)
+    W, M, S = np.zeros(len(FEATURES) + 1), np.zeros(len(FEATURES)), np.ones(len(FEATURES))
+    W[0] = w[0]
+    W[np.array(cols) + 1], M[cols], S[cols] = w[1:], mu, sd
+    prm.weights, prm.feat_mean, prm.feat_std = [float(v) for v in W], [float(v) for v in M], [float(v) for v in S]
+    held = stroke_demos(seed + 1, max(4, n_users // 2), reps, progress=progress)
+    Xh, yh, ih = candidate_set(prm, held)
+    det = StrokeDetector(prm)
+    ph = np.array([det.probability(f) for f in Xh])
+    neg_demo = np.array([d[2] is None for d in held])
+    n_neg = int(neg_demo.sum())
+    n_pos = int((~neg_demo).sum())
+    best, best_u = 0.5, -np.inf
+    for thr in np.linspace(0.5, 0.95, 46):      # the best recall - fa_weight x false activations
+        fa = len({int(i) for i, p in zip(ih, ph) if p >= thr and neg_demo[i]}) / max(n_neg, 1)
+        rc = len({int(i) for i, p, yy in zip(ih, ph, yh) if p >= thr and yy > 0}) / max(n_pos, 1)
+        if rc - fa_weight * fa > best_u + 1e-9:
+            best, best_u = float(thr), rc - fa_weight * fa
+    prm.p_fire = best
+    fired_neg = {int(i) for i, p in zip(ih, ph) if p >= best and neg_demo[i]}
+    hit = {int(i) for i, p, yy in zip(ih, ph, yh) if p >= best and yy > 0}
+    prm.meta = dict(seed=seed, n_users=n_users, reps=reps, source="generated demonstrations (services/hand_source/motion.py)",
+                    heldout_swipe_recall=len(hit) / max(n_pos, 1), heldout_false_activations=len(fired_neg) / max(n_neg, 1),
+                    n_candidates=int(len(y)), score_features=list(use))
+    log(f"stroke scorer fitted on {len(y)} candidates ({int(y.sum())} swipes); threshold {best:.2f} on held-out "
+        f"generated users: swipe recall {prm.meta['heldout_swipe_recall']:.3f}, false activations "
+        f"{prm.meta['heldout_false_activations']:.3f} per negative demonstration")
+    return prm

@@ -16,7 +16,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from runtime.geometry import quat_to_matrix
+from runtime.geometry import quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from schemas import BtNode, BtStatus, HandFrame, Intent, RobotState, RobotTeleop, SceneObjects
 
@@ -37,6 +37,7 @@ class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     teleop: TeleopConfig = msgspec.field(default_factory=TeleopConfig)
     max_attempts: int = 3
     status_period_s: float = 0.2
+    ambiguity_ratio: float = 0.8  # an alternative object this close in confidence: ask the user to take over
 
 
 class Teleop:
@@ -56,9 +57,8 @@ class Teleop:
         palm = rot @ np.asarray(hand.palm_position) + np.asarray(msg.sensor_pose.position)
         direction = rot @ np.asarray(hand.direction)
         hand_yaw = math.atan2(direction[1], direction[0])
-        if self.anchor is None:
-            joint7 = robot.q[6] if len(robot.q) == 7 else 0.0
-            self.anchor = (palm, np.asarray(robot.ee_pose.position), joint7, hand_yaw)
+        if self.anchor is None:  # clutch in: from here on, motion is relative
+            self.anchor = (palm, np.asarray(robot.ee_pose.position), yaw_of(robot.ee_pose.orientation), hand_yaw)
         palm0, ee0, yaw0, hand_yaw0 = self.anchor
         grip = hand.grab_strength
         self.seq += 1
@@ -115,6 +115,14 @@ class BtExecutor(Node):
             return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason="no robot state yet"))]
         if self.teleop is not None:
             out += self._end_teleop(msg.stamp)
+        rival = self._rival(msg)
+        if rival is not None:
+            # cannot disambiguate: rather than guess, hand the arm to the user
+            self.teleop = Teleop(self.cfg.teleop)
+            return out + [("bt/status", self._status(
+                msg.stamp, msg.id, "refused",
+                reason=f"cannot tell the {msg.target_object} from the {rival}: please take over "
+                       f"(teleoperation on; thumbs up hands control back)"))]
         run = Run(self.world, msg.id, self.cfg.max_attempts)
         try:
             root = self.planner.tree(msg, run)
@@ -122,6 +130,14 @@ class BtExecutor(Node):
             return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason=str(exc)))]
         self.run, self.root = run, root
         return out + self._tick(force_status=True)
+
+    def _rival(self, intent: Intent) -> Optional[str]:
+        """An object the user may as well have meant, or None."""
+        for alt in intent.alternatives:
+            if (alt.action == intent.action and alt.target_object not in (None, intent.target_object)
+                    and alt.confidence >= self.cfg.ambiguity_ratio * intent.confidence):
+                return alt.target_object
+        return None
 
     # ---- ticking --------------------------------------------------------------------------
     def _tick(self, force_status: bool = False) -> list[Output]:

@@ -53,7 +53,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     swipe_evidence_s: float = 0.6
     neutral_gesture: str = "five"  # the relaxed open hand: an action only when nothing else was shown
     entry_grace_s: float = 0.5  # what the hand does while entering does not trigger stop or teleop
-    immediate_hold_s: float = 0.6  # stop and teleop fire after this much deliberate hold
+    immediate_hold_s: float = 0.45  # stop and teleop fire after this much deliberate hold
     swipe_min_confidence: float = 0.5
     table_z: float = 0.0
 
@@ -264,10 +264,14 @@ class IntentFuser(Node):
         kinds = self._kinds()
         objects = self.episode.gathered.objects if self.episode else []
         last = self._object(objects[-1]) if objects else None
-        busy = self.executing or (self.robot is not None and self.robot.mode == "teleop")
+        busy = self.executing and not self.teleoperating
         return Context(holding=bool(self.robot and self.robot.holding), robot_busy=busy,
                        object_kinds=[kinds.get(o, "unknown") for o in objects],
                        last_open=bool(last and last.state.open_fraction and last.state.open_fraction > 0.5))
+
+    @property
+    def teleoperating(self) -> bool:
+        return self.robot is not None and self.robot.mode == "teleop"
 
     def _kinds(self) -> dict[str, str]:
         return {o.id: o.kind for o in (self.scene.objects if self.scene else [])}
@@ -334,6 +338,8 @@ class IntentFuser(Node):
     def _conclude(self, stamp: float, timed_out: bool) -> list[Output]:
         ep = self.episode
         gesture, actions, filled, evidence = self._reading()
+        if self.teleoperating and not (actions and actions[0] in IMMEDIATE_ACTIONS):
+            return self._refuse(stamp, "rejected", "teleoperating: the hand drives the arm (thumbs up hands it back)")
         if filled is None:
             return self._refuse(stamp, "timeout" if timed_out else "rejected", "no action gesture seen")
         if filled.missing:
@@ -360,14 +366,23 @@ class IntentFuser(Node):
                         target_object=objects[0] if objects else None, objects=objects,
                         target_location=filled.location if filled else None, params=params,
                         confidence=float(min(1.0, confidence)), gestures=[gesture],
-                        alternatives=[IntentAlternative(action=a, target_object=objects[0] if objects else None)
-                                      for a in actions[1:3]])
+                        alternatives=self._alternatives(actions, objects, confidence))
         sentence = Sentence(stamp=stamp, episode_id=ep.number, state="complete", action=actions[0], gesture=gesture,
                             slots=filled.slots if filled else [], complexity=filled.complexity if filled else 0)
         words = " ".join([actions[0]] + objects)
         return [("sentence", sentence), ("intent", intent),
                 ("feedback", Feedback(stamp=stamp, text=f"command: {words}", episode_id=ep.number,
                                       selected_object=intent.target_object))]
+
+    def _alternatives(self, actions: list[str], objects: list[str], confidence: float) -> list[IntentAlternative]:
+        """Other readings: the same action on the object a pointing nearly chose (ranked by how
+        near), then the other actions the gesture can mean."""
+        out = [IntentAlternative(action=actions[0], target_object=p.runner_up,
+                                 confidence=float(min(1.0, confidence) * p.runner_up_ratio))
+               for p in self.episode.gathered.pointings
+               if p.object in objects and p.runner_up and p.runner_up_ratio >= 0.25]
+        out.sort(key=lambda a: -a.confidence)
+        return out + [IntentAlternative(action=a, target_object=objects[0] if objects else None) for a in actions[1:3]]
 
     def _refuse(self, stamp, state, reason, action=None) -> list[Output]:
         ep = self.episode

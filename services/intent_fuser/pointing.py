@@ -25,6 +25,7 @@ class Segment:
         self.start = stamp
         self.last = stamp
         self.points: list[tuple] = []
+        self.scores: dict[str, float] = {}  # smoothed likelihoods summed over the segment
 
     @property
     def dwell(self) -> float:
@@ -51,7 +52,7 @@ class PointingSegmenter:
     def active(self) -> bool:
         return self.segment is not None
 
-    def choice(self) -> Optional[str]:
+    def choice(self) -> tuple[Optional[str], dict[str, float]]:
         """The smoothed best object over the trailing window, or None (the table). The current
         target is kept unless another clearly beats it (hysteresis), so two neighbours that the
         ray hovers between do not split the dwell into pieces too short to count."""
@@ -63,14 +64,14 @@ class PointingSegmenter:
         current = self.segment.target if self.segment is not None else None
         if current is not None and scores.get(current, 0.0) >= self.min_likelihood * 0.7:
             if best is None or best[1] < self.switch_ratio * scores[current]:
-                return current
-        return best[0] if best is not None and best[1] >= self.min_likelihood else None
+                return current, scores
+        return (best[0] if best is not None and best[1] >= self.min_likelihood else None), scores
 
     def update(self, stamp: float, cands: list[DeixisCandidate], point: Optional[tuple]) -> Optional[Pointing]:
         self.trail.append((stamp, cands))
         while stamp - self.trail[0][0] > self.smooth_s:
             self.trail.popleft()
-        target = self.choice()
+        target, scores = self.choice()
         committed = None
         seg = self.segment
         if seg is not None and target != seg.target:
@@ -82,6 +83,8 @@ class PointingSegmenter:
         seg.last = stamp
         if point is not None:
             seg.points.append(point)
+        for oid, score in scores.items():
+            seg.scores[oid] = seg.scores.get(oid, 0.0) + score
         return committed
 
     def finish(self) -> Optional[Pointing]:
@@ -99,4 +102,9 @@ class PointingSegmenter:
         self.last_committed = seg.target
         self.commits += 1
         point = tuple(float(v) for v in np.mean(seg.points, axis=0)) if seg.points else None
+        rivals = sorted(((v, o) for o, v in seg.scores.items() if o != seg.target), reverse=True)
+        chosen = seg.scores.get(seg.target, 0.0) if seg.target is not None else 0.0
+        if rivals and chosen > 0:
+            return Pointing(object=seg.target, point=point, runner_up=rivals[0][1],
+                            runner_up_ratio=float(rivals[0][0] / chosen))
         return Pointing(object=seg.target, point=point)

@@ -16,6 +16,8 @@ class Pointing(msgspec.Struct, kw_only=True):
 
     object: Optional[str] = None
     point: Optional[tuple[float, float, float]] = None
+    runner_up: Optional[str] = None  # the next likeliest object, and its likelihood relative to the choice
+    runner_up_ratio: float = 0.0
 
 
 class Gathered(msgspec.Struct, kw_only=True):
