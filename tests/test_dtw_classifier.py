@@ -1,10 +1,12 @@
-"""Swipes: DTW on generated demonstrations of unseen users, the node, and real recordings."""
+"""Swipes: the stroke detector on generated demonstrations of unseen users, the operator's own
+swipes (direction in the sensor frame), the node, and real recordings."""
 import numpy as np
 
-from pipelines.evaluation.dynamic import detect, evaluate
-from services.dtw_classifier.dtw import TemplateSet, default_templates_path, dtw_distance
+from pipelines.evaluation.dynamic import evaluate
+from services.dtw_classifier.dtw import (TemplateSet, default_templates_path, dtw_distance, load_swipe_model,
+                                         make_detector)
 from services.dtw_classifier.node import DtwClassifier
-from services.hand_source.motion import NEGATIVE_MOTIONS, SWIPE_DIRS, Style, demo_trajectory
+from services.hand_source.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
 
 
 def test_dtw_distance_basics():
@@ -14,27 +16,75 @@ def test_dtw_distance_basics():
     assert dtw_distance(a, b, 6) < dtw_distance(a, -a, 6)
 
 
-def _generated(seed, kinds, reps=3):
+NEGATIVES = ["tap", "grab", "roll", "shake", "circle", "wave", "push", "rectangle", "star", "scratch"]
+
+
+def _generated(seed, users=6):
     rng = np.random.default_rng(seed)
     trajs, labels = [], []
-    for u in range(6):
+    for _ in range(users):
         style = Style.sample(rng)
-        for k in kinds:
-            for _ in range(reps):
-                _, pos, _, _ = demo_trajectory(k, rng, style, fps=60.0)
-                trajs.append(pos)
+        for k in SWIPE_DIRS:
+            for v in SWIPE_VARIANTS:        # plain, wind-up, rise, return, back-and-down
+                trajs.append(demo_trajectory(k, rng, style, fps=60.0, variant=v)[1])
                 labels.append(k)
+        for k in NEGATIVES:
+            trajs.append(demo_trajectory(k, rng, style, fps=60.0)[1])
+            labels.append(k)
     return trajs, labels
 
 
 def test_detects_generated_swipes_and_rejects_others():
-    ts = TemplateSet.load(default_templates_path())
-    trajs, labels = _generated(777, list(SWIPE_DIRS) + ["tap", "grab", "roll", "shake", "circle"])
-    r = evaluate(ts, trajs, labels, 60.0)
-    # Measured with the shipped templates: ~0.64 recall per swipe at <= 0.1 false activations
-    # (the rejection threshold is set for <= 0.5 % false activations per window).
-    assert r["balanced_accuracy"] >= 0.55, r["per_class_recall"]
-    assert r["false_activation_rate"] <= 0.15, r["false_activations_by_motion"]
+    model = load_swipe_model(default_templates_path())
+    trajs, labels = _generated(777)
+    r = evaluate(model, trajs, labels, 60.0)
+    # Measured with the shipped model (users never seen in training): 0.90 balanced accuracy,
+    # 0.05 false activations (star 0.33, scratch 0.17; taps, grabs, rolls, shakes, circles 0).
+    assert r["balanced_accuracy"] >= 0.8, r["per_class_recall"]
+    assert r["false_activation_rate"] <= 0.12, r["false_activations_by_motion"]
+    fa = r["false_activations_by_motion"]
+    assert all(fa[k] == 0.0 for k in ("tap", "grab", "roll", "shake", "push")), fa
+
+
+def _operator_swipes(direction, seeds):
+    from services.hand_source.operator import Operator
+    from services.hand_source.script import parse
+    model = load_swipe_model(default_templates_path())
+    out = []
+    for seed in seeds:
+        op, det = Operator(parse(f"swipe {direction}"), seed=seed), make_detector(model)
+        t, due, fired = 0.0, 0.0, []
+        while t < 8.0 and not op.done:
+            k = op.state(t)
+            if k is not None:
+                det.push(t, k.palm)
+                if t >= due:
+                    due += 0.1
+                    f = det.decide(t)[0]
+                    if f != "none":
+                        fired.append(f)
+            t += 1 / 120
+        out.append(fired)
+    return out
+
+
+def test_operator_swipe_direction_in_sensor_frame():
+    # The simulated operator first moves the hand half a stroke the other way (a wind-up), then
+    # swipes; Leap x is the user's right. The wind-up must not fire as the opposite swipe.
+    for d in ("left", "right"):
+        fired = _operator_swipes(d, range(12))
+        first = [f[0] for f in fired if f]
+        assert first.count(f"swipe_{d}") >= 10, fired
+        assert sum(f"swipe_{d}" not in f for f in fired) <= 1, fired
+
+
+def test_dtw_template_sets_still_load():
+    q = np.linspace(0, 1, 20)[:, None] * np.array([1.0, 0, 0])
+    ts = TemplateSet(np.stack([q - 0.5, 0.5 - q]), ["swipe_right", "swipe_left"], threshold=0.5, temperature=0.05)
+    det = make_detector(ts)
+    for i in range(200):
+        det.push(i / 100, (0.15 * min(max(i - 60, 0), 40) / 40, 0.2, 0.0))
+    assert det.decide(2.0)[0] in ("swipe_right", "none")
 
 
 def test_node_rate_and_empty_frames():
@@ -58,11 +108,16 @@ def test_node_rate_and_empty_frames():
 
 
 def test_real_swipes(shared_data):
-    from pipelines.evaluation.datasets import gesturemidair_trajectories
-    ts = TemplateSet.load(default_templates_path())
+    from pipelines.evaluation.datasets import gesturemidair_trajectories, sfinge_trajectories
+    model = load_swipe_model(default_templates_path())
     tr, lab, _ = gesturemidair_trajectories(shared_data)
-    r = evaluate(ts, tr, lab, 60.0)
-    # Measured: balanced accuracy 0.93 on GestureMidAir swipes, false activations 0.45 on its drawn
-    # shapes (issue targets 0.98 / 0.03 not met; see docs/gestures.md). Guard against regressions.
-    assert r["balanced_accuracy"] >= 0.85
-    assert r["false_activation_rate"] <= 0.55
+    r = evaluate(model, tr, lab, 60.0)
+    # Measured (never used for learning): GestureMidAir 0.93 balanced accuracy (one "left" swipe
+    # is recorded moving right), 0.075 false activations on its drawn shapes; SFINGE3D 0.74 / 0.03.
+    # Issue targets 0.98 / 0.03 are not met; see docs/gestures.md. Guards against regressions.
+    assert r["balanced_accuracy"] >= 0.88
+    assert r["false_activation_rate"] <= 0.12
+    tr, lab, _ = sfinge_trajectories(shared_data)
+    r = evaluate(model, tr, lab, 20.0)
+    assert r["balanced_accuracy"] >= 0.65
+    assert r["false_activation_rate"] <= 0.06

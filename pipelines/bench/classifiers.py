@@ -1,5 +1,5 @@
 """``gesturebot bench classifiers [--json] [--seconds S] [--data DIR]``: per-frame latency of the
-static and DTW classifiers (node.handle on decoded frames, one core), throughput with two hands
+static classifier and the swipe detector (dtw_classifier node) (node.handle on decoded frames, one core), throughput with two hands
 at 120 Hz, and, with real data present, the accuracy tables (SFINGE3D static, GestureMidAir and
 SFINGE3D swipes)."""
 from __future__ import annotations
@@ -34,7 +34,12 @@ def _frames(seconds: float, rate: float, two_hands: bool):
 def _warm(node, frames) -> None:
     """Compile and cache before timing (numba JIT on the first DTW decision)."""
     if hasattr(node, "templates"):
-        node.templates.decide(np.cumsum(np.full((20, 3), 0.01), axis=0))
+        from services.dtw_classifier.dtw import dtw_distance
+
+        if hasattr(node.templates, "decide"):
+            node.templates.decide(np.cumsum(np.full((20, 3), 0.01), axis=0))
+        a = np.cumsum(np.full((20, 3), 0.01), axis=0)
+        dtw_distance(a, a, 6)
     node.handle("hand/frame", frames[0])
 
 

@@ -148,6 +148,27 @@ class TemplateSet:
         return label, scores, float(per_class.min())
 
 
+def load_swipe_model(path: str | Path):
+    """The swipe model in a templates .npz: a TemplateSet (DTW templates) or, for files written
+    by the stroke detector's training, strokes.StrokeParams."""
+    with np.load(path) as z:
+        h = json.loads(bytes(z["header"]).decode())
+    if h.get("kind") == "strokes":
+        from .strokes import StrokeParams
+
+        return StrokeParams.from_header(h)
+    return TemplateSet.load(path)
+
+
+def make_detector(model, confirm: int = 2, refractory_s: float = 0.8):
+    """A streaming detector for ``model`` (TemplateSet or StrokeParams)."""
+    if getattr(model, "kind", None) == "strokes":
+        from .strokes import StrokeDetector
+
+        return StrokeDetector(model)
+    return SwipeDetector(model, confirm, refractory_s)
+
+
 def default_templates_path() -> Path:
     from runtime.service import data_dir
 

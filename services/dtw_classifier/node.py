@@ -1,10 +1,11 @@
 """dtw_classifier: hand/frame -> gesture/dynamic, swipe decisions per visible hand.
 
 Keeps the palm trajectory of each hand (by side); every ``1 / decide_hz`` s of frame time (10 Hz
-by default) it resamples the last second to 20 Hz and matches it by DTW against the learned
-templates (data/templates/swipes.npz), publishing one DynamicGesture per visible hand with the
-calibrated scores; ``label`` is a swipe only on the decision that fires it (two agreeing
-decisions, then a refractory period). A hand that leaves the field has its history dropped.
+by default) it decides on it with the swipe model in data/templates/swipes.npz: by default the
+stroke detector (strokes.py: the dominant fast straight stroke, judged with its context once it
+has ended), or a DTW template set (dtw.py, ``gesturebot train dynamic --dtw``). One DynamicGesture
+per visible hand per decision with the scores; ``label`` is a swipe only on the decision that
+fires it. A hand that leaves the field has its history dropped.
 """
 from __future__ import annotations
 
@@ -16,14 +17,14 @@ from runtime.node import Node, on
 from schemas.gesture import DynamicGesture
 from schemas.hand import HandFrame
 
-from .dtw import SwipeDetector, TemplateSet, default_templates_path
+from .dtw import default_templates_path, load_swipe_model, make_detector
 
 
 class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     templates: Optional[str] = None     # path of a templates .npz; default: the shipped swipes
     decide_hz: float = 10.0
-    confirm: int = 2
-    refractory_s: float = 0.8
+    confirm: int = 2                    # DTW templates only: agreeing decisions to fire
+    refractory_s: float = 0.8           # DTW templates only (the stroke detector judges each stroke once)
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.decide_hz <= 200.0:
@@ -36,14 +37,14 @@ class DtwClassifier(Node):
 
     def __init__(self, config: DtwClassifierConfig | None = None) -> None:
         self.config = config or DtwClassifierConfig()
-        self.templates = TemplateSet.load(self.config.templates or default_templates_path())
-        self.detectors: dict[str, SwipeDetector] = {}
+        self.templates = load_swipe_model(self.config.templates or default_templates_path())
+        self.detectors: dict = {}
         self.next_decision: dict[str, float] = {}
 
-    def _detector(self, side: str) -> SwipeDetector:
+    def _detector(self, side: str):
         if side not in self.detectors:
             c = self.config
-            self.detectors[side] = SwipeDetector(self.templates, c.confirm, c.refractory_s)
+            self.detectors[side] = make_detector(self.templates, c.confirm, c.refractory_s)
         return self.detectors[side]
 
     @on("hand/frame")

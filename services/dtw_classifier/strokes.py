@@ -1,0 +1,344 @@
+"""Swipe detection by stroke segmentation: the dominant fast straight stroke and its context.
+
+A swipe command is one fast, straight, roughly axis-aligned stroke of the palm (bell-shaped speed
+profile), possibly preceded by a wind-up or by the hand rising into place, and possibly followed
+by the hand swinging back. A drawn shape (rectangle, polyline, star, V) is a chain of strokes that
+flow into each other at angles; a shake or wave is a chain of reversals. So instead of matching a
+fixed 1 s window, the detector:
+
+1. keeps the last ``history_s`` of the palm path, resampled to ``hz`` and lightly smoothed;
+2. cuts it into movements (speed above ``v_rest``) and each movement into straight strokes
+   (greedy: a stroke ends where the path stops being straight, at the point farthest from its
+   start);
+3. judges each finished stroke once, ``wait_s`` after it ends (longer if a reversal is under way):
+   long, fast and straight enough, within ``max_axis_deg`` of a swipe axis in the sensor's x-y
+   plane (Leap: x = the user's right, y = up), and a plausible context: strokes that touch it
+   (within ``link_s``) may only be one reversal (a wind-up before it, a return after it; of two
+   opposite strokes the first is the command when it is at least ``dominance`` of the second,
+   otherwise it was the wind-up) or the hand rising into place before a sideways stroke;
+   anything else - a corner into another direction, a second reversal - marks a drawing or a
+   shake;
+4. scores a surviving stroke with a logistic model of its features (length, peak speed, axis
+   alignment, straightness, DTW distance to the ideal minimum-jerk stroke), fitted on generated
+   demonstrations (pipelines/training/dynamic.py), and fires it when the score is >= ``p_fire``.
+
+``decide(now)`` returns (label fired or none, scores incl. none, DTW distance of the stroke to the
+ideal template, window start): the same contract as the template matcher in dtw.py.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
+
+from .dtw import dtw_distance
+
+AXES = {"swipe_left": (-1.0, 0.0, 0.0), "swipe_right": (1.0, 0.0, 0.0),
+        "swipe_up": (0.0, 1.0, 0.0), "swipe_down": (0.0, -1.0, 0.0)}
+_AX_NAMES = list(AXES)
+_AX = np.array([AXES[k] for k in _AX_NAMES])
+FEATURES = ("log_length", "log_peak", "axis_cos", "straightness", "dtw", "log_duration", "n_context")
+
+
+@dataclass
+class StrokeParams:
+    hz: float = 30.0
+    history_s: float = 4.0
+    smooth_s: float = 0.1
+    v_rest: float = 0.07          # m/s: slower is rest
+    straight_tol: float = 1.12    # a stroke's path may be this much longer than its chord
+    straight_slack: float = 0.006  # m of path allowed on top (noise at slow ends)
+    min_len: float = 0.07         # m
+    min_peak: float = 0.12        # m/s
+    max_duration: float = 1.6     # s
+    max_axis_deg: float = 40.0
+    sig_frac: float = 0.3         # context strokes shorter than this fraction of the stroke are ignored
+    sig_min: float = 0.03         # m
+    link_s: float = 0.3           # strokes closer than this in time belong to one movement
+    windup_s: float = 0.6         # a wind-up or return may be separated by a pause this long
+    wait_s: float = 0.7          # judge a stroke this long after it ends ...
+    max_wait_s: float = 1.2       # ... or later while a reversal is under way, at most this long
+    anti_cos: float = -0.7        # cos of the angle between a stroke and its reversal
+    return_cos: float = -0.4      # ... and a swing back and down after it
+    rise_cos: float = 0.45        # a rise into place before a sideways stroke
+    dominance: float = 0.7
+    bend_cos: float = 0.5         # consecutive strokes bending less than this merge into one ...
+    merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
+    p_fire: float = 0.5
+    weights: list = field(default_factory=lambda: [0.0] * (len(FEATURES) + 1))
+    feat_mean: list = field(default_factory=lambda: [0.0] * len(FEATURES))
+    feat_std: list = field(default_factory=lambda: [1.0] * len(FEATURES))
+    meta: dict = field(default_factory=dict)
+
+    kind = "strokes"
+
+    def save(self, path: str | Path) -> None:
+        header = dict(kind="strokes", **asdict(self))
+        ideal = np.stack([ideal_template(AXES[c]) for c in _AX_NAMES]).astype(np.float32)
+        np.savez_compressed(path, templates=ideal, header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8))
+
+    @classmethod
+    def from_header(cls, h: dict) -> "StrokeParams":
+        h = {k: v for k, v in h.items() if k != "kind" and k in cls.__dataclass_fields__}
+        return cls(**h)
+
+    # window length the node reports as ``window_start`` when nothing is pending
+    @property
+    def window_s(self) -> float:
+        return 1.0
+
+
+def ideal_template(direction, n: int = 20) -> np.ndarray:
+    """A minimum-jerk straight stroke along ``direction``, sampled evenly in time and normalised
+    the way dtw.normalise does (mean removed, divided by the extent)."""
+    s = np.linspace(0.0, 1.0, n)
+    m = s ** 3 * (10 - 15 * s + 6 * s * s)
+    w = m[:, None] * np.asarray(direction, float)[None]
+    return (w - w.mean(0)) / 1.0
+
+
+def _smooth(x: np.ndarray, k: int) -> np.ndarray:
+    if k <= 1 or len(x) < k:
+        return x
+    pad = k // 2
+    xp = np.concatenate([np.repeat(x[:1], pad, 0), x, np.repeat(x[-1:], pad, 0)])
+    ker = np.ones(k) / k
+    return np.stack([np.convolve(xp[:, j], ker, mode="valid")[: len(x)] for j in range(x.shape[1])], 1)
+
+
+def segment(t: np.ndarray, p: np.ndarray, prm: StrokeParams) -> list[dict]:
+    """Straight strokes of an evenly sampled, smoothed path: dicts with t0, t1 (s), vec, length,
+    path, peak (m/s), i0, i1, moving (still under way at the end of the path)."""
+    n = len(t)
+    if n < 3:
+        return []
+    v = np.gradient(p, axis=0) * prm.hz
+    speed = np.linalg.norm(v, axis=1)
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(step)])
+    moving = speed > prm.v_rest
+    strokes = []
+    i = 0
+    while i < n:
+        if not moving[i]:
+            i += 1
+            continue
+        b = i
+        while b + 1 < n and moving[b + 1]:
+            b += 1
+        a = max(i - 1, 0)              # include the sample where the movement starts
+        b_end = min(b + 1, n - 1)
+        s0 = a
+        while s0 < b_end:
+            j = s0 + 1
+            far, far_d = j, 0.0
+            while j <= b_end:
+                chord = np.linalg.norm(p[j] - p[s0])
+                if chord > far_d:
+                    far, far_d = j, chord
+                path = cum[j] - cum[s0]
+                if path > prm.straight_tol * far_d + prm.straight_slack and far_d > prm.sig_min:
+                    break
+                j += 1
+            e = far if j <= b_end else b_end
+            if j > b_end:                 # the movement ended straight: the stroke runs to its end
+                e = b_end if np.linalg.norm(p[b_end] - p[s0]) >= 0.9 * far_d else far
+            e = max(e, s0 + 1)
+            vec = p[e] - p[s0]
+            strokes.append(dict(t0=float(t[s0]), t1=float(t[e]), vec=vec, length=float(np.linalg.norm(vec)),
+                                path=float(cum[e] - cum[s0]), peak=float(speed[s0:e + 1].max()), i0=s0, i1=e,
+                                moving=bool(e >= n - 2 and moving[-1])))
+            s0 = e
+        i = b + 1
+    return merge(strokes, p, cum, prm)
+
+
+def merge(strokes: list[dict], p: np.ndarray, cum: np.ndarray, prm: StrokeParams) -> list[dict]:
+    """Chains of gently bending strokes (an arc swept by the forearm) as one stroke."""
+    out: list[dict] = []
+    for o in strokes:
+        if out:
+            c = out[-1]
+            vec = p[o["i1"]] - p[c["i0"]]
+            length = float(np.linalg.norm(vec))
+            path = float(cum[o["i1"]] - cum[c["i0"]])
+            cos = float(np.dot(c["vec"], o["vec"]) / max(c["length"] * o["length"], 1e-12))
+            if (o["t0"] - c["t1"] <= 1.5 / prm.hz and cos >= prm.bend_cos
+                    and length >= prm.merge_straightness * path):
+                out[-1] = dict(c, t1=o["t1"], vec=vec, length=length, path=path, peak=max(c["peak"], o["peak"]),
+                               i1=o["i1"], moving=o["moving"])
+                continue
+        out.append(o)
+    return out
+
+
+def stroke_features(st: dict, t: np.ndarray, p: np.ndarray, n_context: int) -> tuple[str, np.ndarray]:
+    """(nearest swipe class, feature vector in FEATURES order)."""
+    d = st["vec"] / max(st["length"], 1e-9)
+    cos = _AX @ d
+    k = int(cos.argmax())
+    seg = p[st["i0"]:st["i1"] + 1]
+    ts = t[st["i0"]:st["i1"] + 1]
+    tq = np.linspace(ts[0], ts[-1], 20)
+    w = np.stack([np.interp(tq, ts, seg[:, j]) for j in range(3)], 1)
+    ext = float((w.max(0) - w.min(0)).max())
+    q = (w - w.mean(0)) / max(ext, 1e-6)
+    dist = float(dtw_distance(np.ascontiguousarray(q), ideal_template(_AX[k]), 6))
+    f = np.array([np.log(st["length"]), np.log(max(st["peak"], 1e-3)), float(cos[k]),
+                  st["length"] / max(st["path"], 1e-9), dist, np.log(max(st["t1"] - st["t0"], 1e-3)),
+                  float(n_context)])
+    return _AX_NAMES[k], f
+
+
+def _vigour(st: dict) -> float:
+    """How forceful a stroke is: length x peak speed (of two opposite strokes, the command)."""
+    return st["length"] * st["peak"]
+
+
+def judge_context(k: int, strokes: list[dict], prm: StrokeParams) -> tuple[bool, int, str, float, bool]:
+    """(plausible as a command, number of context strokes, why not, end of the chain of strokes
+    linked to it, whether the chain's last stroke is still under way) for stroke k."""
+    S = strokes[k]
+    L = S["length"]
+    d = S["vec"] / L
+    lateral = abs(d[0]) >= abs(d[1])
+    sig = max(prm.sig_frac * L, prm.sig_min)
+    before = [o for o in strokes[:k] if o["length"] >= sig]
+    after = [o for o in strokes[k + 1:] if o["length"] >= sig]
+    n_ctx = 0
+    # Walk outwards from the stroke; a context stroke counts while it touches the chain.
+    edge = S["t0"]
+    anti_before = rise_before = 0
+    for o in reversed(before):
+        gap = edge - o["t1"]
+        c = float(np.dot(o["vec"] / o["length"], d))
+        if c <= prm.anti_cos and gap <= prm.windup_s and anti_before == 0 and rise_before == 0:
+            if _vigour(S) < prm.dominance * _vigour(o):
+                return False, n_ctx, "return of an earlier stroke", S["t1"], False
+            anti_before += 1
+        elif gap > (prm.link_s if not anti_before else prm.link_s / 2):
+            break                             # (what came before a wind-up and a pause is another act)
+        elif lateral and o["vec"][1] / o["length"] >= prm.rise_cos and c > prm.anti_cos and rise_before == 0:
+            rise_before += 1
+        elif c >= -prm.anti_cos and anti_before == 0 and rise_before == 0:
+            pass                              # the same stroke, split by a slight bend
+        else:
+            return False, n_ctx, "joined to a stroke in another direction (drawing)", S["t1"], False
+        n_ctx += 1
+        edge = o["t0"]
+    edge = S["t1"]
+    moving = S["moving"]
+    anti_after = 0
+    for o in after:
+        gap = o["t0"] - edge
+        c = float(np.dot(o["vec"] / o["length"], d))
+        # after a sideways swipe the hand often swings back and down at once (an arc)
+        back_down = lateral and c <= prm.return_cos and o["vec"][1] <= 0.0
+        if (c <= prm.anti_cos or back_down) and gap <= prm.windup_s and anti_after == 0:
+            if prm.dominance * _vigour(o) > _vigour(S):
+                return False, n_ctx, "wind-up of a larger stroke", o["t1"], False
+            if anti_before:
+                return False, n_ctx, "reversal before and after (shake, scratch)", o["t1"], False
+            anti_after += 1
+        elif gap > prm.link_s:
+            break
+        elif anti_after == 0 and c >= -prm.anti_cos:
+            pass
+        else:
+            return False, n_ctx, "flows into another stroke (drawing or shake)", o["t1"], False
+        n_ctx += 1
+        edge = o["t1"]
+        moving = o["moving"]
+    return True, n_ctx, "", edge, moving
+
+
+class StrokeDetector:
+    """Streaming swipe decisions for one hand (same interface as dtw.SwipeDetector)."""
+
+    def __init__(self, params: StrokeParams, refractory_s: float = 0.0, **_ignored) -> None:
+        self.prm = params
+        self.refractory_s = refractory_s
+        self.w = np.asarray(params.weights, float)
+        self.mu = np.asarray(params.feat_mean, float)
+        self.sd = np.asarray(params.feat_std, float)
+        self.classes = list(DYNAMIC_GESTURES)
+        self.reset()
+
+    def reset(self) -> None:
+        self.times: list[float] = []
+        self.pos: list[tuple] = []
+        self.judged_until = -np.inf         # strokes ending before this have been judged
+        self.last_fire = -np.inf
+        self.log: list[dict] = []           # judged strokes (for training and diagnostics)
+        self.keep_log = False
+
+    def push(self, t: float, p) -> None:
+        if self.times and t <= self.times[-1]:
+            return
+        self.times.append(float(t))
+        self.pos.append(tuple(p))
+        horizon = t - self.prm.history_s - 0.2
+        if self.times[0] < horizon:
+            k = int(np.searchsorted(np.asarray(self.times), horizon))
+            del self.times[:k], self.pos[:k]
+
+    def probability(self, f: np.ndarray) -> float:
+        z = self.w[0] + float(np.dot(self.w[1:], (f - self.mu) / self.sd))
+        return float(1.0 / (1.0 + np.exp(-np.clip(z, -40, 40))))
+
+    def _none(self) -> dict:
+        s = {c: 0.0 for c in self.classes}
+        s[NO_GESTURE] = 1.0
+        return s
+
+    def decide(self, now: float):
+        prm = self.prm
+        none = self._none()
+        if len(self.times) < 3:
+            return NO_GESTURE, none, float("inf"), now - prm.window_s
+        T = np.asarray(self.times)
+        P = np.asarray(self.pos, float)
+        t0 = max(T[0], now - prm.history_s)
+        n = int(np.floor((now - t0) * prm.hz)) + 1
+        if n < 4:
+            return NO_GESTURE, none, float("inf"), now - prm.window_s
+        t = now - (n - 1 - np.arange(n)) / prm.hz
+        p = np.stack([np.interp(t, T, P[:, j]) for j in range(3)], 1)
+        p = _smooth(p, max(1, int(round(prm.smooth_s * prm.hz))) | 1)
+        strokes = segment(t, p, prm)
+        fired, scores, dist, start = NO_GESTURE, none, float("inf"), now - prm.window_s
+        for k, S in enumerate(strokes):
+            if S["t1"] <= self.judged_until + 0.1 or S["moving"] or S["length"] < prm.min_len:
+                continue
+            # Wait: a wind-up pause, a return or the next stroke of a drawing may change the verdict.
+            ok, n_ctx, why, chain_end, chain_moving = judge_context(k, strokes, prm)
+            open_ = chain_moving or now < chain_end + prm.link_s + 0.5 / prm.hz
+            # a movement just starting (too short yet to count) may be a reversal or the next stroke
+            last = strokes[-1]
+            if last is not S and last["moving"] and last["t0"] - chain_end <= prm.windup_s:
+                # ... unless it is already clearly going elsewhere after a pause (the hand leaving)
+                known = last["length"] >= max(prm.sig_frac * S["length"], prm.sig_min)
+                c = float(np.dot(last["vec"], S["vec"])) / max(last["length"] * S["length"], 1e-12)
+                elsewhere = known and c > prm.return_cos and last["t0"] - chain_end > prm.link_s
+                open_ = open_ or not elsewhere
+            if (ok or chain_moving) and (now < S["t1"] + prm.wait_s or open_) and now < S["t1"] + prm.max_wait_s:
+                break                                   # judge strokes in order
+            self.judged_until = S["t1"]
+            label, f = stroke_features(S, t, p, n_ctx)
+            geo = (S["peak"] >= prm.min_peak and S["t1"] - S["t0"] <= prm.max_duration
+                   and f[2] >= np.cos(np.radians(prm.max_axis_deg)))
+            prob = self.probability(f) if (ok and geo) else 0.0
+            if self.keep_log:
+                self.log.append(dict(t0=S["t0"], t1=S["t1"], label=label, features=f, ok=ok, geo=geo, why=why))
+            if prob >= prm.p_fire and now - self.last_fire >= self.refractory_s:
+                scores = {c: 0.0 for c in self.classes}
+                scores[label] = prob
+                scores[NO_GESTURE] = 1.0 - prob
+                fired, dist, start = label, float(f[4]), S["t0"]
+                self.last_fire = now
+                break
+        return fired, scores, dist, start
