@@ -3,7 +3,8 @@
   gesturebot train static                      both shipped models (native, leap57) from generated hands
   gesturebot train static --leap57 FILE.npz    a leap57 model on a toolbox-format file (X, y or
                                                X_train, y_train), optionally plus generated hands
-  gesturebot train dynamic                     swipe templates from generated demonstrations
+  gesturebot train dynamic [--dtw]             the swipe model (stroke detector; --dtw: DTW templates)
+                                               from generated demonstrations
 """
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Learning swipe templates from generated demonstrations (services/hand_source/motion.py: the
+"""Learning the swipe models from generated demonstrations: the DTW templates (below) and the
+stroke detector's scorer (end of file). DTW: learning templates from generated demonstrations (services/hand_source/motion.py: the
 simulated operator's own swipes and other motions, per simulated user), then calibrating the
 rejection threshold and the score temperature on users that took no part in learning.
 

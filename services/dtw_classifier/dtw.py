@@ -148,6 +148,19 @@ class TemplateSet:
         return label, scores, float(per_class.min())
 
 
+def push_sample(times: list, pos: list, t: float, p, keep_s: float) -> None:
+    """Append a palm sample to a hand's history (out-of-order or duplicate samples are dropped)
+    and forget what is older than ``keep_s``."""
+    if times and t <= times[-1]:
+        return
+    times.append(float(t))
+    pos.append(tuple(p))
+    horizon = t - keep_s
+    if times[0] < horizon:
+        k = int(np.searchsorted(np.asarray(times), horizon))
+        del times[:k], pos[:k]
+
+
 def load_swipe_model(path: str | Path):
     """The swipe model in a templates .npz: a TemplateSet (DTW templates) or, for files written
     by the stroke detector's training, strokes.StrokeParams."""
@@ -199,14 +212,7 @@ class SwipeDetector:
         self.last_fire = -np.inf
 
     def push(self, t: float, p) -> None:
-        if self.times and t <= self.times[-1]:
-            return                                 # out of order or duplicate sample
-        self.times.append(float(t))
-        self.pos.append(tuple(p))
-        horizon = t - self.ts.window_s - 0.3
-        if self.times[0] < horizon:
-            k = int(np.searchsorted(np.asarray(self.times), horizon))
-            del self.times[:k], self.pos[:k]
+        push_sample(self.times, self.pos, t, p, self.ts.window_s + 0.3)
 
     def decide(self, now: float):
         """(label fired or none, scores, distance, window start) at time ``now``."""

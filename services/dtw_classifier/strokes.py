@@ -35,7 +35,7 @@ import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
 
-from .dtw import dtw_distance
+from .dtw import dtw_distance, push_sample
 
 AXES = {"swipe_left": (-1.0, 0.0, 0.0), "swipe_right": (1.0, 0.0, 0.0),
         "swipe_up": (0.0, 1.0, 0.0), "swipe_down": (0.0, -1.0, 0.0)}
@@ -277,14 +277,7 @@ class StrokeDetector:
         self.keep_log = False
 
     def push(self, t: float, p) -> None:
-        if self.times and t <= self.times[-1]:
-            return
-        self.times.append(float(t))
-        self.pos.append(tuple(p))
-        horizon = t - self.prm.history_s - 0.2
-        if self.times[0] < horizon:
-            k = int(np.searchsorted(np.asarray(self.times), horizon))
-            del self.times[:k], self.pos[:k]
+        push_sample(self.times, self.pos, t, p, self.prm.history_s + 0.2)
 
     def probability(self, f: np.ndarray) -> float:
         z = self.w[0] + float(np.dot(self.w[1:], (f - self.mu) / self.sd))
