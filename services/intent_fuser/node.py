@@ -375,12 +375,21 @@ class IntentFuser(Node):
                                       selected_object=intent.target_object))]
 
     def _alternatives(self, actions: list[str], objects: list[str], confidence: float) -> list[IntentAlternative]:
-        """Other readings: the same action on the object a pointing nearly chose (ranked by how
-        near), then the other actions the gesture can mean."""
-        out = [IntentAlternative(action=actions[0], target_object=p.runner_up,
-                                 confidence=float(min(1.0, confidence) * p.runner_up_ratio))
-               for p in self.episode.gathered.pointings
-               if p.object in objects and p.runner_up and p.runner_up_ratio >= 0.25]
+        """Other readings: the same action with a pointing's runner-up object, where that still
+        makes a valid sentence (a cube lying in the bowl is no rival for "into the bowl"), ranked by
+        how near it came; then the other actions the gesture can mean."""
+        ep = self.episode
+        spec = self.grammar.actions[actions[0]]
+        held = self.robot.holding if self.robot else None
+        out = []
+        for i, p in enumerate(ep.gathered.pointings):
+            if p.object not in objects or not p.runner_up or p.runner_up_ratio < 0.25:
+                continue
+            swapped = list(ep.gathered.pointings)
+            swapped[i] = msgspec.structs.replace(p, object=p.runner_up)
+            if not fill(spec, Gathered(pointings=swapped, params=ep.gathered.params), self._kinds(), held).problems:
+                out.append(IntentAlternative(action=actions[0], target_object=p.runner_up,
+                                             confidence=float(min(1.0, confidence) * p.runner_up_ratio)))
         out.sort(key=lambda a: -a.confidence)
         return out + [IntentAlternative(action=a, target_object=objects[0] if objects else None) for a in actions[1:3]]
 

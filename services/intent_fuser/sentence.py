@@ -42,10 +42,15 @@ class Filled(msgspec.Struct, kw_only=True):
 
 
 def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Optional[str]) -> Filled:
-    """Objects fill object slots in pointing order; an action without object slots reads its
-    location from the last pointing, even one near an object (place it *there*)."""
+    """Objects fill object slots in pointing order (surplus early pointings count as corrected);
+    an action without object slots reads its location from the last pointing, even one near an
+    object (place it *there*)."""
     object_slots = [s for s in spec.slots if s.kind == "object"]
     pointed = gathered.objects if object_slots else []
+    capacity = None if any(s.repeat for s in object_slots) else len(object_slots)
+    if capacity is not None and len(pointed) > capacity:
+        # more pointings than the action takes: the later ones corrected the earlier ones
+        pointed = pointed[len(pointed) - capacity:]
     required_objects = sum(max(1, s.repeat) for s in object_slots if not s.optional)
     # The gripper's content fills the first slot that allows it when one pointing is missing.
     use_held = held is not None and any(s.from_held for s in object_slots) and len(pointed) < required_objects
@@ -96,7 +101,5 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
             if value is not None:
                 params[spec_slot.name] = value
         slots.append(slot)
-    if pointed:
-        problems.append(f"pointed at more objects than the action takes ({', '.join(pointed)})")
     return Filled(slots=slots, missing=missing, problems=problems, objects=objects, location=location,
                   params=params, complexity=min(complexity, 3))
