@@ -68,7 +68,7 @@ def scenario_compose(name: str, seed: int, speed: float):
     scenario = load_scenario(name)
     compose = load(default_path())
     extra = {"sim_robot": [f"scene={scenario.scene}", f"seed={seed}", f"speed={speed}"],
-             "hand_source": [f"script={scenario.operator}", f"seed={seed}"]}
+             "hand_source": [f"script={scenario.operator}", f"seed={seed}", "use_feedback=true"]}
     for svc, sets in extra.items():
         spec = compose.services[svc]
         args = [a for s in sets for a in ("--set", s)]

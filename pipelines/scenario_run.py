@@ -93,8 +93,10 @@ def build_loop(scenario: Scenario, seed: int, trace: Trace, operator: Optional[d
                sim_overrides: Optional[dict] = None) -> tuple[ClosedLoop, object]:
     sim = make_node("sim_robot", {"scene": scenario.scene, "seed": seed, **(sim_overrides or {})})
     loop = ClosedLoop(sim, pipeline_nodes(), tap=trace)
+    # the operator sees the system's feedback (the highlighted candidate) and corrects its aim,
+    # as a user in front of the viewer would
     hand = make_node("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed,
-                                     **(operator or {})})
+                                     "use_feedback": True, **(operator or {})})
     return loop, hand
 
 

@@ -40,7 +40,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     leave_s: float = 0.15
     timeout_s: float = 8.0
     ray: Literal["index", "palm"] = "index"
-    sigma_deg: float = 7.0
+    sigma_deg: float = 4.0  # residual spread of the measured ray (Leap: ~3 deg RMS held-pose jitter)
     max_angle_deg: float = 20.0
     min_likelihood: float = 0.35
     smooth_s: float = 0.2
@@ -211,11 +211,11 @@ class IntentFuser(Node):
         if msg.stamp - self.last_deixis_stamp < 1.0 / self.cfg.deixis_rate_hz:
             return []
         self.last_deixis_stamp = msg.stamp
-        best = cands[0] if cands and cands[0].likelihood >= self.cfg.min_likelihood else None
+        # the candidate shown is the one the pointing would commit now (smoothed, with hysteresis)
+        shown = ep.pointing.segment.target if ep.pointing.segment is not None else None
         return [("deixis", Deixis(stamp=msg.stamp, episode_id=ep.number, side=self.cfg.primary_hand,
                                   ray_origin=tuple(map(float, origin)), ray_direction=tuple(map(float, direction)),
-                                  candidates=cands[:5], target_object=best.object_id if best else None,
-                                  table_point=point))]
+                                  candidates=cands[:5], target_object=shown, table_point=point))]
 
     def _add_pointing(self, pointing: Optional[Pointing]) -> None:
         if pointing is not None and self.episode is not None:

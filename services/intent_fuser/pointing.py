@@ -34,7 +34,7 @@ class Segment:
 
 class PointingSegmenter:
     def __init__(self, smooth_s: float, dwell_s: float, min_likelihood: float, final_dwell_s: float = 0.12,
-                 switch_ratio: float = 1.4) -> None:
+                 switch_ratio: float = 1.2) -> None:
         self.switch_ratio = switch_ratio
         self.smooth_s = smooth_s
         self.dwell_s = dwell_s
