@@ -4,7 +4,12 @@ dataset or a device, at the device rate, on the run's clock.
 ``tick(now)`` emits every frame due up to ``now`` (sim/state stamps in simulation, the wall clock
 with devices), each stamped with its own event time. Sources:
   operator      scripted gesture sentences (operator.py, script.py); reads scene/objects for
-                object positions and deixis/feedback to correct its aim (``use_feedback``)
+                object positions and deixis/feedback to correct its aim (``use_feedback``);
+                with ``await_robot`` it waits, between sentences, until the robot has finished
+                what the last one asked (intent / bt/status)
+  teleop        a simulated teleoperator (teleoperator.py) that performs a task ``plan`` by
+                steering the end effector with its palm (Fitts'-law reaching, corrective
+                sub-movements, clutching); reads scene/objects, robot/state and intent
   replay        hand/frame messages of an MCAP recording, re-timed onto the clock
   sfinge3d      a SFINGE3D file (Dictionary instance or Sequence), 20 fps
   toolbox_json  the original gesture toolbox's JSON frame recordings (mm, Leap axes)
@@ -21,14 +26,16 @@ import numpy as np
 from runtime.node import Node, on
 from schemas.base import Pose
 from schemas.hand import HandFrame
-from schemas.intent import Deixis, Feedback
+from schemas.bt import BtStatus
+from schemas.intent import Deixis, Feedback, Intent
+from schemas.robot import RobotState
 from schemas.scene import SceneObjects
 
 DEFAULT_SENSOR = Pose(position=(1.05, 0.0, 0.0), orientation=(0.5, 0.5, 0.5, 0.5))
 
 
 class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    source: Literal["operator", "replay", "sfinge3d", "toolbox_json", "mediapipe", "leap"] = "operator"
+    source: Literal["operator", "replay", "sfinge3d", "toolbox_json", "mediapipe", "leap", "teleop"] = "operator"
     script: str = "point mug; grab | swipe left | pinch 0.05; roll 90; wait 0.5"
     script_file: Optional[str] = None
     path: Optional[str] = None            # file for replay / dataset / mediapipe sources
@@ -47,6 +54,13 @@ class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
     start_delay_s: float = 0.5
     sensor_position: tuple[float, float, float] = DEFAULT_SENSOR.position
     sensor_orientation: tuple[float, float, float, float] = DEFAULT_SENSOR.orientation
+    await_robot: bool = False             # operator: between sentences, wait until the robot is done
+    # teleop source (teleoperator.py): the task plan and the simulated person's motor parameters
+    plan: str = "thumbsup | reach can; close; lift; over bowl; lower; open; lift | thumbsup"
+    teleop_scale: float = 1.5             # end-effector m per palm m (bt_executor teleop.scale)
+    fitts_a: float = 0.20                 # s, Fitts' intercept (per-user mean; each user varies)
+    fitts_b: float = 0.20                 # s/bit, Fitts' slope
+    reaction_s: float = 0.25              # visual reaction time before each corrective sub-movement
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.rate_hz <= 1000.0:
@@ -90,6 +104,13 @@ class HandSource(Node):
                                      point_bias_deg=c.point_bias_deg, point_jitter_deg=c.point_jitter_deg,
                                      use_feedback=c.use_feedback, loop=c.loop,
                                      sensor_R=quat_matrix(c.sensor_orientation), sensor_t=np.array(c.sensor_position))
+        elif c.source == "teleop":
+            from .teleoperator import Teleoperator, parse_plan
+
+            self.operator = Teleoperator(parse_plan(c.plan), seed=c.seed, side=c.side, scale=c.teleop_scale,
+                                         fitts_a=c.fitts_a, fitts_b=c.fitts_b, reaction_s=c.reaction_s,
+                                         hold_s=c.hold_s, gap_s=c.gap_s, sensor_R=quat_matrix(c.sensor_orientation),
+                                         sensor_t=np.array(c.sensor_position))
         elif c.source == "leap":
             from .leap_source import LeapSource
 
@@ -100,12 +121,36 @@ class HandSource(Node):
             self.frames, fps = load_frames(c.source, c.path)
             self.file_period = 1.0 / fps
         self._last_palm: Optional[np.ndarray] = None
+        self.pending: set[str] = set()            # intents the robot has not finished (await_robot)
+        self.paused_s = 0.0
 
     # ---------------------------------------------------------------- inputs
     @on("scene/objects")
     def on_objects(self, msg: SceneObjects):
-        if self.operator is not None:
+        if self.config.source == "teleop":
+            self.operator.on_objects(msg.objects)
+        elif self.operator is not None:
             self.operator.objects.update({o.id: np.asarray(o.pose.position, float) for o in msg.objects})
+        return []
+
+    @on("robot/state")
+    def on_robot(self, msg: RobotState):
+        if self.config.source == "teleop":
+            self.operator.on_robot(msg)
+        return []
+
+    @on("intent")
+    def on_intent(self, msg: Intent):
+        if self.config.source == "teleop":
+            self.operator.on_intent(msg)
+        elif self.config.await_robot and msg.action != "teleop":
+            self.pending.add(msg.id)
+        return []
+
+    @on("bt/status")
+    def on_status(self, msg: BtStatus):
+        if msg.intent_id in self.pending and msg.state in ("succeeded", "failed", "refused", "cancelled"):
+            self.pending.discard(msg.intent_id)
         return []
 
     @on("deixis")
@@ -145,7 +190,11 @@ class HandSource(Node):
     def _frame(self, t: float, period: float) -> Optional[HandFrame]:
         c = self.config
         if self.operator is not None:
-            key = self.operator.state(t - self.t_start)
+            op = self.operator
+            if (self.pending and self._last_palm is None and op.cur is not None
+                    and op.cur.label == "gap" and not op.done):
+                self.paused_s += period            # out of view, waiting for the robot to finish
+            key = op.state(t - self.t_start - self.paused_s)
             hands = []
             if key is not None:
                 vel = (0.0, 0.0, 0.0) if self._last_palm is None else tuple((key.palm - self._last_palm) / period)
@@ -155,7 +204,7 @@ class HandSource(Node):
                 self._last_palm = None
             jitter = float(np.clip(self.rng.normal(0, c.jitter_ms / 1000.0), -0.3 * period, 0.3 * period))
             return HandFrame(stamp=t + jitter, seq=self.seq, device_stamp=t - self.t_start, hands=hands,
-                             sensor_pose=self.sensor_pose, source="operator")
+                             sensor_pose=self.sensor_pose, source=c.source)
         if self.file_index >= len(self.frames):
             if not c.loop or not self.frames:
                 return None
