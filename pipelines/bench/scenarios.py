@@ -76,7 +76,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
             text = scenario.operator if script == "scenario" else script
             for name, pos in bodies.items():
                 text = text.replace("{" + name + "}", f"{pos[0]:.3f},{pos[1]:.3f}")
-            cfg = {"script": text, "await_robot": True}
+            cfg = {"script": text, "await_robot": True, "use_feedback": True}
         from pipelines.catalog import make_node
 
         hand = make_node("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed, **cfg})
@@ -100,11 +100,14 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
                     completion = loop.now - (trace.first_hand if trace.first_hand is not None else t_add)
                 break
         op = hand.operator
+        end, robot_end = loop.sim.sim_state(), loop.sim.robot_state()
+        checks = [evaluate(c, start_state, end, robot_start, robot_end) for c in scenario.success]
     finally:
         loop.close()
     out = {"task": task, "mode": mode, "seed": seed, "success": completion is not None,
            "completion_s": completion, "user_s": view["s"], "wall_s": time.perf_counter() - wall0,
            "sim_s": loop.now - t_add, "reason": problem,
+           "checks": [f"{'ok' if ok else 'FAIL'} {detail}" for ok, detail in checks],
            "intents": [f"{i.action} {' '.join(i.objects)}".strip() for i in trace.intents]}
     for k in ("moves", "clutches", "corrections"):
         if hasattr(op, k):
