@@ -48,14 +48,16 @@ def scene(*objects) -> SceneObjects:
 
 
 def perform(fuser, steps, rate=60.0, start=0.0, palm=(0.9, 0.0, 0.25)):
-    """Drive a fuser through gesture steps: (label, seconds, aim) where aim is a world point or None.
-    Returns every output, then a hand-leave. Like the live pipeline, a frame precedes its gesture."""
+    """Drive a fuser through gesture steps: (label, seconds, aim[, palm normal]) where aim is a world
+    point or None. Returns every output, then a hand-leave. Like the live pipeline, a frame precedes
+    its gesture."""
     out, t, seq = [], start, 0
-    for label, seconds, aim in steps:
+    for label, seconds, aim, *normal in steps:
         for _ in range(int(seconds * rate)):
             direction = np.subtract(aim, palm) if aim is not None else (-1.0, 0.0, -0.3)
             aperture = 0.05 if label == "none" else None
-            out += fuser.handle("hand/frame", frame(t, seq, [hand_pointing(palm, direction, aperture=aperture)]))
+            hand = hand_pointing(palm, direction, normal=normal[0] if normal else (0.0, 0.0, -1.0), aperture=aperture)
+            out += fuser.handle("hand/frame", frame(t, seq, [hand]))
             out += fuser.handle("gesture/static", static(t, seq, label))
             t += 1.0 / rate
             seq += 1

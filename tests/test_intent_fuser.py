@@ -89,7 +89,7 @@ def test_wrong_kind_is_refused_with_a_reason(fuser):
 
 def test_stop_is_immediate_while_busy(fuser):
     fuser.handle("bt/status", BtStatus(state="running", intent_id="ep0"))
-    out = perform(fuser, [("none", 0.5, None), ("five", 1.0, None)])
+    out = perform(fuser, [("none", 0.5, None), ("five", 1.0, None, (-1.0, 0.0, 0.0))])  # palm to the robot
     stop = of(out, "intent")
     assert [i.action for i in stop] == ["stop"]
     # emitted once held 0.6 s, not when the hand leaves (at 1.5 s)

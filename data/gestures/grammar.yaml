@@ -8,7 +8,8 @@
 #
 # gestures.<gesture>: rules tried in order; the first whose `when` matches gives the action.
 # Conditions: holding (bool), robot_busy (bool), objects_at_least (int), last_kind (kind of the last
-# pointed object, or a list of kinds), last_open (bool: the last pointed object is open).
+# pointed object, or a list of kinds), last_open (bool: the last pointed object is open),
+# palm_toward_robot (bool: the palm faces the robot now, as in a stop sign).
 
 containers: [bowl, drawer]
 
@@ -64,7 +65,7 @@ gestures:
     - {when: {last_kind: drawer}, action: open}
     - {action: push}
   five:
-    - {when: {robot_busy: true}, action: stop}
+    - {when: {palm_toward_robot: true}, action: stop}  # the stop sign; a relaxed open hand is not
     - {action: tidy}
   thumbsup:
     - {action: teleop}

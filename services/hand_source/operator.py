@@ -217,6 +217,10 @@ class Operator:
             return self._hold(t0, cur, float(step.arg), "wait")
         if step.kind == "point":
             return self._point(step, t0, hold)
+        if step.kind == "stop":  # fingers up, palm toward the robot (away from the user)
+            b = Key(cur.palm, frame_of(np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, -1.0])), self.shape("five"))
+            return self._then(self._move(t0, cur, b, self._transition_time(cur, b), "five"),
+                              self._hold(0, b, hold, "five"))
         if step.kind in hm.SHAPES:
             width = float(step.arg) if step.kind == "pinch" and step.arg is not None else None
             b = Key(cur.palm, frame_of(cur.R[:, 1], cur.R[:, 2]), self.shape(step.kind, width))

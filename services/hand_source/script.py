@@ -8,6 +8,7 @@ sentence starts with the hand entering the field and ends with it leaving (no ha
 Steps (``key=value`` options may follow any step: ``hold=1.2``, ``error=2`` deg, ``gap=1.5`` s):
   point TARGET        TARGET = an object id from scene/objects, or a world point ``x,y,z`` (m)
   grab | point | two | three | four | five | thumbsup   hold a static gesture (``hold`` s)
+  stop                the stop sign: open hand raised, palm toward the robot
   pinch [WIDTH]       pinch shape with the thumb-index tip distance WIDTH m (default 0.01)
   swipe left|right|up|down
   roll DEG            rotate the hand about its direction by DEG (positive: counter-clockwise
@@ -27,7 +28,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-STATIC_STEPS = ("grab", "point", "two", "three", "four", "five", "thumbsup", "pinch")
+STATIC_STEPS = ("grab", "point", "two", "three", "four", "five", "thumbsup", "pinch", "stop")
 MOTION_STEPS = ("tap", "shake", "circle", "v", "zigzag", "square", "triangle", "wave", "push")
 SWIPE_DIRS = ("left", "right", "up", "down")
 

@@ -36,6 +36,7 @@ class Condition(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     objects_at_least: Optional[int] = None
     last_kind: Union[str, list[str], None] = None
     last_open: Optional[bool] = None
+    palm_toward_robot: Optional[bool] = None
 
 
 class Rule(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -62,6 +63,7 @@ class Context(msgspec.Struct, kw_only=True):
     robot_busy: bool = False
     object_kinds: list[str] = []
     last_open: bool = False
+    palm_toward_robot: bool = False
 
 
 def matches(cond: Condition, ctx: Context) -> bool:
@@ -71,7 +73,8 @@ def matches(cond: Condition, ctx: Context) -> bool:
             and (cond.robot_busy is None or cond.robot_busy == ctx.robot_busy)
             and (cond.objects_at_least is None or len(ctx.object_kinds) >= cond.objects_at_least)
             and (kinds is None or last_kind in kinds)
-            and (cond.last_open is None or cond.last_open == ctx.last_open))
+            and (cond.last_open is None or cond.last_open == ctx.last_open)
+            and (cond.palm_toward_robot is None or cond.palm_toward_robot == ctx.palm_toward_robot))
 
 
 def actions_for(grammar: Grammar, gesture: str, ctx: Context) -> list[str]:

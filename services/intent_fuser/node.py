@@ -37,7 +37,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     primary_hand: Literal["right", "left"] = "right"
     threshold: float = 0.6
     hold_s: float = 0.3
-    leave_s: float = 0.15
+    leave_s: float = 0.04  # a tracker may drop a hand for a frame or two; longer means a new episode
     timeout_s: float = 8.0
     ray: Literal["index", "palm"] = "index"
     sigma_deg: float = 4.0  # residual spread of the measured ray (Leap: ~3 deg RMS held-pose jitter)
@@ -101,6 +101,7 @@ class IntentFuser(Node):
         self.last_sentence: Optional[bytes] = None
         self.last_feedback: Optional[tuple] = None
         self.executing = False  # the executor is carrying out an intent
+        self.palm_toward_robot = False
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
         self.sensor_pose = Pose()
 
@@ -170,6 +171,9 @@ class IntentFuser(Node):
             out += self._sentence_outputs(msg.stamp)
         ep.last_seen = msg.stamp
         world = WorldHand(hand, msg.sensor_pose)
+        # facing the robot: the palm's normal points back toward the robot base (world origin)
+        toward_robot = -world.palm / max(float(np.linalg.norm(world.palm)), 1e-9)
+        self.palm_toward_robot = float(np.dot(world.normal, toward_robot)) > 0.6
         out += self._track_pointing(msg, world)
         self._track_metrics(msg.stamp, world, msg)
         return out
@@ -266,6 +270,7 @@ class IntentFuser(Node):
         last = self._object(objects[-1]) if objects else None
         busy = self.executing and not self.teleoperating
         return Context(holding=bool(self.robot and self.robot.holding), robot_busy=busy,
+                       palm_toward_robot=self.palm_toward_robot,
                        object_kinds=[kinds.get(o, "unknown") for o in objects],
                        last_open=bool(last and last.state.open_fraction and last.state.open_fraction > 0.5))
 
