@@ -1,0 +1,127 @@
+"""``gesturebot bench classification``: gesture accuracy on real hands, ours beside the research
+system's simpler baselines, on data no model here was trained on.
+
+Data (../shared/data; cite when reporting): static = SFINGE3D held-pose frames (Caputo, Giachetti
+et al., "SFINGE 3D", Computers & Graphics 2020), class mapping in pipelines/evaluation/datasets.py;
+dynamic = GestureMidAir (Caputo, Giachetti et al.; 14 users, index-fingertip trajectories) and
+SFINGE3D swipes. The shipped models are trained on generated hands only, so every real recording
+is held out; recall is per class, averaged (balanced accuracy).
+
+Baselines, as in the research system: static = hand-tuned finger thresholds (a finger is extended
+when its tip is far from the palm, the pinch is a thumb-index gap), dynamic = a plain Euclidean
+matcher (1 s window, 20 points, normalised for position and size, nearest straight-stroke template,
+fixed rejection distance) instead of the stroke detector.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipelines.bench._report import emit, table
+from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE, STATIC_GESTURES
+
+SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+PAPER = {"static": {"ours": 0.991, "baseline": 0.843}, "dynamic": {"ours": 0.873, "baseline": 0.72}}
+# leap57 [42:57]: fingertip/palm distances (mm) in combinations order of thumb..pinky, palm
+TIP_PALM = {"thumb": 4, "index": 8, "middle": 11, "ring": 13, "pinky": 14}
+THUMB_INDEX = 0
+EXTENDED_MM = {"thumb": 70.0, "index": 70.0, "middle": 72.0, "ring": 68.0, "pinky": 58.0}
+SHAPES = {  # which fingers are extended (thumb, index, middle, ring, pinky)
+    "grab": (0, 0, 0, 0, 0), "point": (0, 1, 0, 0, 0), "two": (0, 1, 1, 0, 0), "three": (1, 1, 1, 0, 0),
+    "four": (0, 1, 1, 1, 1), "five": (1, 1, 1, 1, 1), "thumbsup": (1, 0, 0, 0, 0),
+}
+
+
+def threshold_classifier(X: np.ndarray) -> np.ndarray:
+    """Hand-tuned rules on leap57 distances; index into STATIC_GESTURES + (none,)."""
+    d = X[:, 42:57]
+    ext = np.stack([d[:, TIP_PALM[f]] > EXTENDED_MM[f] for f in TIP_PALM], axis=1).astype(int)
+    classes = list(STATIC_GESTURES) + [NO_GESTURE]
+    pred = np.full(len(X), classes.index(NO_GESTURE))
+    for name, pattern in SHAPES.items():
+        pred[(ext == np.array(pattern)).all(1)] = classes.index(name)
+    pinch = (d[:, THUMB_INDEX] < 30.0) & ext[:, 2:].all(1)
+    pred[pinch] = classes.index("pinch")
+    return pred
+
+
+def euclidean_detector(traj: np.ndarray, fps: float, window_s: float = 1.0, reject: float = 0.22,
+                       min_extent: float = 0.08) -> str:
+    """First swipe whose normalised 1 s window is within ``reject`` (RMS) of a straight stroke."""
+    from services.dtw_classifier.strokes import ideal_template
+
+    directions = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0), "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
+    templates = {k: ideal_template(v) for k, v in directions.items()}
+    n = max(2, int(window_s * fps))
+    pad = np.concatenate([np.repeat(traj[:1], n // 2, 0), traj, np.repeat(traj[-1:], n, 0)])
+    for end in range(n, len(pad), max(1, int(fps / 10))):
+        w = pad[end - n:end]
+        w = w[np.linspace(0, len(w) - 1, 20).astype(int)]
+        extent = float(np.max(np.ptp(w, axis=0)))
+        if extent < min_extent:
+            continue
+        w = (w - w.mean(0)) / extent
+        dist = {k: float(np.sqrt(np.mean(np.sum((w - t) ** 2, axis=1)))) for k, t in templates.items()}
+        best = min(dist, key=dist.get)
+        if dist[best] < reject:
+            return best
+    return NO_GESTURE
+
+
+def dynamic_scores(preds: list[str], labels: list[str]) -> dict:
+    swipes = [c for c in DYNAMIC_GESTURES if c in labels]
+    recall = {c: float(np.mean([p == c for p, l in zip(preds, labels) if l == c])) for c in swipes}
+    neg = [p != NO_GESTURE for p, l in zip(preds, labels) if l not in DYNAMIC_GESTURES]
+    return {"balanced_accuracy": float(np.mean(list(recall.values()))), "per_class_recall": recall,
+            "false_activation_rate": float(np.mean(neg)) if neg else 0.0}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="gesturebot bench classification")
+    p.add_argument("--data", default=str(SHARED), help="the shared real-hand data folder")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    if not Path(args.data).is_dir():
+        print(f"gesturebot bench classification: no real-hand data at {args.data}")
+        return 2
+    from pipelines.commands.eval import static_metrics
+    from pipelines.evaluation import datasets as DS
+    from pipelines.evaluation.dynamic import evaluate
+    from services.dtw_classifier.dtw import default_templates_path, load_swipe_model
+    from services.static_classifier.model import StaticModel, default_model_path
+
+    t0 = time.perf_counter()
+    X, y, _ = DS.sfinge_static(args.data, "leap57")
+    model = StaticModel.load(default_model_path("leap57"))
+    classes = model.classes
+    n_true = len(STATIC_GESTURES)
+    static = {"ours": static_metrics(y, model.predict(X), classes, n_true),
+              "baseline": static_metrics(y, threshold_classifier(X), list(STATIC_GESTURES) + [NO_GESTURE], n_true)}
+    swipe_model = load_swipe_model(default_templates_path())
+    dynamic = {}
+    for name, (trajs, labels, _), fps in (("GestureMidAir", DS.gesturemidair_trajectories(args.data), 60.0),
+                                          ("SFINGE3D", DS.sfinge_trajectories(args.data), 20.0)):
+        ours = evaluate(swipe_model, trajs, labels, fps)
+        base = dynamic_scores([euclidean_detector(t, fps) for t in trajs], labels)
+        dynamic[name] = {"ours": {k: ours[k] for k in ("balanced_accuracy", "per_class_recall", "false_activation_rate")},
+                         "baseline": base, "n": len(trajs)}
+    rows = [("static, SFINGE3D held poses", f"{len(y)} frames", static["ours"]["balanced_accuracy"],
+             static["baseline"]["balanced_accuracy"], "", f"{PAPER['static']['ours']} / {PAPER['static']['baseline']}")]
+    for name, r in dynamic.items():
+        rows.append((f"swipes, {name}", f"{r['n']} recordings", r["ours"]["balanced_accuracy"],
+                     r["baseline"]["balanced_accuracy"],
+                     f"{r['ours']['false_activation_rate']:.3f} / {r['baseline']['false_activation_rate']:.3f}",
+                     f"{PAPER['dynamic']['ours']} / {PAPER['dynamic']['baseline']}"))
+    text = table(("task, real data (held out)", "size", "ours BA", "baseline BA", "false act. ours / base",
+                  "research system (own data)"), rows,
+                 title="Gesture classification on real hands (models trained on generated hands only)")
+    text += "\n" + table(("static class", "ours", "thresholds"),
+                         [(c, static["ours"]["per_class_recall"].get(c, float("nan")),
+                           static["baseline"]["per_class_recall"].get(c, float("nan"))) for c in STATIC_GESTURES])
+    for r in static.values():
+        r.pop("confusion", None)
+    emit({"static": static, "dynamic": dynamic, "wall_s": time.perf_counter() - t0}, args.json, text)
+    return 0
