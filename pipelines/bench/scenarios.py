@@ -5,7 +5,9 @@ simulated user).
 
 Per run: completion_s = sim time from the operator's first hand frame until the task's success
 checks (pipelines/scenarios.py, on the simulator's ground truth, evaluated every 0.5 s) hold;
-user_s = time the operator's hand is in view; success = the checks held before the timeout.
+user_s = time the operator's hand is in view; success = the checks held before the timeout;
+commands_done_s = until the last intent ended (teleoperation: the closing thumbs up), also for
+runs whose checks failed.
 Scripts per task and mode: data/study_modes.yaml. Plots: out/bench/scenarios_*.png.
 """
 from __future__ import annotations
@@ -36,8 +38,10 @@ def study_modes() -> dict:
     return yaml.safe_load((data_dir() / "study_modes.yaml").read_text())
 
 
-def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, echo=None) -> dict:
-    """One closed-loop run; a dict with completion_s, user_s, success, wall_s and details."""
+def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, echo=None,
+            teleop: dict | None = None) -> dict:
+    """One closed-loop run; a dict with completion_s, user_s, success, wall_s and details.
+    ``teleop``: extra hand_source settings for the teleoperator (fitts_a, fitts_b, reaction_s)."""
     import numpy as np
 
     from pipelines.scenario_run import Trace, build_loop, run_setup
@@ -71,7 +75,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
         start_state, robot_start = loop.sim.sim_state(), loop.sim.robot_state()
         bodies = {b.name: b.pose.position for b in start_state.bodies}
         if mode == "teleop":
-            cfg = {"source": "teleop", "plan": script}
+            cfg = {"source": "teleop", "plan": script, **(teleop or {})}
         else:
             text = scenario.operator if script == "scenario" else script
             for name, pos in bodies.items():
@@ -104,7 +108,13 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
         checks = [evaluate(c, start_state, end, robot_start, robot_end) for c in scenario.success]
     finally:
         loop.close()
+    from pipelines.scenario_run import TERMINAL
+
+    t0 = trace.first_hand if trace.first_hand is not None else t_add
+    ends = [trace.status[i.id].stamp for i in trace.intents if i.id in trace.status
+            and trace.status[i.id].state in TERMINAL]
     out = {"task": task, "mode": mode, "seed": seed, "success": completion is not None,
+           "commands_done_s": (max(ends) - t0) if ends else None,   # the last intent ended
            "completion_s": completion, "user_s": view["s"], "wall_s": time.perf_counter() - wall0,
            "sim_s": loop.now - t_add, "reason": problem,
            "checks": [f"{'ok' if ok else 'FAIL'} {detail}" for ok, detail in checks],
@@ -149,6 +159,7 @@ def summarise(runs: list[dict], tasks, modes) -> dict:
                 "user_s": _mean([r["user_s"] for r in rs]),
                 "user_std": _std([r["user_s"] for r in rs]),
                 "success_rate": len(ok) / len(rs) if rs else 0.0,
+                "commands_done_s": _mean([r["commands_done_s"] for r in rs]),
                 "seeds": [r["seed"] for r in rs]}
     if "teleop" in modes and "high_level" in modes:
         res["reduction_vs_teleop"] = {}
@@ -202,14 +213,19 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=None, help="sim seconds per run")
     ap.add_argument("--out", default="out/bench")
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--fitts-a", type=float, default=None, help="teleoperator Fitts intercept (s), default 0.20")
+    ap.add_argument("--fitts-b", type=float, default=None, help="teleoperator Fitts slope (s/bit), default 0.20")
+    ap.add_argument("--reaction", type=float, default=None, help="teleoperator reaction time (s), default 0.25")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    teleop = {k: v for k, v in (("fitts_a", args.fitts_a), ("fitts_b", args.fitts_b), ("reaction_s", args.reaction))
+              if v is not None}
     runs = []
     n = len(args.tasks) * len(args.modes) * args.seeds
     for task in args.tasks:
         for mode in args.modes:
             for seed in range(args.seeds):
-                r = run_one(task, mode, seed, args.timeout)
+                r = run_one(task, mode, seed, args.timeout, teleop=teleop)
                 runs.append(r)
                 c = f"{r['completion_s']:.1f} s" if r["completion_s"] is not None else "FAILED"
                 extra = f" clutches {r['clutches']} sub-moves {r['moves']}" if "clutches" in r else ""
@@ -224,8 +240,10 @@ def main(argv=None) -> int:
         for mode in args.modes:
             m = res["modes"][mode][task]
             rows.append([task, mode, _f(m["completion_s"]), _f(m["completion_std"]), _f(m["user_s"]),
-                         f"{m['success_rate']:.0%}", PAPER[mode][task], PAPER_USER.get(mode, {}).get(task, "-")])
-    text = table(["task", "mode", "completion s", "+-", "user s", "success", "study s", "study user s"], rows,
+                         f"{m['success_rate']:.0%}", _f(m["commands_done_s"]), PAPER[mode][task],
+                         PAPER_USER.get(mode, {}).get(task, "-")])
+    text = table(["task", "mode", "completion s", "+-", "user s", "success", "cmds done s", "study s",
+                  "study user s"], rows,
                  title=f"study tasks, {args.seeds} seed(s) each (mean over successful runs)")
     if "reduction_vs_teleop" in res:
         text += "\nhigh-level vs teleoperation, completion time cut: " + ", ".join(

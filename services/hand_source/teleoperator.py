@@ -267,19 +267,9 @@ class Teleoperator(Operator):
         return True
 
     def state(self, t: float):
-        while self.cur is None or t >= self.cur.t1:
-            start = self.cur.t1 if self.cur is not None else t
-            if self.cur is not None:
-                self.key = self.cur.at(self.cur.t1)
-            if self.done or not self._next(start):
-                self.key = None
-                return None
-        k = self.cur.at(t)
-        if k is not None:
-            k = k.copy()
-            k.palm = k.palm + self._tremor[int(t * 100) % len(self._tremor)]
-            if not inside(k.palm, COMFORT_LO - TRACK_MARGIN, COMFORT_HI + TRACK_MARGIN):
-                return None                     # outside the tracking volume: no hand
+        k = super().state(t)
+        if k is not None and not inside(k.palm, COMFORT_LO - TRACK_MARGIN, COMFORT_HI + TRACK_MARGIN):
+            return None                         # outside the tracking volume: no hand
         return k
 
     def hand(self, key, noise_m: float, velocity=(0.0, 0.0, 0.0)):
