@@ -12,7 +12,8 @@ def register(sub) -> None:
     p = sub.add_parser("demo", help="run the simulated demo (every scenario by default)")
     p.add_argument("--scenario", default="all", help="a scenario name (see `gesturebot scenarios`) or 'all'")
     p.add_argument("--seed", type=int, default=0, help="world and simulated-user seed")
-    p.add_argument("--headless", action="store_true", help="no viewer (always true without a display)")
+    p.add_argument("--headless", action="store_true",
+                   help="no live viewer (otherwise Rerun's web viewer is served on http://127.0.0.1:9090)")
     p.add_argument("--speed", type=float, default=0.0,
                    help="sim seconds per wall second (0 = as fast as possible)")
     p.add_argument("--record", default="out/demo", help="folder for one MCAP recording per scenario ('' = none)")
@@ -31,16 +32,19 @@ def run(args) -> int:
 
     names = scenario_names() if args.scenario == "all" else [load_scenario(args.scenario).name]
     filmed = names[0] if len(names) == 1 else args.video_scenario
+    viewer = None if args.headless else live_viewer()
+    if viewer is not None and args.speed <= 0:
+        args.speed = 1.0  # someone is watching: real time
     rows, failed = [], []
     for name in names:
         print(f"\n=== {name}: {load_scenario(name).description}", flush=True)
         sink, recording = make_sink(args.record, name)
         sim = {}
         if args.video and name == filmed:
-            sim = {"video": args.video, "video_camera": "front"}
+            sim = {"video": args.video, "video_camera": "front", "video_fps": 15}
         pace = Pacer(args.speed)
         out = run_scenario(name, seed=args.seed, echo=None if args.quiet else pace.echo,
-                           sim_overrides=sim, sink=chain(sink, pace))
+                           sim_overrides=sim, sink=chain(sink, pace, viewer))
         if recording is not None:
             recording.close()
         for check, ok, detail in out.checks:
@@ -70,6 +74,24 @@ def make_sink(folder: str, name: str):
     sink = McapSink(Path(folder) / f"{name}.mcap", namespace="gb",
                     metadata={"scenario": name, "mode": "in-process closed loop", "compose": "compose.yaml"})
     return (lambda now, topic, payload: sink.put(f"gb/{topic}", payload, int(now * 1e9))), sink
+
+
+def live_viewer():
+    """Rerun's web viewer fed from the closed loop (services/viewer), or None if it cannot start."""
+    from schemas.keys import TOPICS
+    from runtime.codec import decode
+    from services.viewer.node import Viewer
+    from services.viewer.sink import RerunSink
+
+    try:
+        sink = RerunSink(web=True)
+    except Exception as exc:  # a port in use, no rerun: the demo still runs
+        print(f"(no live viewer: {exc})", file=sys.stderr)
+        return None
+    print(f"live viewer: {sink.url}", flush=True)
+    viewer = Viewer(sink=sink)
+    wanted = set(viewer.handlers)
+    return lambda now, topic, payload: viewer.handle(topic, decode(payload, TOPICS[topic])) if topic in wanted else None
 
 
 def chain(*sinks):

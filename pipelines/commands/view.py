@@ -20,7 +20,7 @@ def register(sub) -> None:
     p.add_argument("--web", action="store_true", help="serve the web viewer (default when --save is not given)")
     p.add_argument("--port", type=int, default=9090, help="web viewer port (default 9090)")
     p.add_argument("--grpc-port", type=int, default=9876, help="port of the data server the page reads (9876)")
-    p.add_argument("--bind", default="0.0.0.0", help="address the web and data servers listen on")
+    p.add_argument("--bind", default="127.0.0.1", help="address the web and data servers listen on (loopback by default)")
     p.add_argument("--hand-hz", type=float, default=30.0, help="draw hand frames at most this often (stamp time)")
     p.add_argument("--screenshot", metavar="PNG", help="with the web viewer: save a headless-Chromium screenshot, exit")
     p.add_argument("--wait", type=float, default=60.0, help="seconds --screenshot waits for the viewer to draw")

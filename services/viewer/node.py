@@ -73,7 +73,7 @@ class ViewerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     # live service: where the web viewer and its data server listen; optional .rrd copy
     web_port: int = 9090
     grpc_port: int = 9876
-    bind: str = "0.0.0.0"
+    bind: str = "127.0.0.1"
     save: Optional[str] = None
     memory_limit: str = "25%"          # of RAM the data server keeps for late-joining browsers
 

@@ -48,7 +48,7 @@ class RerunSink:
     offline web viewer on ``web_port``."""
 
     def __init__(self, save: Optional[str] = None, web: bool = False, web_port: int = 9090,
-                 grpc_port: int = 9876, bind: str = "0.0.0.0", memory_limit: str = "25%",
+                 grpc_port: int = 9876, bind: str = "127.0.0.1", memory_limit: str = "25%",
                  timeline: str = "sim_time", app_id: str = "gesturebot",
                  recording_id: Optional[str] = None) -> None:
         import rerun as rr

@@ -65,7 +65,7 @@ def viewer_query(grpc_url: str) -> str:
 class OfflineWebViewer:
     """Serve the bundled viewer on ``bind:port``; ``grpc_port`` is the data server to connect to."""
 
-    def __init__(self, port: int = 9090, grpc_port: int = 9876, bind: str = "0.0.0.0",
+    def __init__(self, port: int = 9090, grpc_port: int = 9876, bind: str = "127.0.0.1",
                  upstream_port: Optional[int] = None) -> None:
         import rerun as rr
 
