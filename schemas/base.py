@@ -17,9 +17,10 @@ from typing import Annotated
 
 import msgspec
 
-# Every real number on the bus is finite and bounded: NaN and infinities are refused by the decoder
+# Every real number on the bus is finite and bounded (|x| <= 1e12: wall-clock epoch seconds fit):
+# NaN and infinities are refused by the decoder
 # itself (msgspec constraints), naming the offending field, at C speed.
-Finite = Annotated[float, msgspec.Meta(ge=-1e9, le=1e9, description="finite real number")]
+Finite = Annotated[float, msgspec.Meta(ge=-1e12, le=1e12, description="finite real number")]
 Vec3 = tuple[Finite, Finite, Finite]
 Quat = tuple[Finite, Finite, Finite, Finite]  # x, y, z, w
 

@@ -46,6 +46,8 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     vel_scale: float = 0.8  # fraction of the joint velocity limits trajectories may use
     grip_force: float = 70.0  # N, finger force for SetGripper / Release
     teleop_speed: float = 0.5  # m/s, EE speed limit under teleoperation
+    max_ee_speed: float = 1.0  # m/s: faster Cartesian moves and pushes are refused
+    max_tilt_speed: float = 3.0  # rad/s
     teleop_yaw_rate: float = 3.0  # rad/s
     teleop_timeout_s: float = 0.5  # no teleop message for this long: hold position
     workspace_min: tuple[float, float, float] = (0.15, -0.55, 0.012)  # EE box (m), world frame
@@ -213,8 +215,8 @@ class SimRobotNode(Node):
             p = np.asarray(op.position)
             if np.any(p < lo) or np.any(p > hi):
                 return f"target {np.round(p, 3).tolist()} outside the workspace box {lo.tolist()}..{hi.tolist()}"
-            if op.speed <= 0:
-                return "speed must be > 0"
+            if not 0 < op.speed <= self.cfg.max_ee_speed:
+                return f"speed {op.speed} m/s outside (0, {self.cfg.max_ee_speed}] m/s"
             if op.orientation is not None and abs(np.linalg.norm(op.orientation) - 1) > 1e-3:
                 return "orientation must be a unit quaternion (x, y, z, w)"
         elif isinstance(op, MoveJoints):
@@ -222,6 +224,9 @@ class SimRobotNode(Node):
                 return f"MoveJoints needs 7 joint angles, got {len(op.q)}"
             if not 0 < op.speed_scale <= 1:
                 return "speed_scale must be in (0, 1]"
+            outside = [i + 1 for i, q in enumerate(op.q) if not panda.Q_MIN[i] <= q <= panda.Q_MAX[i]]
+            if outside:
+                return f"joint(s) {outside} outside their limits {np.round(panda.Q_MIN, 3).tolist()}..{np.round(panda.Q_MAX, 3).tolist()}"
         elif isinstance(op, (SetGripper, Release)):
             if not 0 <= op.width <= panda.MAX_WIDTH + 1e-9:
                 return f"width {op.width} outside 0..{panda.MAX_WIDTH} m"
@@ -229,11 +234,11 @@ class SimRobotNode(Node):
             if op.force <= 0 or op.force > 140:
                 return "force must be in (0, 140] N"
         elif isinstance(op, Tilt):
-            if op.speed <= 0 or np.linalg.norm(op.axis) < 1e-6:
-                return "tilt needs a non-zero axis and speed > 0"
+            if not 0 < op.speed <= self.cfg.max_tilt_speed or np.linalg.norm(op.axis) < 1e-6:
+                return f"tilt needs a non-zero axis and a speed in (0, {self.cfg.max_tilt_speed}] rad/s"
         elif isinstance(op, Push):
-            if op.distance <= 0 or op.speed <= 0 or np.linalg.norm(np.asarray(op.direction)[:2]) < 1e-6:
-                return "push needs a horizontal direction, distance > 0 and speed > 0"
+            if op.distance <= 0 or not 0 < op.speed <= self.cfg.max_ee_speed or np.linalg.norm(np.asarray(op.direction)[:2]) < 1e-6:
+                return f"push needs a horizontal direction, distance > 0 and a speed in (0, {self.cfg.max_ee_speed}] m/s"
         return ""
 
     def _motion_for(self, op: Operation) -> prim.Motion:
