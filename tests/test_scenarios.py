@@ -30,3 +30,9 @@ def test_every_scenario_declares_a_valid_checkable_goal():
         assert s.success and s.operator.strip(), name
         assert 0 <= s.complexity <= 3
     assert {n for n in scenario_names() if load_scenario(n).study} == {"put_into_bowl", "swap", "put_into_occupied_bowl"}
+
+
+def test_a_new_sentence_supersedes_the_wrong_one():
+    out = run_scenario("corrected_by_new_sentence", seed=0)
+    assert out.intents == ["put spam bowl", "put can bowl"]
+    assert out.results == ["cancelled", "succeeded"], out.results
