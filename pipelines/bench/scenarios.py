@@ -119,6 +119,8 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
            "sim_s": loop.now - t_add, "reason": problem,
            "checks": [f"{'ok' if ok else 'FAIL'} {detail}" for ok, detail in checks],
            "intents": [f"{i.action} {' '.join(i.objects)}".strip() for i in trace.intents]}
+    if hasattr(op, "phases"):
+        out["phases"] = {k: round(float(v), 2) for k, v in sorted(op.phases.items())}
     for k in ("moves", "clutches", "corrections"):
         if hasattr(op, k):
             out[k] = getattr(op, k)
@@ -189,6 +191,9 @@ def plot(res: dict, tasks, modes, out_dir: Path) -> list[str]:
             errs = [res["modes"][mode][t][key.replace("_s", "_std")] or 0.0 for t in tasks]
             xs = [j + (i - (len(modes) - 1) / 2) * width for j in range(len(tasks))]
             ax.bar(xs, vals, width, yerr=errs, capsize=3, label=mode)
+            for x, t in zip(xs, tasks):
+                if key == "completion_s" and res["modes"][mode][t]["success_rate"] == 0:
+                    ax.text(x, 2, "failed", rotation=90, ha="center", va="bottom", fontsize=7)
             if key == "completion_s":
                 ax.scatter(xs, [PAPER[mode][t] for t in tasks], marker="_", s=300, color="k", zorder=3,
                            label="earlier study" if i == 0 else None)

@@ -46,9 +46,14 @@ COMFORT_LO = np.array([-0.12, 0.12, -0.10])    # sensor frame (m): x right, y up
 COMFORT_HI = np.array([0.12, 0.34, 0.12])
 TRACK_MARGIN = 0.02                            # the tracker still sees the hand this far beyond it
 CENTRE = (COMFORT_LO + COMFORT_HI) / 2
+SETTLED = 0.02                                 # m/s net over SETTLE_WINDOW: the arm has stopped to the eye
+SETTLE_WINDOW = 0.3                            # s (the tremor's mm-sized jitter nets out over it)
 LOSS_M = 0.03                                  # palm travel the tracker sees of a quick exit / entry
 MANIP = ("reach", "over", "lower", "lift", "close", "open", "grip", "release", "wait")
 ALIASES = {"grip": "close", "release": "open"}
+PHASES = {"primary": "move", "correct": "correct", "partial": "move", "settle": "wait for arm", "react": "react",
+          "clutch out": "clutch", "clutch return": "clutch", "clutch in": "clutch", "close": "grip", "open": "grip",
+          "grip": "grip", "gap": "gap", "wait": "wait", "wait robot": "wait for arm", "hold": "wait"}
 
 
 @dataclass
@@ -194,6 +199,7 @@ class Teleoperator(Operator):
         self.clutches = 0
         self.corrections = 0
         self.log: list[tuple[float, str]] = []
+        self.phases: dict[str, float] = {}              # seconds spent per kind of activity
         self._program = self._run()
 
     # ---------------------------------------------------------------- observations
@@ -209,10 +215,10 @@ class Teleoperator(Operator):
         ee = np.asarray(msg.ee_pose.position, float)
         hist = self._robot_hist
         hist.append((msg.stamp, ee, msg.gripper_width))
-        while len(hist) > 2 and hist[1][0] <= msg.stamp - 0.1:
+        while len(hist) > 2 and hist[1][0] <= msg.stamp - SETTLE_WINDOW:
             hist.popleft()
         t0, ee0, w0 = hist[0]
-        if msg.stamp - t0 >= 0.05:                  # speeds over the last ~0.1 s
+        if msg.stamp - t0 >= 0.5 * SETTLE_WINDOW:   # net speeds over the last SETTLE_WINDOW
             self.ee_speed = float(np.linalg.norm(ee - ee0)) / (msg.stamp - t0)
             self.width_speed = abs(msg.gripper_width - w0) / (msg.stamp - t0)
         self.ee, self.width = ee, msg.gripper_width
@@ -264,6 +270,8 @@ class Teleoperator(Operator):
         except StopIteration:
             self.done = True
             return False
+        label = self.cur.label if self.cur.label in PHASES else "gesture"
+        self.phases[PHASES.get(label, label)] = self.phases.get(PHASES.get(label, label), 0.0) + self.cur.duration
         return True
 
     def state(self, t: float):
@@ -389,9 +397,11 @@ class Teleoperator(Operator):
             yield from self._reach(np.array([xy[0], xy[1], z]), step.opts.get("tol", 0.01), 0.01, descend=True)
 
     def _observe(self):
-        """Wait for the arm to settle, then the visual reaction time."""
+        """Wait for the arm to settle (net end-effector speed over the last 0.3 s below 2 cm/s, i.e.
+        under 6 mm: the user's tremor, x1.5, jitters it by a few mm; at most 2 s), then the
+        visual reaction time."""
         waited = 0.0
-        while self.ee is not None and (self.ee_speed > 0.02 or self.width_speed > 0.01) and waited < 2.0:
+        while self.ee is not None and (self.ee_speed > SETTLED or self.width_speed > 0.01) and waited < 2.0:
             yield self._hold_for(0.05, "settle")
             waited += 0.05
         yield self._hold_for(self.rt, "react")
