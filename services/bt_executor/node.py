@@ -3,6 +3,10 @@
 Each intent becomes a py_trees tree (see planner.py) ticked on every robot state, i.e. at the
 driver's state rate, against the latest believed scene. A new intent supersedes the running one;
 ``stop`` halts at once; intent ids are remembered so a repeated intent is never executed twice.
+A freshly started executor that finds the robot still running a command of an intent it never saw
+(command ids are ``<intent id>/c<k>``: a previous executor process died mid-intent) aborts that
+intent cleanly instead of guessing how far it got: Stop, and bt/status ``failed`` with the reason
+"executor restarted during <intent>: aborted" (once per intent).
 ``teleop`` hands the arm to the operator: palm motion (relative to where the hand was when
 control was taken, clutched when the hand leaves) drives the end effector, hand yaw the 7th joint.
 """
@@ -18,7 +22,7 @@ from py_trees.common import Status
 
 from runtime.geometry import quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
-from schemas import BtNode, BtStatus, HandFrame, Intent, RobotState, RobotTeleop, SceneObjects
+from schemas import BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
 
 from .behaviours import Run, halt
 from .motions import MotionConfig, Recipes
@@ -92,7 +96,25 @@ class BtExecutor(Node):
     @on("robot/state")
     def on_robot(self, msg: RobotState) -> list[Output]:
         self.world.update_robot(msg)
-        return self._tick()
+        return self._abort_orphan(msg) + self._tick()
+
+    def _abort_orphan(self, msg: RobotState) -> list[Output]:
+        """A command still accepted/running for an intent this process never saw: a previous
+        executor died during it. Abort it (once) and say so."""
+        cmd = msg.command
+        if cmd is None or cmd.state not in ("accepted", "running"):
+            return []
+        intent_id, sep, k = cmd.id.rpartition("/c")
+        if not sep or not intent_id or not k.isdigit() or intent_id in self.seen_intents:
+            return []
+        self.seen_intents.add(intent_id)  # once; and a late copy of that intent is not run again
+        reason = f"executor restarted during {intent_id}: aborted"
+        out: list[Output] = []
+        if self.run is None:  # our own first command would preempt it anyway: no Stop over our run
+            out.append(("robot/cmd", RobotCommand(stamp=msg.stamp, id=f"{intent_id}/abort", op=Stop(),
+                                                  intent_id=intent_id)))
+        out.append(("bt/status", BtStatus(stamp=msg.stamp, intent_id=intent_id, state="failed", reason=reason)))
+        return out
 
     @on("hand/frame")
     def on_hand(self, msg: HandFrame) -> list[Output]:

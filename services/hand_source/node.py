@@ -81,6 +81,7 @@ def quat_matrix(q) -> np.ndarray:
 class HandSource(Node):
     name = "hand_source"
     publishes = ("hand/frame",)
+    MAX_CLOCK_JUMP_S = 1.0
 
     def __init__(self, config: HandSourceConfig | None = None) -> None:
         self.config = c = config or HandSourceConfig()
@@ -121,6 +122,7 @@ class HandSource(Node):
             self.frames, fps = load_frames(c.source, c.path)
             self.file_period = 1.0 / fps
         self._last_palm: Optional[np.ndarray] = None
+        self._last_now: Optional[float] = None
         self.pending: set[str] = set()            # intents the robot has not finished (await_robot)
         self.paused_s = 0.0
 
@@ -175,6 +177,14 @@ class HandSource(Node):
             return [("hand/frame", f) for f in self.device.poll(now, self.sensor_pose)]
         out = []
         period = 1.0 / c.rate_hz if self.operator is not None else self.file_period
+        last, self._last_now = self._last_now, now
+        if now - self.next_t > self.MAX_CLOCK_JUMP_S or (last is not None and now < last - self.MAX_CLOCK_JUMP_S):
+            # the clock jumped (a restarted simulator starts again at 0; a bad stamp far ahead):
+            # carry on from here instead of falling silent until it catches up, or of emitting
+            # every frame of the jump at once
+            shift = now - self.next_t
+            self.next_t += shift
+            self.t_start += shift
         while self.next_t <= now + 1e-9:
             t = self.next_t
             self.next_t += period

@@ -163,9 +163,11 @@ class PoseSourceNode(Node):
 
     @on("sim/state")
     def on_sim(self, msg: SimState) -> list:
+        period = 1.0 / self.cfg.rate_hz if self.cfg.rate_hz > 0 else 0.0
+        if self.next_t is not None and msg.stamp + period + 1e-9 < self.next_t - period:
+            self.next_t = None   # time went backwards (a restarted simulator, a bad stamp): start over
         if self.next_t is not None and msg.stamp + 1e-9 < self.next_t:
             return []
-        period = 1.0 / self.cfg.rate_hz if self.cfg.rate_hz > 0 else 0.0
         self.next_t = msg.stamp + period if self.next_t is None or period == 0 else max(self.next_t + period, msg.stamp)
         return [("scene/objects", self.perceive(msg))]
 
