@@ -20,7 +20,7 @@ from runtime.service import data_dir
 from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
                      SceneObjects, Sentence, StaticGesture)
 
-from .deixis import object_likelihoods, table_point
+from .deixis import PointingCalibration, object_likelihoods, table_point
 from .grammar import Context, Grammar, actions_for, load_grammar
 from .handgeo import WorldHand
 from .holds import Hold, HoldTracker, StableValue
@@ -43,6 +43,8 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     sigma_deg: float = 4.0  # residual spread of the measured ray (Leap: ~3 deg RMS held-pose jitter)
     max_angle_deg: float = 20.0
     min_likelihood: float = 0.35
+    calibrate: bool = False  # learn the user's systematic pointing offset (docs/results.md: off by default)
+    calibration_max_deg: float = 10.0
     smooth_s: float = 0.2
     dwell_s: float = 0.4
     deixis_rate_hz: float = 30.0
@@ -100,6 +102,7 @@ class IntentFuser(Node):
         self.last_deixis_stamp = -1e9
         self.last_sentence: Optional[bytes] = None
         self.last_feedback: Optional[tuple] = None
+        self.calibration = PointingCalibration(config.calibration_max_deg)
         self.executing = False  # the executor is carrying out an intent
         self.palm_toward_robot = False
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
@@ -207,11 +210,12 @@ class IntentFuser(Node):
             # a rolled hand is giving an angle, not pointing: what it pointed at so far stands
             self._add_pointing(ep.pointing.finish())
             return []
-        origin, direction = world.ray(self.cfg.ray)
+        origin, raw = world.ray(self.cfg.ray)
+        direction = self.calibration.correct(raw) if self.cfg.calibrate else raw
         objects = self.scene.objects if self.scene else []
         cands = object_likelihoods(origin, direction, objects, self.cfg.sigma_deg, self.cfg.max_angle_deg)
         point = table_point(origin, direction, self.cfg.table_z)
-        self._add_pointing(ep.pointing.update(msg.stamp, cands, point))
+        self._add_pointing(ep.pointing.update(msg.stamp, cands, point, (origin, raw)))
         if msg.stamp - self.last_deixis_stamp < 1.0 / self.cfg.deixis_rate_hz:
             return []
         self.last_deixis_stamp = msg.stamp
@@ -224,6 +228,15 @@ class IntentFuser(Node):
     def _add_pointing(self, pointing: Optional[Pointing]) -> None:
         if pointing is not None and self.episode is not None:
             self.episode.gathered.pointings.append(pointing)
+
+    def _learn_offset(self, objects: list[str]) -> None:
+        """The sentence is final: the pointings it used (corrections dropped) teach the offset."""
+        used = [p for p in self.episode.gathered.pointings if p.object is not None][-len(objects):] if objects else []
+        for p in used:
+            target = self._object(p.object)
+            if target is not None:
+                self.calibration.learn(p.rays, np.asarray(target.pose.position),
+                                       p.runner_up_ratio if p.runner_up else 0.0)
 
     def _track_metrics(self, stamp: float, world: WorldHand, msg: HandFrame) -> None:
         ep = self.episode
@@ -367,6 +380,8 @@ class IntentFuser(Node):
         if actions[0] == "teleop":
             params["active"] = 0.0 if (self.robot and self.robot.mode == "teleop") else 1.0
         objects = filled.objects if filled else []
+        if self.cfg.calibrate:
+            self._learn_offset([o for o in objects if o != (self.robot.holding if self.robot else None)])
         intent = Intent(stamp=stamp, id=ep.id, action=actions[0], episode_id=ep.number,
                         target_object=objects[0] if objects else None, objects=objects,
                         target_location=filled.location if filled else None, params=params,

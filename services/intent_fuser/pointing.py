@@ -26,6 +26,7 @@ class Segment:
         self.last = stamp
         self.points: list[tuple] = []
         self.scores: dict[str, float] = {}  # smoothed likelihoods summed over the segment
+        self.rays: list = []  # the raw (origin, direction) samples
 
     @property
     def dwell(self) -> float:
@@ -67,7 +68,8 @@ class PointingSegmenter:
                 return current, scores
         return (best[0] if best is not None and best[1] >= self.min_likelihood else None), scores
 
-    def update(self, stamp: float, cands: list[DeixisCandidate], point: Optional[tuple]) -> Optional[Pointing]:
+    def update(self, stamp: float, cands: list[DeixisCandidate], point: Optional[tuple],
+               ray: Optional[tuple] = None) -> Optional[Pointing]:
         self.trail.append((stamp, cands))
         while stamp - self.trail[0][0] > self.smooth_s:
             self.trail.popleft()
@@ -83,6 +85,8 @@ class PointingSegmenter:
         seg.last = stamp
         if point is not None:
             seg.points.append(point)
+        if ray is not None:
+            seg.rays.append(ray)
         for oid, score in scores.items():
             seg.scores[oid] = seg.scores.get(oid, 0.0) + score
         return committed
@@ -106,5 +110,5 @@ class PointingSegmenter:
         chosen = seg.scores.get(seg.target, 0.0) if seg.target is not None else 0.0
         if rivals and chosen > 0:
             return Pointing(object=seg.target, point=point, runner_up=rivals[0][1],
-                            runner_up_ratio=float(rivals[0][0] / chosen))
-        return Pointing(object=seg.target, point=point)
+                            runner_up_ratio=float(rivals[0][0] / chosen), rays=seg.rays)
+        return Pointing(object=seg.target, point=point, rays=seg.rays)

@@ -18,6 +18,7 @@ class Pointing(msgspec.Struct, kw_only=True):
     point: Optional[tuple[float, float, float]] = None
     runner_up: Optional[str] = None  # the next likeliest object, and its likelihood relative to the choice
     runner_up_ratio: float = 0.0
+    rays: list = []  # the raw (origin, direction) samples it was made from (for calibration)
 
 
 class Gathered(msgspec.Struct, kw_only=True):
