@@ -6,7 +6,8 @@ driver's state rate, against the latest believed scene. A new intent supersedes 
 A freshly started executor that finds the robot still running a command of an intent it never saw
 (command ids are ``<intent id>/c<k>``: a previous executor process died mid-intent) aborts that
 intent cleanly instead of guessing how far it got: Stop, and bt/status ``failed`` with the reason
-"executor restarted during <intent>: aborted" (once per intent).
+"executor restarted during <intent>: aborted" (once per intent). Its first robot state showing such
+a command already ended is reported the same way, without the Stop.
 ``teleop`` hands the arm to the operator: palm motion (relative to where the hand was when
 control was taken, clutched when the hand leaves) drives the end effector, hand yaw the 7th joint.
 """
@@ -95,14 +96,20 @@ class BtExecutor(Node):
 
     @on("robot/state")
     def on_robot(self, msg: RobotState) -> list[Output]:
+        fresh = self.world.robot is None
         self.world.update_robot(msg)
-        return self._abort_orphan(msg) + self._tick()
+        return self._abort_orphan(msg, fresh) + self._tick()
 
-    def _abort_orphan(self, msg: RobotState) -> list[Output]:
+    def _abort_orphan(self, msg: RobotState, fresh: bool) -> list[Output]:
         """A command still accepted/running for an intent this process never saw: a previous
-        executor died during it. Abort it (once) and say so."""
+        executor died during it. Abort it (once) and say so. On the first robot state after a
+        start, an orphan command that has already ended counts too (the executor died between two
+        commands of that intent, or the robot finished one while no executor listened); an
+        executor restarted after its last intent had ended reports that intent once more, as
+        aborted (it cannot know)."""
         cmd = msg.command
-        if cmd is None or cmd.state not in ("accepted", "running"):
+        live = cmd is not None and cmd.state in ("accepted", "running")
+        if cmd is None or not (live or (fresh and cmd.state in ("succeeded", "failed", "preempted"))):
             return []
         intent_id, sep, k = cmd.id.rpartition("/c")
         if not sep or not intent_id or not k.isdigit() or intent_id in self.seen_intents:
@@ -110,7 +117,7 @@ class BtExecutor(Node):
         self.seen_intents.add(intent_id)  # once; and a late copy of that intent is not run again
         reason = f"executor restarted during {intent_id}: aborted"
         out: list[Output] = []
-        if self.run is None:  # our own first command would preempt it anyway: no Stop over our run
+        if live and self.run is None:  # our own first command would preempt it anyway: no Stop over our run
             out.append(("robot/cmd", RobotCommand(stamp=msg.stamp, id=f"{intent_id}/abort", op=Stop(),
                                                   intent_id=intent_id)))
         out.append(("bt/status", BtStatus(stamp=msg.stamp, intent_id=intent_id, state="failed", reason=reason)))

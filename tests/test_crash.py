@@ -1,0 +1,258 @@
+"""Crash tests under load (issue 7 item 2): the whole pipeline over live Zenoh (compose.yaml's
+services started by the runner, plus the recorder), a two-sentence operator script on the
+put_into_bowl scene, and services SIGKILLed one at a time at seeded random moments.
+
+Asserted: each killed service is restarted by its restart policy (a new pid, its health token
+back); messages keep flowing from it afterwards; no intent is executed twice or by two executor
+lifetimes without an abort (robot/cmd ids per intent are unique and their ``/c<k>`` numbers only
+grow; after the executor was killed during an intent, that intent gets nothing but the new
+executor's ``/abort`` Stop and a ``failed`` status "executor restarted during <intent>: aborted");
+every intent ends; and the recorder's file covers the run without a gap over 0.5 s.
+
+Not killed here: the simulator (a restarted sim_robot rebuilds its world from the scene file and
+its clock starts again at 0: the world the operator was changing is gone, so "resumes" would only
+mean "starts over"), hand_source (a restarted operator starts its script from the top) and the
+recorder itself (tests/test_recorder.py SIGKILLs it: at most the last ~0.25 s are lost).
+"""
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+import random
+import signal
+import threading
+import time
+from collections import defaultdict
+
+import pytest
+
+from pipelines.compose import Service
+from pipelines.live_scenario import Watch, scenario_compose
+from pipelines.recording import Recording
+from pipelines.runner import Runner
+from pipelines.scenario_run import TERMINAL
+from runtime.bus import Bus
+from runtime.codec import decode
+from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, StaticGesture
+
+pytestmark = pytest.mark.reliability
+
+SCRIPT = "grab; point can | pinch; point bowl"
+# service -> the topic that shows it works again after its restart
+VICTIMS = {"static_classifier": ("gesture/static",), "pose_source": ("scene/objects",),
+           "dtw_classifier": ("gesture/dynamic",),
+           "intent_fuser": ("sentence", "deixis", "feedback", "intent"), "bt_executor": ("bt/status",)}
+RESTART_LIMIT_S = 15.0
+SEED = 7
+
+
+class Tap(Watch):
+    """The live_scenario watch, plus every message's arrival time and the executor's traffic."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.arrivals: dict[str, list[float]] = defaultdict(list)
+        self.commands: list[tuple[float, RobotCommand]] = []
+        self.statuses: list[tuple[float, BtStatus]] = []
+        self.frames: dict[int, float] = {}
+        self.static_seqs: set[int] = set()
+        self.running_cmd: dict[str, float] = {}    # intent id -> last time the robot ran one of its commands
+
+    def on(self, topic: str, payload: bytes) -> None:
+        now = time.time()
+        super().on(topic, payload)
+        with self.lock:
+            self.arrivals[topic].append(now)
+            if topic == "robot/cmd":
+                self.commands.append((now, decode(payload, RobotCommand)))
+            elif topic == "bt/status":
+                self.statuses.append((now, decode(payload, BtStatus)))
+            elif topic == "hand/frame":
+                self.frames[decode(payload, HandFrame).seq] = now
+            elif topic == "gesture/static":
+                self.static_seqs.add(decode(payload, StaticGesture).frame_seq)
+            elif topic == "robot/state":
+                cmd = decode(payload, RobotState).command
+                if cmd is not None and cmd.state in ("accepted", "running"):
+                    self.running_cmd[cmd.id.rpartition("/c")[0]] = now
+
+    def count(self, topic: str, since: float) -> int:
+        with self.lock:
+            return sum(1 for t in self.arrivals[topic] if t > since)
+
+    def executing(self) -> bool:
+        with self.lock:
+            return any(time.time() - t < 0.2 for t in self.running_cmd.values())
+
+
+def crash_compose(tmp_path, seed: int, speed: float):
+    scenario, compose = scenario_compose("put_into_bowl", seed, speed)
+    hs = compose.services["hand_source"]
+    compose.services["hand_source"] = dataclasses.replace(
+        hs, command=[a for a in hs.command] + ["--set", f"script={SCRIPT}", "--set", "loop=true"])
+    rec: Service = compose.services["recorder"]
+    path = tmp_path / "crash.mcap"
+    compose.services["recorder"] = dataclasses.replace(
+        rec, command=["gesturebot", "service", "recorder", "--set", f"path={path}", "--set", "flush_s=0.1"])
+    return scenario, compose, path
+
+
+def wait_for(cond, timeout: float, step: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(step)
+    return cond()
+
+
+@pytest.mark.timeout(300)
+def test_sigkill_each_service_under_load(tmp_path, bus_config):
+    rng = random.Random(SEED)
+    scenario, compose, mcap_path = crash_compose(tmp_path, SEED, speed=3.0)
+    names = compose.select(profiles=["record"])
+    assert "recorder" in names
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port))
+    log = io.StringIO()
+    runner = Runner(compose, names, out=log, color=False, bus_cfg=bus_config, env=env)
+    thread = threading.Thread(target=runner.run, kwargs={"install_signals": False}, daemon=True)
+    tap = Tap()
+    faults = []      # dicts: service, killed_at, old pid, new pid, restart_s, resumed
+    wall0 = time.time()
+    with Bus(bus_config) as bus:
+        for topic in ("sim/state", "robot/state", "intent", "bt/status", "hand/frame", "robot/cmd",
+                      "gesture/static", "gesture/dynamic", "scene/objects", "sentence", "deixis", "feedback"):
+            bus.subscribe_topic(topic, tap.on)
+        thread.start()
+        try:
+            assert wait_for(lambda: tap.first_hand is not None, 120), "the pipeline never started:\n" + log.getvalue()[-3000:]
+            # the executor is killed while it drives the robot (the case the abort exists for), at
+            # a random moment into the first motion; the others at random moments of the run
+            order = ["static_classifier", "bt_executor", "dtw_classifier", "intent_fuser", "pose_source"]
+            for name in order:
+                if name == "bt_executor":
+                    assert wait_for(tap.executing, 60), "no intent ever ran:\n" + log.getvalue()[-3000:]
+                    time.sleep(rng.uniform(0.0, 0.4))
+                else:
+                    time.sleep(rng.uniform(0.3, 2.5))
+                p = runner.procs[name]
+                old = p.pid
+                was_executing = tap.executing()
+                t_kill = time.time()
+                os.killpg(old, signal.SIGKILL)
+                # restarted: a new pid, running, and its health token back (after the old one's
+                # went: a killed process's token lives until Zenoh notices the closed session)
+                gone = wait_for(lambda: not runner.token_alive(name), 10, step=0.005)
+                ok = gone and wait_for(lambda: p.pid != old and p.state == "running" and runner.token_alive(name)
+                              and p.healthy, RESTART_LIMIT_S)
+                t_back = time.time()
+                assert ok, f"{name} not restarted within {RESTART_LIMIT_S}s:\n" + log.getvalue()[-3000:]
+                faults.append(dict(service=name, killed_at=t_kill, old=old, new=p.pid, restart_s=t_back - t_kill,
+                                   executing=was_executing))
+            # resumed end to end: a sentence begun after the last restart becomes an intent that
+            # runs to its end (the operator's script loops)
+            t_last = faults[-1]["killed_at"] + faults[-1]["restart_s"]
+
+            def resumed() -> bool:
+                with tap.lock:
+                    fresh = [i for i, t in zip(tap.intents, tap.arrivals["intent"]) if t > t_last + 1.0]
+                    return any(i.id in tap.status and tap.status[i.id].state in TERMINAL for i in fresh)
+
+            assert wait_for(resumed, 120), "no intent ran to its end after the last restart:\n" + log.getvalue()[-3000:]
+            time.sleep(1.0)
+        finally:
+            runner.stop_requested.set()
+            thread.join(timeout=60)
+    out = log.getvalue()
+
+    # ---- restarts, and flow after each -------------------------------------------------------------
+    for f in faults:
+        assert f"{f['service']} killed by SIGKILL; restarting" in out, out[-3000:]
+    for f in faults:
+        if f["service"] == "bt_executor":
+            continue  # judged below: its abort status is its first word after the restart
+        topics = VICTIMS[f["service"]]
+        assert sum(tap.count(t, f["killed_at"] + f["restart_s"]) for t in topics) > 0, \
+            f"no {topics} after {f['service']} came back:\n" + out[-4000:]
+        f["resumed"] = True
+
+    # ---- never twice, never half ---------------------------------------------------------------------
+    by_intent: dict[str, list[tuple[float, RobotCommand]]] = defaultdict(list)
+    for t, c in tap.commands:
+        by_intent[c.intent_id].append((t, c))
+    duplicates = 0
+    ex = next(f for f in faults if f["service"] == "bt_executor")
+    for iid, cmds in by_intent.items():
+        ids = [c.id for _, c in cmds]
+        duplicates += len(ids) - len(set(ids))
+        ks = [int(i.rpartition("/c")[2]) for i in ids if not i.endswith("/abort")]
+        assert ks == sorted(set(ks)), f"{iid}: commands restarted from a second lifetime: {ids}"
+        later = [c.id for t, c in cmds if t > ex["killed_at"]]
+        earlier = [c.id for t, c in cmds if t <= ex["killed_at"]]
+        if earlier and later:   # an intent that straddles the executor's death gets only the abort
+            assert later == [f"{iid}/abort"], f"{iid}: resumed by a second executor lifetime: {later}"
+    assert duplicates == 0
+    final = {i.id: tap.status.get(i.id) for i in tap.intents}
+    assert len({i.id for i in tap.intents}) == len(tap.intents), "an intent id was published twice"
+    for iid, st in final.items():
+        if st is None or st.state not in TERMINAL:   # only the one the operator was making at the end
+            assert iid == tap.intents[-1].id, f"intent {iid} never ended: {st}"
+    aborted = [s for _, s in tap.statuses if s.reason.startswith("executor restarted during")]
+    # the intent the executor was killed during: running then, never resumed, ended by the abort
+    straddled = sorted({s.intent_id for t, s in tap.statuses if t <= ex["killed_at"] and s.state == "running"}
+                       - {s.intent_id for t, s in tap.statuses if t <= ex["killed_at"] and s.state in TERMINAL})
+    assert ex["executing"] and len(straddled) == 1, straddled
+    assert [s.intent_id for s in aborted] == straddled, [(s.intent_id, s.state, s.reason) for _, s in tap.statuses]
+    assert aborted[0].state == "failed" and aborted[0].reason == f"executor restarted during {straddled[0]}: aborted"
+    assert final[straddled[0]].state == "failed"
+    stop_sent = [c.id for _, c in by_intent[straddled[0]] if c.id.endswith("/abort")]
+
+    # ---- messages lost (hand frames the static classifier never answered) -------------------------------
+    sc = next(f for f in faults if f["service"] == "static_classifier")
+    unanswered = sorted(s for s in tap.frames if s not in tap.static_seqs)
+    outside = [s for s in unanswered if not sc["killed_at"] - 0.1 <= tap.frames[s] <= sc["killed_at"] + sc["restart_s"] + 0.5]
+    assert len(outside) <= 3, f"gesture/static missing outside the classifier's outage: {outside[:10]}"
+
+    # ---- the recording covers the run ------------------------------------------------------------------
+    rec = Recording(mcap_path)
+    times = sorted(r.log_time / 1e9 for r in rec)
+    assert times, rec.error
+    gaps = [(a, b - a) for a, b in zip(times, times[1:]) if b - a > 0.5]
+    assert not gaps, f"recording gaps over 0.5 s: {[(round(a - wall0, 2), round(g, 2)) for a, g in gaps]}"
+    frames_rec = {decode(r.payload, HandFrame).seq for r in Recording(mcap_path) if r.topic == "hand/frame"}
+    rec_lost = len(set(tap.frames) - frames_rec)
+
+    print(f"FIGURE crash faults_injected={len(faults)} survived={sum(1 for f in faults if f['new'] != f['old'])} "
+          f"restart_s={ {f['service']: round(f['restart_s'], 2) for f in faults} } "
+          f"executor_killed_mid_intent={ex['executing']} aborted={[s.intent_id for s in aborted]} abort_stop={stop_sent} "
+          f"intents={[(i.action, i.objects, final[i.id].state) for i in tap.intents]} "
+          f"duplicate_commands={duplicates} static_unanswered={len(unanswered)} (outside outage {len(outside)}) "
+          f"recording_max_gap_s={max((b - a for a, b in zip(times, times[1:])), default=0):.3f} "
+          f"recorder_missed_frames={rec_lost} run_s={time.time() - wall0:.1f}")
+
+
+def test_fresh_executor_aborts_an_intent_left_running_once():
+    """In-process: what the crash test relies on, on a fresh executor."""
+    from pipelines.catalog import make_node
+    from schemas import CommandStatus
+
+    ex = make_node("bt_executor")
+    state = RobotState(stamp=3.0, q=[0.0] * 7, mode="busy",
+                       command=CommandStatus(id="ep2-abc/c4", state="running", progress=0.3))
+    out = ex.handle("robot/state", state)
+    assert [(t, getattr(m, "id", None) or m.intent_id) for t, m in out] == [("robot/cmd", "ep2-abc/abort"),
+                                                                           ("bt/status", "ep2-abc")]
+    assert type(out[0][1].op).__name__ == "Stop" and out[0][1].intent_id == "ep2-abc"
+    assert out[1][1].state == "failed" and out[1][1].reason == "executor restarted during ep2-abc: aborted"
+    assert ex.handle("robot/state", state) == []                     # once
+    assert ex.handle("intent", Intent(stamp=3.1, id="ep2-abc", action="pick", objects=["can"])) == []  # never resumed
+    # a fresh executor whose first robot state shows an ended orphan: reported, nothing to stop
+    ex2 = make_node("bt_executor")
+    out = ex2.handle("robot/state", RobotState(stamp=3.0, q=[0.0] * 7,
+                                               command=CommandStatus(id="ep7-z/c2", state="succeeded")))
+    assert [(t, m.state, m.reason) for t, m in out] == [("bt/status", "failed", "executor restarted during ep7-z: aborted")]
+    # later: a command of its own, one that has ended, or an id of another form: nothing
+    for cid, st in (("ep2-abc/c5", "running"), ("ep3-x/c1", "succeeded"), ("c1", "running"), ("teleop", "accepted")):
+        assert ex.handle("robot/state", RobotState(stamp=3.2, q=[0.0] * 7,
+                                                   command=CommandStatus(id=cid, state=st))) == []
