@@ -35,6 +35,7 @@ from pipelines.scenario_run import TERMINAL
 from runtime.bus import Bus
 from runtime.codec import decode
 from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, StaticGesture
+from tests.test_security import wait_for
 
 pytestmark = pytest.mark.reliability
 
@@ -96,15 +97,6 @@ def crash_compose(tmp_path, seed: int, speed: float):
     compose.services["recorder"] = dataclasses.replace(
         rec, command=["gesturebot", "service", "recorder", "--set", f"path={path}", "--set", "flush_s=0.1"])
     return scenario, compose, path
-
-
-def wait_for(cond, timeout: float, step: float = 0.05) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(step)
-    return cond()
 
 
 @pytest.mark.timeout(300)
