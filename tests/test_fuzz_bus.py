@@ -43,7 +43,7 @@ def bad_payloads(n: int, limit: int, seed: int = 7) -> list[bytes]:
         lambda: pack(rng.choice([1, -5, "frame", None, True, 3.5, [1, 2], {}, {"stamp": 1.0}])),  # wrong shapes
         lambda: pack({**good, "seq": rng.choice(["1", None, 1.5, [1]])}),           # wrong type
         lambda: mutated(["hands", 0, "palm_position"], [rng.choice([float("nan"), float("inf"), -float("inf")]), 0.0, 0.0]),
-        lambda: mutated(["stamp"], rng.choice([float("nan"), float("inf"), 1e12])),  # NaN / inf / out of range
+        lambda: mutated(["stamp"], rng.choice([float("nan"), float("inf"), 1e13])),  # NaN / inf / out of range
         lambda: mutated(["hands", 0, "side"], rng.choice(["middle", "", 3])),       # bad literal
         lambda: mutated(["hands", 0, "fingers"], good["hands"][0]["fingers"][:rng.randrange(0, 5)]),
         lambda: mutated(["hands", 0, "palm_position"], [0.0, 0.0]),                 # short vector

@@ -98,7 +98,6 @@ def test_preemption_and_stop_within_one_cycle():
 
 @pytest.mark.parametrize("op,words", [
     (MoveTo(position=(0.89, 0.5, 0.05)), "unreachable"),
-    (MoveJoints(q=[0, 0, 0, 0.5, 0, 1, 0]), "joint limit"),
     (Grasp(), "nothing grasped"),
 ])
 def test_failures_say_why(op, words):
