@@ -155,12 +155,12 @@ class Operator:
         (yaw, pitch rad)."""
         d = _unit(target - palm)
         key = Key(palm, frame_of(d, DOWN_N), P)
-        for _ in range(3):
-            tip, ray = self.index_ray(key)
+        for _ in range(12):  # until the index ray really passes through the target (a bent finger
+            tip, ray = self.index_ray(key)  # and the palm-down constraint make this converge slowly)
             want = _unit(target - tip)
             axis = np.cross(ray, want)
             s = np.linalg.norm(axis)
-            if s < 1e-6:
+            if s < 1e-4:
                 break
             key.R = rot(axis / s, np.arcsin(min(s, 1.0))) @ key.R
             key.R = frame_of(key.R[:, 1], DOWN_N)           # keep the palm facing down (no roll)
