@@ -1,7 +1,7 @@
 """File sources for hand_source: each returns ([(time s, [Hand, ...]), ...], fps).
 
 * replay: hand/frame messages of a gesturebot MCAP recording (msgpack), timed by their stamps;
-* sfinge3d: a SFINGE3D file (sfinge3d.py), 20 fps;
+* sfinge3d: a SFINGE3D file (dataset_reader.py), 20 fps;
 * toolbox_json: the original gesture toolbox's JSON recordings: a list of frames (or
   ``{"frames": [...]}``), each with ``hands``: palm_position, direction, palm_normal,
   fingers[5].bones[4].prev_joint/next_joint, millimetres, Leap axes; the side from ``type`` /
@@ -51,7 +51,7 @@ def replay_frames(path: str):
 
 
 def sfinge3d_frames(path: str):
-    from . import sfinge3d
+    from . import dataset_reader as sfinge3d
 
     J, palm, wrist, d, n, _ = sfinge3d.read(path)
     return [(i / sfinge3d.FPS, [to_hand(J[i], palm[i], wrist[i], d[i], n[i], "right")])
