@@ -40,11 +40,6 @@ class ClosedLoop:
             self.subscribers[topic].append(d)
         return d
 
-    def remove(self, node: Node) -> None:
-        for subs in self.subscribers.values():
-            subs[:] = [d for d in subs if d.node is not node]
-        self.dispatchers = [d for d in self.dispatchers if d.node is not node]
-
     def publish(self, topic: str, msg) -> None:
         """Inject a message as if some service had published it."""
         self.route([(topic, encode(msg))])

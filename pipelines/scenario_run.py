@@ -120,7 +120,7 @@ def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]]
     wall0 = time.perf_counter()
     loop, hand = build_loop(scenario, seed, trace, operator, sim_overrides)
     try:
-        loop.run_until(lambda: trace.sim is not None and len(loop.dispatchers) > 0, 1.0)
+        loop.run_until(lambda: trace.sim is not None, 1.0)
         loop.run_until(lambda: False, 0.3)  # perception settles
         problem = run_setup(loop, scenario, trace)
         start_state, robot_start = loop.sim.sim_state(), loop.sim.robot_state()

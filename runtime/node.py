@@ -8,7 +8,6 @@ under the Zenoh adapter, in lock-step replay and in tests, through the same ``Di
 from __future__ import annotations
 
 import logging
-import time
 from collections import Counter
 from typing import Callable, ClassVar, Iterable, Optional
 
@@ -151,8 +150,3 @@ class Dispatcher:
             "errors": dict(self.errors),
             "last_rejection": self.last_rejection,
         }
-
-
-def wall_clock() -> Callable[[], float]:
-    """The wall-clock time base for real devices: seconds since the epoch."""
-    return time.time

@@ -61,7 +61,3 @@ def topic_of(key_expr: str, namespace: str = DEFAULT_NAMESPACE) -> str | None:
 def health_key(service: str, namespace: str = DEFAULT_NAMESPACE) -> str:
     """Liveliness token key of a service."""
     return f"@{namespace}/health/{service}"
-
-
-def type_name(cls: type) -> str:
-    return cls.__name__
