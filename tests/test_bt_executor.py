@@ -177,3 +177,23 @@ def test_ambiguous_intent_asks_the_user_to_take_over_and_teleop_hands_back():
     rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="back", action="teleop", params={"active": 0.0}))
     rig.loop.run_until(lambda: False, 0.2)
     assert teleop[-1].active is False and rig.sim.robot_state().mode == "idle"
+
+
+def test_a_slip_in_transport_is_regrasped():
+    """The can slips out of the gripper on its way to the bowl: the tree picks it up again."""
+    slipped = {}
+
+    def slip(rig):
+        arm = rig.sim.arm
+        if not slipped and arm.held == "can" and rig.pos("can")[2] > 0.15:
+            arm.unweld()
+            arm.set_gripper(0.08)  # the fingers let go as well
+            slipped["at"] = rig.loop.now
+        return False
+
+    rig = Rig("bowl_can")
+    result = rig.run("put", "can", "bowl", during=slip)
+    assert slipped, "the can was never carried high enough to drop"
+    assert result.state == "succeeded", result.reason
+    assert rig.inside("can", "bowl")
+    assert result.plan.count("pick can") >= 2  # picked again after the slip
