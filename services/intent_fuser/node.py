@@ -103,7 +103,7 @@ class IntentFuser(Node):
         self.last_sentence: Optional[bytes] = None
         self.last_feedback: Optional[tuple] = None
         self.calibration = PointingCalibration(config.calibration_max_deg)
-        self.executing = False  # the executor is carrying out an intent
+        self.executing_until = -1.0  # the executor is carrying out an intent until then
         self.palm_toward_robot = False
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
         self.sensor_pose = Pose()
@@ -121,7 +121,8 @@ class IntentFuser(Node):
 
     @on("bt/status")
     def on_bt(self, msg: BtStatus) -> list[Output]:
-        self.executing = msg.state == "running"
+        # the executor repeats "running" every 0.2 s; silence means it is gone (e.g. restarting)
+        self.executing_until = msg.stamp + 1.0 if msg.state == "running" else -1.0
         return []
 
     @on("gesture/dynamic")
@@ -281,7 +282,8 @@ class IntentFuser(Node):
         kinds = self._kinds()
         objects = self.episode.gathered.objects if self.episode else []
         last = self._object(objects[-1]) if objects else None
-        busy = self.executing and not self.teleoperating
+        now = self.robot.stamp if self.robot is not None else 0.0
+        busy = now < self.executing_until and not self.teleoperating
         return Context(holding=bool(self.robot and self.robot.holding), robot_busy=busy,
                        palm_toward_robot=self.palm_toward_robot,
                        object_kinds=[kinds.get(o, "unknown") for o in objects],
