@@ -8,9 +8,9 @@ what scenario tests, the demo and the experiments run on.
 """
 from __future__ import annotations
 
-from collections import defaultdict, deque
 from typing import Callable, Iterable, Optional
 
+from pipelines.lockstep import Router
 from runtime.codec import encode
 from runtime.node import Dispatcher, Node
 
@@ -24,7 +24,7 @@ class ClosedLoop:
         self.slice_s = slice_s
         self.tap = tap  # sees every message (sim time, topic, payload): recorder, trace
         self.dispatchers: list[Dispatcher] = []
-        self.subscribers: dict[str, list[Dispatcher]] = defaultdict(list)
+        self.router = Router()
         self.add(sim, clock="none")
         for node in nodes:
             self.add(node)
@@ -36,8 +36,7 @@ class ClosedLoop:
     def add(self, node: Node, clock: str = "sim") -> Dispatcher:
         d = Dispatcher(node, clock=clock)
         self.dispatchers.append(d)
-        for topic in d.inputs:
-            self.subscribers[topic].append(d)
+        self.router.add(d)
         return d
 
     def publish(self, topic: str, msg) -> None:
@@ -45,13 +44,8 @@ class ClosedLoop:
         self.route([(topic, encode(msg))])
 
     def route(self, wire: Iterable[Wire]) -> None:
-        pending = deque(wire)
-        while pending:
-            topic, payload = pending.popleft()
-            if self.tap is not None:
-                self.tap(self.now, topic, payload)
-            for d in self.subscribers.get(topic, ()):
-                pending.extend(d.deliver(topic, payload))
+        tap = self.tap
+        self.router.route(wire, None if tap is None else (lambda topic, payload, _: tap(self.now, topic, payload)))
 
     def step(self) -> None:
         self.route((t, encode(m)) for t, m in self.sim.advance(self.slice_s))

@@ -63,12 +63,12 @@ class Watch:
             return ended and self.last_sim.stamp - self.last_hand > quiet_s
 
 
-def scenario_compose(name: str, seed: int, speed: float):
-    """The default compose file with this scenario's scene, seed and script filled in."""
+def scenario_compose(name: str, seed: int, speed: float, script: Optional[str] = None):
+    """The default compose file with this scenario's scene, seed and script (or ``script``)."""
     scenario = load_scenario(name)
     compose = load(default_path())
     extra = {"sim_robot": [f"scene={scenario.scene}", f"seed={seed}", f"speed={speed}"],
-             "hand_source": [f"script={scenario.operator}", f"seed={seed}", "use_feedback=true"]}
+             "hand_source": [f"script={script or scenario.operator}", f"seed={seed}", "use_feedback=true"]}
     for svc, sets in extra.items():
         spec = compose.services[svc]
         args = [a for s in sets for a in ("--set", s)]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 from collections import defaultdict, deque
 from dataclasses import dataclass, field
-from typing import Iterable, Optional, Sequence
+from typing import Callable, Iterable, Optional, Sequence
 
 from runtime.node import Dispatcher, Node
 
@@ -38,6 +38,32 @@ class PipelineNode:
     clock: str = "sim"
 
 
+class Router:
+    """Routes wire messages, first in first out, through every dispatcher subscribing their topic,
+    and what those return onward, until nothing is left (lock-step replay and the closed loop)."""
+
+    def __init__(self, dispatchers: Iterable[Dispatcher] = ()) -> None:
+        self.subscribers: dict[str, list[Dispatcher]] = defaultdict(list)
+        for d in dispatchers:
+            self.add(d)
+
+    def add(self, d: Dispatcher) -> None:
+        for topic in d.inputs:
+            self.subscribers[topic].append(d)
+
+    def route(self, wire: Iterable[tuple[str, bytes]],
+              seen: Optional[Callable[[str, bytes, Optional[Dispatcher]], None]] = None) -> None:
+        """``seen(topic, payload, producer)`` sees each message as it is delivered (producer None
+        for the ones given)."""
+        pending = deque((t, p, None) for t, p in wire)
+        while pending:
+            topic, payload, producer = pending.popleft()
+            if seen is not None:
+                seen(topic, payload, producer)
+            for d in self.subscribers.get(topic, ()):
+                pending.extend((t, p, d) for t, p in d.deliver(topic, payload))
+
+
 def run_lockstep(nodes: Sequence[Node | PipelineNode], inputs: Iterable[tuple[int, str, bytes]],
                  namespace: str = "gb") -> tuple[list[Emitted], list[Dispatcher]]:
     """Feed ``(log_time, topic, payload)`` inputs through ``nodes``; every output, in order."""
@@ -45,19 +71,13 @@ def run_lockstep(nodes: Sequence[Node | PipelineNode], inputs: Iterable[tuple[in
     for n in nodes:
         node, clock = (n.node, n.clock) if isinstance(n, PipelineNode) else (n, "sim")
         dispatchers.append(Dispatcher(node, clock=clock, namespace=namespace))
-    subscribers: dict[str, list[Dispatcher]] = defaultdict(list)
-    for d in dispatchers:
-        for topic in d.inputs:
-            subscribers[topic].append(d)
+    router = Router(dispatchers)
     out: list[Emitted] = []
     for index, (log_time, topic, payload) in enumerate(inputs):
-        pending = deque([(topic, payload)])
-        while pending:
-            t, p = pending.popleft()
-            for d in subscribers.get(t, ()):
-                for out_topic, wire in d.deliver(t, p):
-                    out.append(Emitted(index, log_time, out_topic, wire, d.node.name))
-                    pending.append((out_topic, wire))
+        def seen(t: str, p: bytes, producer: Optional[Dispatcher], index=index, log_time=log_time) -> None:
+            if producer is not None:
+                out.append(Emitted(index, log_time, t, p, producer.node.name))
+        router.route([(topic, payload)], seen)
     return out, dispatchers
 
 

@@ -15,7 +15,7 @@ from pipelines.catalog import make_node
 from runtime.bus import Bus
 from runtime.codec import decode
 from runtime.service import run
-from schemas import MoveJoints, MoveTo, Push, RobotState, RobotTeleop, Tilt
+from schemas import MoveJoints, MoveTo, Push, RobotState, RobotTeleop, Stop, Tilt
 
 pytestmark = pytest.mark.reliability
 
@@ -61,7 +61,7 @@ def test_stop_halts_within_one_control_cycle(sim):
     moving = np.array(sim.arm.q_des)
     sim.advance(sim.control_dt)
     assert np.linalg.norm(np.array(sim.arm.q_des) - moving) > 1e-4  # it was moving
-    sim.send(__import__("schemas").Stop())
+    sim.send(Stop())
     held = np.array(sim.arm.q_des)
     sim.advance(sim.control_dt)  # one control cycle
     assert np.linalg.norm(np.array(sim.arm.q_des) - held) < 1e-9

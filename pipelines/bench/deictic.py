@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 
 import numpy as np
@@ -76,7 +77,7 @@ def main(argv=None) -> int:
         for seed in range(args.users):
             runs.append(run_user(seed, feedback, args.bias_deg, args.jitter_deg))
             print(f"  deictic: feedback={feedback} user {seed + 1}/{args.users} "
-                  f"({sum(runs[-1]['hits'].values())}/9)", flush=True, file=__import__("sys").stderr)
+                  f"({sum(runs[-1]['hits'].values())}/9)", flush=True, file=sys.stderr)
         per_pos = {t: float(np.mean([r["hits"][t] for r in runs])) for t in GRID}
         errors = [e for r in runs for e in r["errors"]]
         results[feedback] = {"accuracy": float(np.mean(list(per_pos.values()))), "per_position": per_pos,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import sys
 import os
 import threading
 import time
@@ -100,9 +101,7 @@ def sentence_phase(sentences: int, speed: float) -> dict:
 
     objects = ["can", "spam"]
     script = " | ".join(f"grab; point {objects[i % 2]}" for i in range(sentences))
-    scenario, compose = scenario_compose("pick_can", seed=0, speed=speed)
-    spec = compose.services["hand_source"]
-    compose.services["hand_source"] = type(spec)(**{**spec.__dict__, "command": spec.command + ["--set", f"script={script}"]})
+    _, compose = scenario_compose("pick_can", seed=0, speed=speed, script=script)
     bus_cfg = load_bus_config(namespace=f"benchsen{os.getpid()}", port=22000 + os.getpid() % 5000)
     names = [n for n in compose.select() if n != "recorder"]
     runner, thread = start(names, bus_cfg, compose)
@@ -176,7 +175,7 @@ def main(argv=None) -> int:
     p.add_argument("--speed", type=float, default=1.0, help="simulator speed in the sentence phase")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    log = __import__("sys").stderr
+    log = sys.stderr
     print("latency: load phase (2 hands x 120 Hz)...", file=log, flush=True)
     result = load_phase(args.seconds, 120.0)
     print("latency: sentence phase...", file=log, flush=True)

@@ -23,6 +23,7 @@ from typing import Literal, Optional
 import msgspec
 import numpy as np
 
+from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from schemas.base import Pose
 from schemas.hand import HandFrame
@@ -71,13 +72,6 @@ class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
             raise ValueError(f"source {self.source!r} needs path")
 
 
-def quat_matrix(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 class HandSource(Node):
     name = "hand_source"
     publishes = ("hand/frame",)
@@ -104,13 +98,13 @@ class HandSource(Node):
             self.operator = Operator(parse(text), seed=c.seed, side=c.side, hold_s=c.hold_s, gap_s=c.gap_s,
                                      point_bias_deg=c.point_bias_deg, point_jitter_deg=c.point_jitter_deg,
                                      use_feedback=c.use_feedback, loop=c.loop,
-                                     sensor_R=quat_matrix(c.sensor_orientation), sensor_t=np.array(c.sensor_position))
+                                     sensor_R=quat_to_matrix(c.sensor_orientation), sensor_t=np.array(c.sensor_position))
         elif c.source == "teleop":
             from .teleoperator import Teleoperator, parse_plan
 
             self.operator = Teleoperator(parse_plan(c.plan), seed=c.seed, side=c.side, scale=c.teleop_scale,
                                          fitts_a=c.fitts_a, fitts_b=c.fitts_b, reaction_s=c.reaction_s,
-                                         hold_s=c.hold_s, gap_s=c.gap_s, sensor_R=quat_matrix(c.sensor_orientation),
+                                         hold_s=c.hold_s, gap_s=c.gap_s, sensor_R=quat_to_matrix(c.sensor_orientation),
                                          sensor_t=np.array(c.sensor_position))
         elif c.source == "leap":
             from .leap_source import LeapSource
