@@ -15,10 +15,15 @@
   then SIGKILL after ``stop_grace_period``. A second Ctrl-C kills at once.
 * ``gesturebot`` (and ``python``) in a command resolve to this interpreter, so the venv is used;
   a ``gesturebot service NAME`` whose NAME is not in the catalog is refused when it is due to start.
+* Every service gets ``GB_RUN_ID`` (one per runner, the same across restarts; kept when the
+  environment already has one): what a service keeps across its own restarts (runtime/run_state.py:
+  the executor's journal, the simulator's snapshot) lives under that run's directory, which the
+  runner removes when it has created it and everything has stopped.
 """
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -27,6 +32,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Optional
+
+from runtime.run_state import RUN_ID_ENV, state_root
 
 from .compose import Compose, Service, service_invocation
 
@@ -94,6 +101,9 @@ class Runner:
         self.color = self.out.isatty() if color is None else color
         self.width = max((len(n) for n in names), default=8)
         self.env = dict(os.environ if env is None else env)
+        self.own_run_id = not self.env.get(RUN_ID_ENV)
+        if self.own_run_id:
+            self.env[RUN_ID_ENV] = f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}-{id(self) & 0xffff:04x}"
         self.poll = poll
         self.stop_requested = threading.Event()
         self.force = False
@@ -366,6 +376,8 @@ class Runner:
         finally:
             self.stop_all()
             self.close()
+            if self.own_run_id:
+                shutil.rmtree(state_root(self.env) / self.env[RUN_ID_ENV], ignore_errors=True)
         failed = [n for n, p in self.procs.items() if p.state in ("failed", "skipped")]
         bad_exit = [n for n, p in self.procs.items()
                     if p.state == "exited" and p.returncode not in (0, None)]

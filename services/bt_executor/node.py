@@ -6,14 +6,19 @@ driver's state rate, against the latest believed scene. A new intent supersedes 
 A freshly started executor that finds the robot still running a command of an intent it never saw
 (command ids are ``<intent id>/c<k>``: a previous executor process died mid-intent) aborts that
 intent cleanly instead of guessing how far it got: Stop, and bt/status ``failed`` with the reason
-"executor restarted during <intent>: aborted" (once per intent). Its first robot state showing such
-a command already ended is reported the same way, without the Stop.
+"executor restarted during <intent>: aborted" (once per intent). What the previous lifetimes did is
+read from the run's journal (``journal``; under the runner one file per run, see
+runtime/run_state.py): every intent started and every intent ended, written before the outputs go
+out. So a restarted executor aborts exactly the intents that were started and never ended, and
+never reports (nor runs) an intent that had ended. Without a journal it falls back on the robot
+state: its first one showing an ended command of an unknown intent is reported the same way.
 ``teleop`` hands the arm to the operator: palm motion (relative to where the hand was when
 control was taken, clutched when the hand leaves) drives the end effector, hand yaw the 7th joint.
 """
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Optional
 
 import msgspec
@@ -23,6 +28,7 @@ from py_trees.common import Status
 
 from runtime.geometry import quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
+from runtime.run_state import run_state_path
 from schemas import BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
 
 from .behaviours import Run, halt
@@ -43,6 +49,55 @@ class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     max_attempts: int = 3
     status_period_s: float = 0.2
     ambiguity_ratio: float = 0.8  # an alternative object this close in confidence: ask the user to take over
+    journal: str = "auto"  # intents started / ended, kept across restarts: a path, "" (none), auto (the run's)
+
+
+ENDED = ("succeeded", "failed", "refused", "cancelled")
+
+
+class Journal:
+    """Append-only ``start <intent>`` / ``end <intent> <state>`` lines, flushed as written (a
+    SIGKILL loses nothing the OS has). Read back by the next lifetime of the executor."""
+
+    def __init__(self, path: Optional[Path]) -> None:
+        self.path = path
+        self.started: dict[str, None] = {}   # insertion-ordered sets
+        self.ended: dict[str, str] = {}
+        self.file = None
+        if path is None:
+            return
+        if path.exists():
+            for line in path.read_text(errors="replace").splitlines():
+                word, _, rest = line.partition(" ")
+                iid, _, state = rest.partition(" ")
+                if word == "start" and iid:
+                    self.started[iid] = None
+                elif word == "end" and iid:
+                    self.ended[iid] = state
+        self.file = open(path, "a", encoding="utf-8")
+
+    @property
+    def unfinished(self) -> list[str]:
+        return [i for i in self.started if i not in self.ended]
+
+    def _write(self, line: str) -> None:
+        if self.file is not None:
+            self.file.write(line + "\n")
+            self.file.flush()
+
+    def start(self, intent_id: str) -> None:
+        self.started[intent_id] = None
+        self._write(f"start {intent_id}")
+
+    def end(self, intent_id: str, state: str) -> None:
+        if intent_id not in self.ended:
+            self.ended[intent_id] = state
+            self._write(f"end {intent_id} {state}")
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+            self.file = None
 
 
 class Teleop:
@@ -83,7 +138,10 @@ class BtExecutor(Node):
         self.planner = Planner(Recipes(config.motion))
         self.run: Optional[Run] = None
         self.root: Optional[py_trees.behaviour.Behaviour] = None
-        self.seen_intents: set[str] = set()
+        self.journal = Journal(run_state_path("bt_executor.journal", config.journal))
+        # a previous lifetime's intents are never run again; those it left unfinished are aborted
+        self.seen_intents: set[str] = set(self.journal.started) | set(self.journal.ended)
+        self.orphans: list[str] = self.journal.unfinished
         self.teleop: Optional[Teleop] = None
         self.last_status: Optional[bytes] = None
         self.last_status_stamp = -1e9
@@ -98,29 +156,39 @@ class BtExecutor(Node):
     def on_robot(self, msg: RobotState) -> list[Output]:
         fresh = self.world.robot is None
         self.world.update_robot(msg)
-        return self._abort_orphan(msg, fresh) + self._tick()
+        return self._journaled(self._abort_orphan(msg, fresh) + self._tick())
+
+    def _journaled(self, out: list[Output]) -> list[Output]:
+        """Every intent that ends is written to the journal before its status goes out."""
+        for topic, msg in out:
+            if topic == "bt/status" and msg.intent_id and msg.state in ENDED:
+                self.journal.end(msg.intent_id, msg.state)
+        return out
 
     def _abort_orphan(self, msg: RobotState, fresh: bool) -> list[Output]:
-        """A command still accepted/running for an intent this process never saw: a previous
-        executor died during it. Abort it (once) and say so. On the first robot state after a
-        start, an orphan command that has already ended counts too (the executor died between two
-        commands of that intent, or the robot finished one while no executor listened); an
-        executor restarted after its last intent had ended reports that intent once more, as
-        aborted (it cannot know)."""
+        """Intents a previous executor process left unfinished: abort each (once) and say so.
+
+        With a journal they are known exactly (started, never ended), reported on the first robot
+        state, with a Stop when the robot still runs one of their commands; an intent that had
+        ended is never reported again. Without one (or for a command the journal does not know),
+        a command still accepted/running for an intent this process never saw is aborted the same
+        way, and on the first robot state without a journal an ended one is reported too (the
+        executor died between two commands of it, or it may have finished: it cannot know)."""
         cmd = msg.command
         live = cmd is not None and cmd.state in ("accepted", "running")
-        if cmd is None or not (live or (fresh and cmd.state in ("succeeded", "failed", "preempted"))):
-            return []
-        intent_id, sep, k = cmd.id.rpartition("/c")
-        if not sep or not intent_id or not k.isdigit() or intent_id in self.seen_intents:
-            return []
-        self.seen_intents.add(intent_id)  # once; and a late copy of that intent is not run again
-        reason = f"executor restarted during {intent_id}: aborted"
+        intent_id, sep, k = cmd.id.rpartition("/c") if cmd is not None else ("", "", "")
+        cmd_intent = intent_id if sep and intent_id and k.isdigit() else None
+        orphans, self.orphans = (self.orphans if fresh else []), ([] if fresh else self.orphans)
+        if cmd_intent and cmd_intent not in self.seen_intents and (
+                live or (fresh and self.journal.file is None and cmd.state in ("succeeded", "failed", "preempted"))):
+            orphans.append(cmd_intent)
         out: list[Output] = []
-        if live and self.run is None:  # our own first command would preempt it anyway: no Stop over our run
-            out.append(("robot/cmd", RobotCommand(stamp=msg.stamp, id=f"{intent_id}/abort", op=Stop(),
-                                                  intent_id=intent_id)))
-        out.append(("bt/status", BtStatus(stamp=msg.stamp, intent_id=intent_id, state="failed", reason=reason)))
+        for iid in orphans:
+            self.seen_intents.add(iid)  # once; and a late copy of that intent is not run again
+            if live and iid == cmd_intent and self.run is None:  # our own command would preempt it anyway
+                out.append(("robot/cmd", RobotCommand(stamp=msg.stamp, id=f"{iid}/abort", op=Stop(), intent_id=iid)))
+            out.append(("bt/status", BtStatus(stamp=msg.stamp, intent_id=iid, state="failed",
+                                              reason=f"executor restarted during {iid}: aborted")))
         return out
 
     @on("hand/frame")
@@ -133,8 +201,12 @@ class BtExecutor(Node):
     @on("intent")
     def on_intent(self, msg: Intent) -> list[Output]:
         if msg.id in self.seen_intents:
-            return []  # idempotent: an intent id runs at most once
+            return []  # idempotent: an intent id runs at most once (in any lifetime of this run)
         self.seen_intents.add(msg.id)
+        self.journal.start(msg.id)
+        return self._journaled(self._start(msg))
+
+    def _start(self, msg: Intent) -> list[Output]:
         out = self._cancel(msg.stamp, f"superseded by {msg.id}") if self.run is not None else []
         if msg.action == "stop":
             return out + self._stop(msg)
@@ -239,6 +311,9 @@ class BtExecutor(Node):
         seq = self.teleop.seq + 1
         self.teleop = None
         return [("robot/teleop", RobotTeleop(stamp=stamp, seq=seq, active=False))]
+
+    def close(self) -> None:
+        self.journal.close()
 
 
 def snapshot(root: py_trees.behaviour.Behaviour) -> list[BtNode]:

@@ -9,11 +9,21 @@ caller ticks). Every output is stamped with sim time. Commands are planned on ar
 whole path) and executed by a 100 Hz controller; a new command preempts the running one.
 In tests drive it in-process: ``node.handle("robot/cmd", cmd)``, ``node.advance(seconds)``, or
 ``node.execute(op)`` which sends one command and steps until it ends.
+
+Restarts: a real arm's world does not jump back when its driver restarts, so neither does this
+one's. Every ``snapshot_period_s`` of sim time the node writes its world (MuJoCo integration state,
+grasp welds, gripper, the command ids it has seen, the last command status) to ``snapshot`` (under
+the runner: one file per run, runtime/run_state.py); a node started where a snapshot exists carries
+on from it: same sim time, objects, arm pose and grasp, the arm holding still. A command that was
+running is reported ``failed`` ("robot restarted during <id>: interrupted"), so the executor's tree
+re-plans from the restored world; a command id seen before the restart is still refused.
 """
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import os
 from typing import Callable, Literal, Optional, Union
 
 import msgspec
@@ -21,6 +31,7 @@ import mujoco
 import numpy as np
 
 from runtime.node import Node, on
+from runtime.run_state import run_state_path
 from schemas.base import Pose
 from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release,
                            RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
@@ -56,6 +67,8 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     video_camera: str = "front"
     video_fps: float = 25.0
     video_size: tuple[int, int] = (640, 480)
+    snapshot: str = "auto"  # world snapshot to restart from: a path, "" (none), auto (the run's, under the runner)
+    snapshot_period_s: float = 0.05  # sim s between snapshots
 
     def __post_init__(self) -> None:
         if isinstance(self.speed, (int, float)) and not self.speed > 0:
@@ -102,6 +115,11 @@ class SimRobotNode(Node):
         self.rtf = 0.0
         self._next_robot = 0.0
         self._next_sim = 0.0
+        self.snapshot_path = run_state_path("sim_robot.snapshot.npz", cfg.snapshot)
+        self._next_snapshot = 0.0
+        self.restored_from: Optional[float] = None  # sim time of the snapshot this node carried on from
+        if self.snapshot_path is not None and self.snapshot_path.exists():
+            self._restore(self.snapshot_path)
         self.recorder = None
         if cfg.video:
             from .render import VideoRecorder
@@ -156,7 +174,48 @@ class SimRobotNode(Node):
             if self.recorder is not None:
                 self.recorder.maybe_capture(d.time)
             out += self._states()
+            if self.snapshot_path is not None and d.time + 1e-9 >= self._next_snapshot:
+                self._save(self.snapshot_path)
         return out
+
+    # --- restarts ------------------------------------------------------------------------------
+    _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def _save(self, path) -> None:
+        """Write the world atomically (a kill mid-write leaves the previous snapshot)."""
+        m, d, arm = self.model, self.data, self.arm
+        state = np.empty(mujoco.mj_stateSize(m, self._STATE))
+        mujoco.mj_getState(m, d, state, self._STATE)
+        meta = dict(held=arm.held, grip_target=arm.grip_target, mode=self.mode, step_count=self.step_count,
+                    seen_ids=sorted(self.seen_ids),
+                    status=None if self.status is None else msgspec.to_builtins(self.status))
+        tmp = f"{path}.tmp"
+        with open(tmp, "wb") as f:
+            np.savez(f, state=state, eq_data=m.eq_data, force=m.actuator_forcerange[arm.fact], meta=json.dumps(meta))
+        os.replace(tmp, path)
+        self._next_snapshot = d.time + self.cfg.snapshot_period_s
+
+    def _restore(self, path) -> None:
+        m, d, arm = self.model, self.data, self.arm
+        with np.load(path, allow_pickle=False) as z:
+            mujoco.mj_setState(m, d, z["state"], self._STATE)
+            m.eq_data[:] = z["eq_data"]
+            m.actuator_forcerange[arm.fact] = z["force"]
+            meta = json.loads(str(z["meta"]))
+        mujoco.mj_forward(m, d)
+        arm.held = meta["held"]
+        arm.grip_target = float(meta["grip_target"])
+        arm.hold()  # no trajectory survives a restart: hold still where the arm is
+        self.step_count = int(meta["step_count"])
+        self.seen_ids = set(meta["seen_ids"])
+        status = None if meta["status"] is None else msgspec.convert(meta["status"], CommandStatus)
+        if status is not None and status.state in ("accepted", "running"):
+            status = CommandStatus(id=status.id, state="failed", progress=status.progress,
+                                   reason=f"robot restarted during {status.id}: interrupted")
+        self.status = status
+        self.mode = "stopped" if meta["mode"] == "stopped" else "idle"
+        self.restored_from = self.time
+        self._next_snapshot = self.time
 
     def _states(self, force: bool = False) -> list:
         out = []
