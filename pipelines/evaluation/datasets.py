@@ -24,6 +24,13 @@ Dynamic (trajectories .npz: palm (concatenated positions, m, Leap axes), offsets
   its timestamps.
   SFINGE3D: 10 swipe_left / 11 swipe_right; negatives 6 pinch, 7 grab, 8 expand, 9 tap,
   12 swipe_V, 13 swipe_O (the palm joint, i.e. the wrist, as palm), 20 fps.
+
+Protocol (docs/gestures.md): each real set is split into a development part (looked at, tuned
+on, may be learned from) and a held-out part (evaluated once, at the end):
+  GestureMidAir by subject: dev = the dataset's own train_gestures.txt users (andrea, chiara,
+  claudio, elena, elenaf), held out = the other 9 users.
+  SFINGE3D gives no subject ids; by instance number (recording order, the closest thing to a
+  session): dev = instances 1-18 of every class, held out = 19-36.
 """
 from __future__ import annotations
 
@@ -123,6 +130,40 @@ def sfinge_trajectories(data: str | Path):
             labels.append(label)
             who.append(path.stem)
     return trajs, labels, who
+
+
+GMA_DEV_USERS = ("andrea", "chiara", "claudio", "elena", "elenaf")
+SFINGE_DEV_INSTANCES = range(1, 19)
+PARTS = ("dev", "heldout")
+
+
+def part_of(dataset: str, who: str) -> str:
+    """'dev' or 'heldout' for a recording of ``dataset`` ('gesturemidair' or 'sfinge3d') by
+    ``who`` (GestureMidAir user, SFINGE3D instance number)."""
+    if dataset.lower() == "gesturemidair":
+        return "dev" if who in GMA_DEV_USERS else "heldout"
+    if dataset.lower() == "sfinge3d":
+        return "dev" if int(who) in SFINGE_DEV_INSTANCES else "heldout"
+    raise ValueError(f"unknown dataset {dataset!r}")
+
+
+def select_part(dataset: str, trajs: list, labels: list, who: list, part: str | None):
+    """The recordings of one part ('dev', 'heldout'; None or 'all': every recording)."""
+    if part in (None, "all"):
+        return trajs, labels, who
+    keep = [i for i, w in enumerate(who) if part_of(dataset, w) == part]
+    return [trajs[i] for i in keep], [labels[i] for i in keep], [who[i] for i in keep]
+
+
+def real_trajectories(data: str | Path, dataset: str, part: str | None = None):
+    """(trajectories, labels, who, fps) of one real set ('GestureMidAir' or 'SFINGE3D'), one part."""
+    if dataset.lower() == "gesturemidair":
+        tr, lab, who = gesturemidair_trajectories(data)
+        fps = 60.0
+    else:
+        tr, lab, who = sfinge_trajectories(data)
+        fps = 20.0
+    return (*select_part(dataset, tr, lab, who, part), fps)
 
 
 def write_trajectories(path: str | Path, trajs: list[np.ndarray], labels: list[str], fps: float, **extra) -> Path:

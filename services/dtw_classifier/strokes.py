@@ -66,6 +66,11 @@ class StrokeParams:
     return_cos: float = -0.4      # ... and a swing back and down after it
     rise_cos: float = 0.45        # a rise into place before a sideways stroke
     dominance: float = 0.7
+    corner_cos: float = 0.5       # a stroke across (a corner): |cos| below this ...
+    perp_frac: float = 0.18       # ... counts as context from this fraction of the stroke ...
+    perp_min: float = 0.02        # ... and this length (m)
+    into_place_deg: float = 25.0  # a sideways stroke after a drop: rising at most this steeply (x-y plane)
+    slow_frac: float = 0.5        # strokes after the command slower than this x its peak speed: drifting back
     bend_cos: float = 0.5         # consecutive strokes bending less than this merge into one ...
     merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
     p_fire: float = 0.5
@@ -199,32 +204,59 @@ def _vigour(st: dict) -> float:
     return st["length"] * st["peak"]
 
 
+def _relation(o: dict, d: np.ndarray, prm: StrokeParams) -> tuple[str, float]:
+    """How context stroke ``o`` relates to a stroke of direction ``d``: ('anti' | 'same' |
+    'perp', cosine)."""
+    c = float(np.dot(o["vec"] / o["length"], d))
+    return ("anti" if c <= prm.anti_cos else "same" if c >= -prm.anti_cos else "perp"), c
+
+
+def _significant(o: dict, c: float, L: float, prm: StrokeParams, before: bool) -> bool:
+    """Context strokes too short to matter are ignored; a sharp corner (a stroke across, 60-120
+    deg) leading into the stroke counts from a smaller size than a reversal or a bend: a stroke
+    that starts from a corner is the second stroke of a drawing (the hooks of a drawn bracket are
+    short), while the end of a fast swipe often curls."""
+    if before and abs(c) <= prm.corner_cos:
+        return o["length"] >= max(prm.perp_frac * L, prm.perp_min)
+    return o["length"] >= max(prm.sig_frac * L, prm.sig_min)
+
+
 def judge_context(k: int, strokes: list[dict], prm: StrokeParams) -> tuple[bool, int, str, float, bool]:
     """(plausible as a command, number of context strokes, why not, end of the chain of strokes
-    linked to it, whether the chain's last stroke is still under way) for stroke k."""
+    linked to it, whether the chain's last stroke is still under way) for stroke k.
+
+    Before the stroke: at most one wind-up (opposite, within ``windup_s``; of the two the more
+    forceful is the command) and, before a sideways stroke, the hand rising or dropping into
+    place. After it: at most one return (opposite, or back and down after a sideways stroke);
+    strokes after it much slower than the command (``slow_frac`` of its peak speed) are the hand
+    drifting back or settling, in any direction (a loop back to the start). Anything else linked
+    to it - a corner into another direction, a reversal both before and after - is a drawing or
+    a shake."""
     S = strokes[k]
     L = S["length"]
     d = S["vec"] / L
     lateral = abs(d[0]) >= abs(d[1])
-    sig = max(prm.sig_frac * L, prm.sig_min)
-    before = [o for o in strokes[:k] if o["length"] >= sig]
-    after = [o for o in strokes[k + 1:] if o["length"] >= sig]
+    # a hand lowered into place swipes level: down then up at an angle is a V
+    steep_up = d[1] > np.sin(np.radians(prm.into_place_deg)) * np.hypot(d[0], d[1])
     n_ctx = 0
     # Walk outwards from the stroke; a context stroke counts while it touches the chain.
     edge = S["t0"]
     anti_before = rise_before = 0
-    for o in reversed(before):
+    for o in reversed(strokes[:k]):
+        rel, c = _relation(o, d, prm)
+        if not _significant(o, c, L, prm, True):
+            continue
         gap = edge - o["t1"]
-        c = float(np.dot(o["vec"] / o["length"], d))
-        if c <= prm.anti_cos and gap <= prm.windup_s and anti_before == 0 and rise_before == 0:
+        if rel == "anti" and gap <= prm.windup_s and anti_before == 0 and rise_before == 0:
             if _vigour(S) < prm.dominance * _vigour(o):
                 return False, n_ctx, "return of an earlier stroke", S["t1"], False
             anti_before += 1
         elif gap > (prm.link_s if not anti_before else prm.link_s / 2):
             break                             # (what came before a wind-up and a pause is another act)
-        elif lateral and o["vec"][1] / o["length"] >= prm.rise_cos and c > prm.anti_cos and rise_before == 0:
-            rise_before += 1
-        elif c >= -prm.anti_cos and anti_before == 0 and rise_before == 0:
+        elif (lateral and rel != "anti" and abs(o["vec"][1]) / o["length"] >= prm.rise_cos
+              and (o["vec"][1] > 0 or not steep_up) and rise_before == 0 and anti_before == 0):
+            rise_before += 1                  # the hand lifted or lowered into place
+        elif rel == "same" and anti_before == 0 and rise_before == 0:
             pass                              # the same stroke, split by a slight bend
         else:
             return False, n_ctx, "joined to a stroke in another direction (drawing)", S["t1"], False
@@ -233,12 +265,14 @@ def judge_context(k: int, strokes: list[dict], prm: StrokeParams) -> tuple[bool,
     edge = S["t1"]
     moving = S["moving"]
     anti_after = 0
-    for o in after:
+    for o in strokes[k + 1:]:
+        rel, c = _relation(o, d, prm)
+        if not _significant(o, c, L, prm, False):
+            continue
         gap = o["t0"] - edge
-        c = float(np.dot(o["vec"] / o["length"], d))
         # after a sideways swipe the hand often swings back and down at once (an arc)
         back_down = lateral and c <= prm.return_cos and o["vec"][1] <= 0.0
-        if (c <= prm.anti_cos or back_down) and gap <= prm.windup_s and anti_after == 0:
+        if (rel == "anti" or back_down) and gap <= prm.windup_s and anti_after == 0:
             if prm.dominance * _vigour(o) > _vigour(S):
                 return False, n_ctx, "wind-up of a larger stroke", o["t1"], False
             if anti_before:
@@ -246,8 +280,10 @@ def judge_context(k: int, strokes: list[dict], prm: StrokeParams) -> tuple[bool,
             anti_after += 1
         elif gap > prm.link_s:
             break
-        elif anti_after == 0 and c >= -prm.anti_cos:
+        elif anti_after == 0 and rel == "same":
             pass
+        elif o["peak"] <= prm.slow_frac * S["peak"] and not anti_before:
+            pass                              # drifting back, settling: not part of a figure
         else:
             return False, n_ctx, "flows into another stroke (drawing or shake)", o["t1"], False
         n_ctx += 1
