@@ -21,7 +21,8 @@ class DeixisCandidate(msgspec.Struct, kw_only=True):
 
 class Deixis(Message, kw_only=True):
     """The current pointing ray in the world frame and what it selects. ``candidates`` are sorted
-    by likelihood; ``table_point`` is where the ray meets the table plane, if it does."""
+    by likelihood; ``table_point`` is where the ray meets the table plane, if it does;
+    ``dwelt``: ``target_object`` has been pointed at long enough to count (the user may move on)."""
 
     episode_id: int
     side: Literal["left", "right"]
@@ -30,6 +31,7 @@ class Deixis(Message, kw_only=True):
     candidates: list[DeixisCandidate] = []
     target_object: Optional[str] = None
     table_point: Optional[Vec3] = None
+    dwelt: bool = False
 
 
 class Slot(msgspec.Struct, kw_only=True):

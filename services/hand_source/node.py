@@ -28,7 +28,7 @@ from runtime.node import Node, on
 from schemas.base import Pose
 from schemas.hand import HandFrame
 from schemas.bt import BtStatus
-from schemas.intent import Deixis, Feedback, Intent
+from schemas.intent import Deixis, Feedback, Intent, Sentence
 from schemas.robot import RobotState
 from schemas.scene import SceneObjects
 
@@ -151,15 +151,30 @@ class HandSource(Node):
 
     @on("deixis")
     def on_deixis(self, msg: Deixis):
-        if self.operator is not None:
-            self.operator.feedback(msg.target_object, msg.stamp)
+        if self.operator is not None and self.t_start is not None:
+            now = self._operator_time(msg.stamp)
+            self.operator.feedback(msg.target_object, now)
+            if msg.dwelt:
+                self.operator.confirmed(None, {msg.target_object}, now)
         return []
 
     @on("feedback")
     def on_feedback(self, msg: Feedback):
-        if self.operator is not None and msg.selected_object is not None:
-            self.operator.feedback(msg.selected_object, msg.stamp)
+        if self.operator is not None and self.t_start is not None and msg.selected_object is not None:
+            self.operator.feedback(msg.selected_object, self._operator_time(msg.stamp))
         return []
+
+    @on("sentence")
+    def on_sentence(self, msg: Sentence):
+        if self.operator is not None and self.t_start is not None and msg.state == "building":
+            objects = {o for slot in msg.slots for o in slot.objects}
+            self.operator.confirmed(msg.gesture, objects, self._operator_time(msg.stamp))
+        return []
+
+    def _operator_time(self, stamp: float) -> float:
+        """A message stamp on the operator's own timeline (which starts at ``t_start`` and stands
+        still while it waits for the robot)."""
+        return stamp - self.t_start - self.paused_s
 
     # ---------------------------------------------------------------- frames
     def tick(self, now: float):
@@ -198,7 +213,7 @@ class HandSource(Node):
             if (self.pending and self._last_palm is None and op.cur is not None
                     and op.cur.label == "gap" and not op.done):
                 self.paused_s += period            # out of view, waiting for the robot to finish
-            key = op.state(t - self.t_start - self.paused_s)
+            key = op.state(self._operator_time(t))
             hands = []
             if key is not None:
                 vel = (0.0, 0.0, 0.0) if self._last_palm is None else tuple((key.palm - self._last_palm) / period)

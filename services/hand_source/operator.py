@@ -107,6 +107,9 @@ class Operator:
         self.point_bias = b / max(np.linalg.norm(b), 1e-9) * abs(self.rng.normal(point_bias_deg, point_bias_deg / 3)) * D
         self.point_jitter = point_jitter_deg * D
         self.use_feedback = use_feedback
+        # visual reaction time to what the viewer shows (own generator: the user's other traits stay)
+        self.rt = float(np.clip(np.random.default_rng([seed, 1]).normal(0.25, 0.03), 0.15, 0.45))
+        self._acknowledged: Activity | None = None
         self.loop = loop
         self.objects = objects if objects is not None else {}
         self.sensor_R = np.eye(3) if sensor_R is None else sensor_R
@@ -190,7 +193,9 @@ class Operator:
                 if s <= a.duration or a is acts[-1]:
                     return a.fn(min(s, a.duration))
                 s -= a.duration
-        return Activity(t0, total, fn, acts[-1].label)
+        act = Activity(t0, total, fn, acts[-1].label)
+        act.arrive = t0 + total - acts[-1].duration     # when the last part (a hold) begins
+        return act
 
     def _transition_time(self, a: Key, b: Key) -> float:
         dist = np.linalg.norm(b.palm - a.palm)
@@ -271,13 +276,35 @@ class Operator:
         if not (self.use_feedback and self.pointing and self.cur is not None and self.cur.label == "point"):
             return
         p = self.pointing
-        if selected is None or selected == p["target_id"] or p["corrections"] >= 3 or not isinstance(p["target_id"], str):
+        if selected is None or selected == p["target_id"] or not isinstance(p["target_id"], str):
+            p.pop("wrong_since", None)
             return
-        if now - self.cur.t0 < 0.3:             # give the system time to see the new aim
+        # judged once the hand has stopped: re-aim when the shown candidate has stayed wrong for
+        # a reaction time (the finger sweeps over other objects on its way)
+        since = p.setdefault("wrong_since", max(now, getattr(self.cur, "arrive", self.cur.t0)))
+        if p["corrections"] >= 3 or now - since < self.rt:
             return
         self.key = self.cur.at(now)
         self.cur = self._point(p["step"], now, p["hold"] + 0.3, p["corrections"] + 1,
                                error_scale=0.3 ** (p["corrections"] + 1))
+
+    def confirmed(self, gesture: str | None, objects: set[str], now: float) -> None:
+        """Pace by the system's confirmation (``use_feedback``): a user who sees the held gesture
+        (``gesture``) or the pointed object (in ``objects``) taken into the sentence, or shown as
+        pointed at long enough, moves on a
+        reaction time later instead of holding for the whole hold time; holds only get shorter."""
+        cur = self.cur
+        if not self.use_feedback or cur is None or cur is self._acknowledged or now < cur.t0:
+            return
+        if cur.label == "point":
+            target = self.pointing["target_id"] if self.pointing else None
+            seen = isinstance(target, str) and target in objects
+        else:
+            seen = cur.label in hm.SHAPES and cur.label == gesture
+        if seen:
+            self._acknowledged = cur
+            end = max(now + self.rt, getattr(cur, "arrive", cur.t0))
+            cur.duration = min(cur.duration, end - cur.t0)
 
     # ---------------------------------------------------------------- timeline
     def _next(self, t0: float) -> bool:

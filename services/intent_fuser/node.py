@@ -131,6 +131,8 @@ class IntentFuser(Node):
         if (ep is None or msg.side != self.cfg.primary_hand or msg.label == "none"
                 or msg.confidence < self.cfg.swipe_min_confidence or msg.label not in self.grammar.gestures):
             return []
+        if "point" in ep.holds.current:
+            return []   # a pointing hand moving on to the next object is deixis, not a swipe
         ep.swipes.append(msg)
         return self._sentence_outputs(msg.stamp, f"swipe {msg.label.split('_')[-1]}")
 
@@ -221,10 +223,12 @@ class IntentFuser(Node):
             return []
         self.last_deixis_stamp = msg.stamp
         # the candidate shown is the one the pointing would commit now (smoothed, with hysteresis)
-        shown = ep.pointing.segment.target if ep.pointing.segment is not None else None
+        seg = ep.pointing.segment
+        shown = seg.target if seg is not None else None
         return [("deixis", Deixis(stamp=msg.stamp, episode_id=ep.number, side=self.cfg.primary_hand,
                                   ray_origin=tuple(map(float, origin)), ray_direction=tuple(map(float, direction)),
-                                  candidates=cands[:5], target_object=shown, table_point=point))]
+                                  candidates=cands[:5], target_object=shown, table_point=point,
+                                  dwelt=shown is not None and seg.dwell >= self.cfg.dwell_s))]
 
     def _add_pointing(self, pointing: Optional[Pointing]) -> None:
         if pointing is not None and self.episode is not None:

@@ -6,6 +6,11 @@ then the bowl"), so one pointing hold can select several things. The ray's choic
 committed when the aim moves on to something else or the hold ends. A brief pass over other
 objects on the way (shorter than the dwell) selects nothing; returning to the same target does
 not select it twice. Aim corrections shorter than the dwell are therefore free.
+
+How near a rival came (``runner_up_ratio``, which makes the executor ask when it is close) counts
+what the ray favoured while it was on the target, not the hand leaving: the frames after the ray
+last favoured the target, before the choice moved on to the rival, were the aim travelling to the
+next object.
 """
 from __future__ import annotations
 
@@ -26,7 +31,22 @@ class Segment:
         self.last = stamp
         self.points: list[tuple] = []
         self.scores: dict[str, float] = {}  # smoothed likelihoods summed over the segment
+        self.leaving: dict[str, float] = {}  # the same, since the ray last favoured the target
         self.rays: list = []  # the raw (origin, direction) samples
+
+    def add(self, scores: dict[str, float]) -> None:
+        favoured = self.target is None or max(scores, key=scores.get, default=self.target) == self.target
+        if favoured:
+            self.settle()
+        into = self.scores if favoured else self.leaving
+        for oid, score in scores.items():
+            into[oid] = into.get(oid, 0.0) + score
+
+    def settle(self) -> None:
+        """The ray came back (or the hold ended there): what looked like leaving was not."""
+        for oid, score in self.leaving.items():
+            self.scores[oid] = self.scores.get(oid, 0.0) + score
+        self.leaving = {}
 
     @property
     def dwell(self) -> float:
@@ -87,8 +107,7 @@ class PointingSegmenter:
             seg.points.append(point)
         if ray is not None:
             seg.rays.append(ray)
-        for oid, score in scores.items():
-            seg.scores[oid] = seg.scores.get(oid, 0.0) + score
+        seg.add(scores)
         return committed
 
     def finish(self) -> Optional[Pointing]:
@@ -98,6 +117,7 @@ class PointingSegmenter:
         if seg is None:
             return None
         need = self.final_dwell_s if self.commits == 0 else self.dwell_s
+        seg.settle()
         return self._commit(seg) if seg.dwell >= need else None
 
     def _commit(self, seg: Segment) -> Optional[Pointing]:
