@@ -103,3 +103,32 @@ def test_restarted_executor_never_reports_a_finished_intent_again(tmp_path):
     # with a journal, an ended command of an intent this run never started is not ours: nothing
     ex6 = make_node("bt_executor", {"journal": str(tmp_path / "other")})
     assert ex6.handle("robot/state", _state(1.0, "ep9-900/c3", "succeeded")) == []
+
+
+def test_fuser_drops_a_sentence_whose_frames_stopped():
+    """The hand source died (or its link was cut) with the hand in view: the half-seen sentence
+    is dropped, not fused with what comes after. A restarted source (its seq starts again) performs
+    anew at once; a stream that resumes mid-gesture must see the hand leave first."""
+    from tests.fuser_kit import frame, hand_pointing, of, perform, scene, static
+
+    can = (0.45, -0.2, 0.05)
+    for restarted in (True, False):
+        fuser = make_node("intent_fuser")
+        fuser.handle("scene/objects", scene(("can", "soup_can", can), ("bowl", "bowl", (0.5, 0.2, 0.03))))
+        fuser.handle("robot/state", RobotState(q=[0.0] * 7))
+        hand = hand_pointing((0.9, 0.0, 0.25), (-1.0, 0.0, -0.3))
+        out = []
+        for k in range(60):                                   # a grab held 1 s, then nothing at all
+            out += fuser.handle("hand/frame", frame(k / 60, 100 + k, [hand]))
+            out += fuser.handle("gesture/static", static(k / 60, 100 + k, "grab"))
+        assert of(out, "sentence")[-1].action == "pick"
+        seq = 0 if restarted else 200
+        out = fuser.handle("hand/frame", frame(2.5, seq, [hand]))
+        dropped = of(out, "sentence")
+        assert [(s.episode_id, s.state) for s in dropped][:1] == [(1, "rejected")]
+        assert dropped[0].missing == ["no hand frames for 1.5 s mid-sentence: sentence dropped"]
+        assert (fuser.episode is not None) == restarted       # a new performance begins at once, or not
+        if not restarted:
+            out = fuser.handle("hand/frame", frame(2.52, seq + 1, []))     # the hand leaves
+        out = perform(fuser, [("grab", 0.8, None), ("none", 0.2, None), ("point", 0.8, can)], start=2.6)
+        assert [(i.action, i.objects, i.episode_id) for i in of(out, "intent")] == [("pick", ["can"], 2)]

@@ -58,6 +58,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     immediate_hold_s: float = 0.45  # stop and teleop fire after this much deliberate hold
     swipe_min_confidence: float = 0.5
     table_z: float = 0.0
+    max_frame_gap_s: float = 0.5  # no hand frame at all this long mid-episode: the sentence is dropped
 
     def __post_init__(self) -> None:
         if not 0 < self.threshold < 1:
@@ -106,6 +107,7 @@ class IntentFuser(Node):
         self.executing_until = -1.0  # the executor is carrying out an intent until then
         self.palm_toward_robot = False
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
+        self.last_seq: Optional[int] = None
         self.sensor_pose = Pose()
 
     # ---- inputs -------------------------------------------------------------------------
@@ -162,6 +164,18 @@ class IntentFuser(Node):
         hand = next((h for h in msg.hands if h.side == self.cfg.primary_hand), None)
         ep = self.episode
         out: list[Output] = []
+        restarted = self.last_seq is not None and msg.seq < self.last_seq
+        self.last_seq = msg.seq
+        if ep is not None and msg.stamp - ep.last_seen > self.cfg.max_frame_gap_s:
+            # the frames stopped mid-sentence (the hand source or its tracker died, a link was cut):
+            # what the hand did meanwhile is unknown, so the sentence is dropped, never fused from
+            # its halves. A restarted source (seq back) performs anew at once; a resumed one is
+            # mid-gesture: the hand must leave first.
+            if not ep.done:
+                out += self._refuse(msg.stamp, "rejected", f"no hand frames for {msg.stamp - ep.last_seen:.1f} s "
+                                                           "mid-sentence: sentence dropped")
+            self.episode, ep = None, None
+            self.wait_for_leave = not restarted
         if ep is not None and (msg.stamp - ep.start > self.cfg.timeout_s
                                or (hand is None and msg.stamp - ep.last_seen > self.cfg.leave_s)):
             out += self._end_episode(msg.stamp, timed_out=hand is not None)
