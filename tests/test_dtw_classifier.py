@@ -107,17 +107,52 @@ def test_node_rate_and_empty_frames():
     assert d.deliver("hand/frame", b"junk") == [] and d.errors == {}
 
 
-def test_real_swipes(shared_data):
-    from pipelines.evaluation.datasets import gesturemidair_trajectories, sfinge_trajectories
+def test_stroke_shape_features():
+    from services.dtw_classifier.strokes import speed_dip, wiggle
+    s = np.linspace(0, 1, 30)
+    m = s ** 3 * (10 - 15 * s + 6 * s * s)                   # minimum-jerk timing: one bell
+    line = np.stack([0.2 * m, 0 * m, 0 * m], 1)
+    arc = np.stack([0.2 * m, 0.05 * np.sin(np.pi * m), 0 * m], 1)
+    curly = np.stack([0.2 * m, 0.02 * np.sin(3 * np.pi * m), 0 * m], 1)   # bulges out, in, out
+    assert wiggle(line) < 1e-9 and wiggle(arc) < 0.01 and wiggle(curly) > 0.045
+    assert speed_dip(line) > 0.95
+    twice = np.concatenate([line, line[1:] + line[-1]])      # two strokes, a stop between
+    assert speed_dip(twice) < 0.1
+
+
+def _bracket(rng, hook=0.04, down=0.15, fps=60.0):
+    """A drawn square bracket: a short stroke sideways, down, sideways back (minimum-jerk pieces)."""
+    def piece(v, dur):
+        s = np.linspace(0, 1, int(dur * fps))
+        return (s ** 3 * (10 - 15 * s + 6 * s * s))[:, None] * np.asarray(v)[None]
+    path = [np.zeros((30, 3))]
+    for v, dur in (((-hook, 0, 0), 0.3), ((0, -down, 0), 0.7), ((hook, 0, 0), 0.3)):
+        path.append(path[-1][-1] + piece(v, dur))
+    path.append(np.repeat(path[-1][-1:], 60, 0))
+    return np.concatenate(path) + rng.normal(0, 0.0005, (sum(len(q) for q in path), 3))
+
+
+def test_drawn_bracket_is_not_a_swipe():
+    # the hook leading into the vertical stroke is a corner of a drawing (18 % of its length counts)
     model = load_swipe_model(default_templates_path())
-    tr, lab, _ = gesturemidair_trajectories(shared_data)
-    r = evaluate(model, tr, lab, 60.0)
-    # Measured (never used for learning): GestureMidAir 0.93 balanced accuracy (one "left" swipe
-    # is recorded moving right), 0.075 false activations on its drawn shapes; SFINGE3D 0.74 / 0.03.
-    # Issue targets 0.98 / 0.03 are not met; see docs/gestures.md. Guards against regressions.
-    assert r["balanced_accuracy"] >= 0.88
-    assert r["false_activation_rate"] <= 0.12
-    tr, lab, _ = sfinge_trajectories(shared_data)
-    r = evaluate(model, tr, lab, 20.0)
-    assert r["balanced_accuracy"] >= 0.65
-    assert r["false_activation_rate"] <= 0.06
+    rng = np.random.default_rng(3)
+    r = evaluate(model, [_bracket(rng) for _ in range(5)], ["bracket"] * 5, 60.0)
+    assert r["false_activation_rate"] == 0.0
+
+
+def test_real_swipes(shared_data):
+    from pipelines.evaluation.datasets import real_trajectories, select_part
+    model = load_swipe_model(default_templates_path())
+    # Measured (docs/gestures.md; development part = GestureMidAir users andrea chiara claudio
+    # elena elenaf, SFINGE3D instances 1-18, looked at while writing the rules; held-out part
+    # evaluated once at the end; nothing learned saw real data):
+    #   GestureMidAir all 0.929 / 0.047 false activations, dev 1.000 / 0.042, held out 0.889 / 0.051
+    #   SFINGE3D      all 0.708 / 0.028,                   dev 1.000 / 0.028, held out 0.417 / 0.028
+    # The targets (0.98 / 0.03) are not met on held-out data. These guard against regressions.
+    for name, ba, fa in (("GestureMidAir", 0.88, 0.08), ("SFINGE3D", 0.65, 0.05)):
+        tr, lab, who, fps = real_trajectories(shared_data, name)
+        r = evaluate(model, tr, lab, fps)
+        assert r["balanced_accuracy"] >= ba and r["false_activation_rate"] <= fa, (name, r)
+        tr, lab, _ = select_part(name, tr, lab, who, "dev")
+        r = evaluate(model, tr, lab, fps)
+        assert r["balanced_accuracy"] >= 0.95 and r["false_activation_rate"] <= 0.06, (name, r)

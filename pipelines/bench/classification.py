@@ -4,8 +4,10 @@ system's simpler baselines, on data no model here was trained on.
 Data (../shared/data; cite when reporting): static = SFINGE3D held-pose frames (Caputo, Giachetti
 et al., "SFINGE 3D", Computers & Graphics 2020), class mapping in pipelines/evaluation/datasets.py;
 dynamic = GestureMidAir (Caputo, Giachetti et al.; 14 users, index-fingertip trajectories) and
-SFINGE3D swipes. The shipped models are trained on generated hands only, so every real recording
-is held out; recall is per class, averaged (balanced accuracy).
+SFINGE3D swipes. The shipped models are trained on generated hands only; recall is per class,
+averaged (balanced accuracy). Swipes are also reported per part of the protocol in
+docs/gestures.md (pipelines/evaluation/datasets.py: GestureMidAir by user, SFINGE3D by instance;
+the development part was looked at while tuning the detector's rules, the held-out part was not).
 
 Baselines, as in the research system: static = hand-tuned finger thresholds (a finger is extended
 when its tip is far from the palm, the pinch is a thumb-index gap), dynamic = a plain Euclidean
@@ -102,12 +104,17 @@ def main(argv=None) -> int:
               "baseline": static_metrics(y, threshold_classifier(X), list(STATIC_GESTURES) + [NO_GESTURE], n_true)}
     swipe_model = load_swipe_model(default_templates_path())
     dynamic = {}
-    for name, (trajs, labels, _), fps in (("GestureMidAir", DS.gesturemidair_trajectories(args.data), 60.0),
-                                          ("SFINGE3D", DS.sfinge_trajectories(args.data), 20.0)):
+    for name in ("GestureMidAir", "SFINGE3D"):
+        trajs, labels, who, fps = DS.real_trajectories(args.data, name)
         ours = evaluate(swipe_model, trajs, labels, fps)
         base = dynamic_scores([euclidean_detector(t, fps) for t in trajs], labels)
-        dynamic[name] = {"ours": {k: ours[k] for k in ("balanced_accuracy", "per_class_recall", "false_activation_rate")},
-                         "baseline": base, "n": len(trajs)}
+        keep = ("balanced_accuracy", "per_class_recall", "false_activation_rate")
+        dynamic[name] = {"ours": {k: ours[k] for k in keep}, "baseline": base, "n": len(trajs)}
+        for part in DS.PARTS:       # the development part (tuned on) and the held-out part, apart
+            tr, lab, _ = DS.select_part(name, trajs, labels, who, part)
+            r = evaluate(swipe_model, tr, lab, fps)
+            dynamic[name][part] = {**{k: r[k] for k in keep}, "n": len(tr),
+                                   "false_activations_by_motion": r["false_activations_by_motion"]}
     rows = [("static, SFINGE3D held poses", f"{len(y)} frames", static["ours"]["balanced_accuracy"],
              static["baseline"]["balanced_accuracy"], "", f"{PAPER['static']['ours']} / {PAPER['static']['baseline']}")]
     for name, r in dynamic.items():
@@ -115,6 +122,10 @@ def main(argv=None) -> int:
                      r["baseline"]["balanced_accuracy"],
                      f"{r['ours']['false_activation_rate']:.3f} / {r['baseline']['false_activation_rate']:.3f}",
                      f"{PAPER['dynamic']['ours']} / {PAPER['dynamic']['baseline']}"))
+        for part in DS.PARTS:
+            q = r[part]
+            rows.append((f"  {name}, {part} part", f"{q['n']} recordings", q["balanced_accuracy"], "",
+                         f"{q['false_activation_rate']:.3f}", ""))
     text = table(("task, real data (held out)", "size", "ours BA", "baseline BA", "false act. ours / base",
                   "research system (own data)"), rows,
                  title="Gesture classification on real hands (models trained on generated hands only)")

@@ -41,7 +41,7 @@ AXES = {"swipe_left": (-1.0, 0.0, 0.0), "swipe_right": (1.0, 0.0, 0.0),
         "swipe_up": (0.0, 1.0, 0.0), "swipe_down": (0.0, -1.0, 0.0)}
 _AX_NAMES = list(AXES)
 _AX = np.array([AXES[k] for k in _AX_NAMES])
-FEATURES = ("log_length", "log_peak", "axis_cos", "straightness", "dtw", "log_duration", "n_context")
+FEATURES = ("log_length", "log_peak", "axis_cos", "straightness", "dtw", "log_duration", "n_context", "wiggle", "dip")
 
 
 @dataclass
@@ -66,13 +66,16 @@ class StrokeParams:
     return_cos: float = -0.4      # ... and a swing back and down after it
     rise_cos: float = 0.45        # a rise into place before a sideways stroke
     dominance: float = 0.7
-    corner_cos: float = 0.5       # a stroke across (a corner): |cos| below this ...
+    corner_cos: float = 0.5       # a stroke across (a corner): |cos| below this; it is linked ...
+    corner_link_s: float = 0.6    # ... to a stroke it leads into across a pause this long (drawings pause at corners); it ...
     perp_frac: float = 0.18       # ... counts as context from this fraction of the stroke ...
     perp_min: float = 0.02        # ... and this length (m)
     into_place_deg: float = 25.0  # a sideways stroke after a drop: rising at most this steeply (x-y plane)
     slow_frac: float = 0.5        # strokes after the command slower than this x its peak speed: drifting back
     bend_cos: float = 0.5         # consecutive strokes bending less than this merge into one ...
     merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
+    max_wiggle: float = 0.045     # sideways deviation from one smooth arc, fraction of the length
+    min_dip: float = 0.38         # deepest valley of the speed profile / the lower flanking peak
     p_fire: float = 0.5
     weights: list = field(default_factory=lambda: [0.0] * (len(FEATURES) + 1))
     feat_mean: list = field(default_factory=lambda: [0.0] * len(FEATURES))
@@ -195,8 +198,38 @@ def stroke_features(st: dict, t: np.ndarray, p: np.ndarray, n_context: int) -> t
     dist = float(dtw_distance(np.ascontiguousarray(q), ideal_template(_AX[k]), 6))
     f = np.array([np.log(st["length"]), np.log(max(st["peak"], 1e-3)), float(cos[k]),
                   st["length"] / max(st["path"], 1e-9), dist, np.log(max(st["t1"] - st["t0"], 1e-3)),
-                  float(n_context)])
+                  float(n_context), wiggle(seg), speed_dip(seg)])
     return _AX_NAMES[k], f
+
+
+def speed_dip(seg: np.ndarray) -> float:
+    """The deepest valley of a stroke's speed profile relative to the lower of the peaks on either
+    side (1: a single bell or a plateau, as a swipe; a drawn figure slows down at its turns)."""
+    v = np.linalg.norm(np.diff(seg, axis=0), axis=1)
+    if len(v) < 3:
+        return 1.0
+    left = np.maximum.accumulate(v)
+    right = np.maximum.accumulate(v[::-1])[::-1]
+    flank = np.minimum(left, right)
+    return float(np.min(v / np.maximum(flank, 1e-12)))
+
+
+def wiggle(seg: np.ndarray) -> float:
+    """How far a stroke strays from a single smooth arc, as a fraction of its length: the RMS of
+    its sideways deviation from the chord after fitting one bulge (a parabola through both ends).
+    A swipe swept along an arc has none; a drawn curly bracket (bulges one way at the ends, the
+    other way in the middle) or a stroke with a hook has."""
+    chord = seg[-1] - seg[0]
+    L = float(np.linalg.norm(chord))
+    if len(seg) < 4 or L < 1e-6:
+        return 0.0
+    d = chord / L
+    rel = seg - seg[0]
+    s = np.clip(rel @ d / L, 0.0, 1.0)
+    r = rel - np.outer(rel @ d, d)
+    b = s * (1.0 - s)
+    a = (b @ r) / max(float(b @ b), 1e-12)
+    return float(np.sqrt(np.mean(np.sum((r - np.outer(b, a)) ** 2, axis=1))) / L)
 
 
 def _vigour(st: dict) -> float:
@@ -251,7 +284,8 @@ def judge_context(k: int, strokes: list[dict], prm: StrokeParams) -> tuple[bool,
             if _vigour(S) < prm.dominance * _vigour(o):
                 return False, n_ctx, "return of an earlier stroke", S["t1"], False
             anti_before += 1
-        elif gap > (prm.link_s if not anti_before else prm.link_s / 2):
+        elif gap > (prm.link_s if not anti_before else prm.link_s / 2) and not (
+                abs(c) <= prm.corner_cos and gap <= prm.corner_link_s and not anti_before):
             break                             # (what came before a wind-up and a pause is another act)
         elif (lateral and rel != "anti" and abs(o["vec"][1]) / o["length"] >= prm.rise_cos
               and (o["vec"][1] > 0 or not steep_up) and rise_before == 0 and anti_before == 0):
@@ -298,9 +332,10 @@ class StrokeDetector:
     def __init__(self, params: StrokeParams, refractory_s: float = 0.0, **_ignored) -> None:
         self.prm = params
         self.refractory_s = refractory_s
-        self.w = np.asarray(params.weights, float)
-        self.mu = np.asarray(params.feat_mean, float)
-        self.sd = np.asarray(params.feat_std, float)
+        n = len(FEATURES)     # (a model saved with fewer features does not use the newer ones)
+        self.w = np.pad(np.asarray(params.weights, float), (0, n + 1 - len(params.weights)))
+        self.mu = np.pad(np.asarray(params.feat_mean, float), (0, n - len(params.feat_mean)))
+        self.sd = np.pad(np.asarray(params.feat_std, float), (0, n - len(params.feat_std)), constant_values=1.0)
         self.classes = list(DYNAMIC_GESTURES)
         self.reset()
 
@@ -360,6 +395,8 @@ class StrokeDetector:
             label, f = stroke_features(S, t, p, n_ctx)
             geo = (S["peak"] >= prm.min_peak and S["t1"] - S["t0"] <= prm.max_duration
                    and f[2] >= np.cos(np.radians(prm.max_axis_deg)))
+            if geo and (f[7] > prm.max_wiggle or f[8] < prm.min_dip):
+                geo, why = False, why or "not one smooth stroke (wiggles or slows down mid-way: a drawn curve)"
             prob = self.probability(f) if (ok and geo) else 0.0
             if self.keep_log:
                 self.log.append(dict(t0=S["t0"], t1=S["t1"], label=label, features=f, ok=ok, geo=geo, why=why))
