@@ -9,13 +9,17 @@ grow; after the executor was killed during an intent, that intent gets nothing b
 executor's ``/abort`` Stop and a ``failed`` status "executor restarted during <intent>: aborted");
 every intent ends; and the recorder's file covers the run without a gap over 0.5 s.
 
-Not killed here: the simulator (a restarted sim_robot rebuilds its world from the scene file and
-its clock starts again at 0: the world the operator was changing is gone, so "resumes" would only
-mean "starts over"), hand_source (a restarted operator starts its script from the top) and the
-recorder itself (tests/test_recorder.py SIGKILLs it: at most the last ~0.25 s are lost).
+The simulator and the hand source get a test each (one run of the scenario's own sentence, no
+loop): the simulator is killed with the can in the gripper mid-motion and carries on from its
+world snapshot (same clock, objects and grasp; the interrupted command reported failed; the
+executor re-plans; the can still ends in the bowl); the hand source is killed with the hand in
+view mid-sentence: the fuser drops the half-seen sentence, the restarted operator performs it again,
+one intent runs once. Not killed here: the recorder itself (tests/test_recorder.py SIGKILLs it: at
+most the last ~0.25 s are lost).
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import os
@@ -24,6 +28,7 @@ import signal
 import threading
 import time
 from collections import defaultdict
+from typing import Optional
 
 import pytest
 
@@ -32,9 +37,10 @@ from pipelines.live_scenario import Watch, scenario_compose
 from pipelines.recording import Recording
 from pipelines.runner import Runner
 from pipelines.scenario_run import TERMINAL
+from pipelines.scenarios import evaluate
 from runtime.bus import Bus
 from runtime.codec import decode
-from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, StaticGesture
+from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, Sentence, SimState, StaticGesture
 from tests.test_security import wait_for
 
 pytestmark = pytest.mark.reliability
@@ -59,6 +65,10 @@ class Tap(Watch):
         self.frames: dict[int, float] = {}
         self.static_seqs: set[int] = set()
         self.running_cmd: dict[str, float] = {}    # intent id -> last time the robot ran one of its commands
+        self.sims: list[tuple[float, SimState]] = []
+        self.robots: list[tuple[float, RobotState]] = []
+        self.sentences: list[tuple[float, Sentence]] = []
+        self.frame_seqs: list[tuple[float, int]] = []
 
     def on(self, topic: str, payload: bytes) -> None:
         now = time.time()
@@ -70,11 +80,18 @@ class Tap(Watch):
             elif topic == "bt/status":
                 self.statuses.append((now, decode(payload, BtStatus)))
             elif topic == "hand/frame":
-                self.frames[decode(payload, HandFrame).seq] = now
+                seq = decode(payload, HandFrame).seq
+                self.frames[seq] = now
+                self.frame_seqs.append((now, seq))
+            elif topic == "sim/state":
+                self.sims.append((now, self.last_sim))
+            elif topic == "sentence":
+                self.sentences.append((now, decode(payload, Sentence)))
             elif topic == "gesture/static":
                 self.static_seqs.add(decode(payload, StaticGesture).frame_seq)
             elif topic == "robot/state":
-                cmd = decode(payload, RobotState).command
+                self.robots.append((now, self.last_robot))
+                cmd = self.last_robot.command
                 if cmd is not None and cmd.state in ("accepted", "running"):
                     self.running_cmd[cmd.id.rpartition("/c")[0]] = now
 
@@ -87,16 +104,79 @@ class Tap(Watch):
             return any(time.time() - t < 0.2 for t in self.running_cmd.values())
 
 
-def crash_compose(tmp_path, seed: int, speed: float):
-    scenario, compose = scenario_compose("put_into_bowl", seed, speed)
-    hs = compose.services["hand_source"]
-    compose.services["hand_source"] = dataclasses.replace(
-        hs, command=[a for a in hs.command] + ["--set", f"script={SCRIPT}", "--set", "loop=true"])
+def crash_compose(tmp_path, seed: int, speed: float, script: Optional[str] = SCRIPT, loop: bool = True):
+    """put_into_bowl with ``script`` (None: the scenario's own sentence), looping or not, and the
+    recorder (profile ``record``) writing to tmp_path/crash.mcap."""
+    scenario, compose = scenario_compose("put_into_bowl", seed, speed, script=script)
+    if loop:
+        hs = compose.services["hand_source"]
+        compose.services["hand_source"] = dataclasses.replace(hs, command=list(hs.command) + ["--set", "loop=true"])
     rec: Service = compose.services["recorder"]
     path = tmp_path / "crash.mcap"
     compose.services["recorder"] = dataclasses.replace(
         rec, command=["gesturebot", "service", "recorder", "--set", f"path={path}", "--set", "flush_s=0.1"])
     return scenario, compose, path
+
+
+TAPPED = ("sim/state", "robot/state", "intent", "bt/status", "hand/frame", "robot/cmd",
+          "gesture/static", "gesture/dynamic", "scene/objects", "sentence", "deixis", "feedback")
+
+
+@contextlib.contextmanager
+def live_pipeline(compose, names, bus_config):
+    """The runner on ``names`` in a thread and a Tap on the bus; stops everything on exit.
+    Yields (runner, tap, log)."""
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port))
+    log = io.StringIO()
+    runner = Runner(compose, names, out=log, color=False, bus_cfg=bus_config, env=env)
+    thread = threading.Thread(target=runner.run, kwargs={"install_signals": False}, daemon=True)
+    tap = Tap()
+    with Bus(bus_config) as bus:
+        for topic in TAPPED:
+            bus.subscribe_topic(topic, tap.on)
+        thread.start()
+        try:
+            assert wait_for(lambda: tap.first_hand is not None, 120), "the pipeline never started:\n" + log.getvalue()[-3000:]
+            yield runner, tap, log
+        finally:
+            runner.stop_requested.set()
+            thread.join(timeout=60)
+
+
+def kill_and_wait(runner: Runner, tap: Tap, name: str, log) -> dict:
+    """SIGKILL ``name``'s process group; wait until it is restarted: a new pid, running, and its
+    health token back (after the old one's went: a killed process's token lives until Zenoh
+    notices the closed session)."""
+    p = runner.procs[name]
+    old = p.pid
+    was_executing = tap.executing()
+    t_kill = time.time()
+    os.killpg(old, signal.SIGKILL)
+    gone = wait_for(lambda: not runner.token_alive(name), 10, step=0.005)
+    ok = gone and wait_for(lambda: p.pid != old and p.state == "running" and runner.token_alive(name)
+                           and p.healthy, RESTART_LIMIT_S)
+    assert ok, f"{name} not restarted within {RESTART_LIMIT_S}s:\n" + log.getvalue()[-3000:]
+    return dict(service=name, killed_at=t_kill, old=old, new=p.pid, restart_s=time.time() - t_kill,
+                executing=was_executing)
+
+
+def ended(tap: Tap, intent_id: str) -> bool:
+    with tap.lock:
+        return intent_id in tap.status and tap.status[intent_id].state in TERMINAL
+
+
+def commands_by_intent(tap: Tap) -> dict[str, list[tuple[float, RobotCommand]]]:
+    """robot/cmd per intent; asserts no command id twice and ``/c<k>`` numbers only growing (never
+    restarted by a second lifetime)."""
+    by_intent: dict[str, list[tuple[float, RobotCommand]]] = defaultdict(list)
+    for t, c in tap.commands:
+        by_intent[c.intent_id].append((t, c))
+    for iid, cmds in by_intent.items():
+        ids = [c.id for _, c in cmds]
+        assert len(ids) == len(set(ids)), f"{iid}: a command id sent twice: {ids}"
+        ks = [int(i.rpartition("/c")[2]) for i in ids if not i.endswith("/abort")]
+        assert ks == sorted(set(ks)), f"{iid}: commands restarted from a second lifetime: {ids}"
+    return by_intent
 
 
 @pytest.mark.timeout(300)
@@ -105,57 +185,30 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
     scenario, compose, mcap_path = crash_compose(tmp_path, SEED, speed=3.0)
     names = compose.select(profiles=["record"])
     assert "recorder" in names
-    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port))
-    log = io.StringIO()
-    runner = Runner(compose, names, out=log, color=False, bus_cfg=bus_config, env=env)
-    thread = threading.Thread(target=runner.run, kwargs={"install_signals": False}, daemon=True)
-    tap = Tap()
-    faults = []      # dicts: service, killed_at, old pid, new pid, restart_s, resumed
+    faults = []      # dicts: service, killed_at, old pid, new pid, restart_s, executing
     wall0 = time.time()
-    with Bus(bus_config) as bus:
-        for topic in ("sim/state", "robot/state", "intent", "bt/status", "hand/frame", "robot/cmd",
-                      "gesture/static", "gesture/dynamic", "scene/objects", "sentence", "deixis", "feedback"):
-            bus.subscribe_topic(topic, tap.on)
-        thread.start()
-        try:
-            assert wait_for(lambda: tap.first_hand is not None, 120), "the pipeline never started:\n" + log.getvalue()[-3000:]
-            # the executor is killed while it drives the robot (the case the abort exists for), at
-            # a random moment into the first motion; the others at random moments of the run
-            order = ["static_classifier", "bt_executor", "dtw_classifier", "intent_fuser", "pose_source"]
-            for name in order:
-                if name == "bt_executor":
-                    assert wait_for(tap.executing, 60), "no intent ever ran:\n" + log.getvalue()[-3000:]
-                    time.sleep(rng.uniform(0.0, 0.4))
-                else:
-                    time.sleep(rng.uniform(0.3, 2.5))
-                p = runner.procs[name]
-                old = p.pid
-                was_executing = tap.executing()
-                t_kill = time.time()
-                os.killpg(old, signal.SIGKILL)
-                # restarted: a new pid, running, and its health token back (after the old one's
-                # went: a killed process's token lives until Zenoh notices the closed session)
-                gone = wait_for(lambda: not runner.token_alive(name), 10, step=0.005)
-                ok = gone and wait_for(lambda: p.pid != old and p.state == "running" and runner.token_alive(name)
-                              and p.healthy, RESTART_LIMIT_S)
-                t_back = time.time()
-                assert ok, f"{name} not restarted within {RESTART_LIMIT_S}s:\n" + log.getvalue()[-3000:]
-                faults.append(dict(service=name, killed_at=t_kill, old=old, new=p.pid, restart_s=t_back - t_kill,
-                                   executing=was_executing))
-            # resumed end to end: a sentence begun after the last restart becomes an intent that
-            # runs to its end (the operator's script loops)
-            t_last = faults[-1]["killed_at"] + faults[-1]["restart_s"]
+    with live_pipeline(compose, names, bus_config) as (runner, tap, log):
+        # the executor is killed while it drives the robot (the case the abort exists for), at
+        # a random moment into the first motion; the others at random moments of the run
+        order = ["static_classifier", "bt_executor", "dtw_classifier", "intent_fuser", "pose_source"]
+        for name in order:
+            if name == "bt_executor":
+                assert wait_for(tap.executing, 60), "no intent ever ran:\n" + log.getvalue()[-3000:]
+                time.sleep(rng.uniform(0.0, 0.4))
+            else:
+                time.sleep(rng.uniform(0.3, 2.5))
+            faults.append(kill_and_wait(runner, tap, name, log))
+        # resumed end to end: a sentence begun after the last restart becomes an intent that
+        # runs to its end (the operator's script loops)
+        t_last = faults[-1]["killed_at"] + faults[-1]["restart_s"]
 
-            def resumed() -> bool:
-                with tap.lock:
-                    fresh = [i for i, t in zip(tap.intents, tap.arrivals["intent"]) if t > t_last + 1.0]
-                    return any(i.id in tap.status and tap.status[i.id].state in TERMINAL for i in fresh)
+        def resumed() -> bool:
+            with tap.lock:
+                fresh = [i.id for i, t in zip(tap.intents, tap.arrivals["intent"]) if t > t_last + 1.0]
+            return any(ended(tap, i) for i in fresh)
 
-            assert wait_for(resumed, 120), "no intent ran to its end after the last restart:\n" + log.getvalue()[-3000:]
-            time.sleep(1.0)
-        finally:
-            runner.stop_requested.set()
-            thread.join(timeout=60)
+        assert wait_for(resumed, 120), "no intent ran to its end after the last restart:\n" + log.getvalue()[-3000:]
+        time.sleep(1.0)
     out = log.getvalue()
 
     # ---- restarts, and flow after each -------------------------------------------------------------
@@ -170,21 +223,14 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
         f["resumed"] = True
 
     # ---- never twice, never half ---------------------------------------------------------------------
-    by_intent: dict[str, list[tuple[float, RobotCommand]]] = defaultdict(list)
-    for t, c in tap.commands:
-        by_intent[c.intent_id].append((t, c))
-    duplicates = 0
+    by_intent = commands_by_intent(tap)
+    duplicates = 0   # (commands_by_intent asserts it)
     ex = next(f for f in faults if f["service"] == "bt_executor")
     for iid, cmds in by_intent.items():
-        ids = [c.id for _, c in cmds]
-        duplicates += len(ids) - len(set(ids))
-        ks = [int(i.rpartition("/c")[2]) for i in ids if not i.endswith("/abort")]
-        assert ks == sorted(set(ks)), f"{iid}: commands restarted from a second lifetime: {ids}"
         later = [c.id for t, c in cmds if t > ex["killed_at"]]
         earlier = [c.id for t, c in cmds if t <= ex["killed_at"]]
         if earlier and later:   # an intent that straddles the executor's death gets only the abort
             assert later == [f"{iid}/abort"], f"{iid}: resumed by a second executor lifetime: {later}"
-    assert duplicates == 0
     final = {i.id: tap.status.get(i.id) for i in tap.intents}
     assert len({i.id for i in tap.intents}) == len(tap.intents), "an intent id was published twice"
     for iid, st in final.items():
@@ -248,3 +294,83 @@ def test_fresh_executor_aborts_an_intent_left_running_once():
     for cid, st in (("ep2-abc/c5", "running"), ("ep3-x/c1", "succeeded"), ("c1", "running"), ("teleop", "accepted")):
         assert ex.handle("robot/state", RobotState(stamp=3.2, q=[0.0] * 7,
                                                    command=CommandStatus(id=cid, state=st))) == []
+
+
+def in_bowl(scenario, tap: Tap) -> tuple[bool, str]:
+    """The scenario's success check on the simulator's ground truth (first and last sim/state)."""
+    return evaluate(scenario.success[0], tap.first_sim, tap.last_sim, tap.first_robot, tap.last_robot)
+
+
+@pytest.mark.timeout(200)
+def test_sigkill_the_simulator_while_it_carries(tmp_path, bus_config):
+    """The simulator dies with the can in the gripper, mid-motion. What a user expects of a robot
+    whose driver restarts: the world does not jump back. The restarted sim carries on from its last
+    snapshot (clock, objects, grasp), reports the interrupted command failed, and the executor (which
+    did not die) re-plans from there: the can still ends in the bowl, the intent runs once."""
+    rng = random.Random(SEED)
+    scenario, compose, _ = crash_compose(tmp_path, SEED, speed=3.0, script=None, loop=False)
+    with live_pipeline(compose, compose.select(), bus_config) as (runner, tap, log):
+        carrying = lambda: tap.executing() and tap.last_robot.holding == "can"  # noqa: E731
+        assert wait_for(carrying, 90), "the arm never carried the can:\n" + log.getvalue()[-3000:]
+        time.sleep(rng.uniform(0.0, 0.3))
+        fault = kill_and_wait(runner, tap, "sim_robot", log)
+        assert wait_for(lambda: tap.intents and ended(tap, tap.intents[0].id), 90), log.getvalue()[-3000:]
+        time.sleep(0.5)
+    back = fault["killed_at"] + 0.2          # messages the old process had in flight are in by then
+    before = [m for t, m in tap.sims if t <= fault["killed_at"]][-1]
+    after = next(m for t, m in tap.sims if t > back)
+    robot_before = [m for t, m in tap.robots if t <= fault["killed_at"]][-1]
+    robot_after = next(m for t, m in tap.robots if t > back)
+    can = lambda st: next(b.pose.position for b in st.bodies if b.name == "can")  # noqa: E731
+    jump = float(sum((a - b) ** 2 for a, b in zip(can(after), can(before))) ** 0.5)
+    assert before.stamp - 0.2 <= after.stamp <= before.stamp + 0.2, (before.stamp, after.stamp)  # not back to 0
+    assert after.grasped == "can" and jump < 0.03, (after.grasped, jump)
+    cmd = robot_before.command
+    if cmd.state in ("accepted", "running"):
+        assert (robot_after.command.id, robot_after.command.state) == (cmd.id, "failed")
+        assert robot_after.command.reason == f"robot restarted during {cmd.id}: interrupted"
+    by_intent = commands_by_intent(tap)
+    assert len(tap.intents) == 1 and list(by_intent) == [tap.intents[0].id], [i.id for i in tap.intents]
+    iid = tap.intents[0].id
+    assert tap.status[iid].state == "succeeded", tap.status[iid]
+    assert not any(m.command and m.command.state == "rejected" for _, m in tap.robots), "a command was refused"
+    ok, detail = in_bowl(scenario, tap)
+    assert ok, detail
+    resent = [c.id for t, c in by_intent[iid] if t > fault["killed_at"]]
+    print(f"FIGURE crash sim_robot faults_injected=1 survived=1 restart_s={fault['restart_s']:.2f} "
+          f"clock {before.stamp:.2f}->{after.stamp:.2f} s can_jump_m={jump:.4f} grasp_kept={after.grasped == 'can'} "
+          f"interrupted={cmd.id if cmd.state in ('accepted', 'running') else None} commands_after_restart={len(resent)} "
+          f"intents=1 result={tap.status[iid].state} duplicate_commands=0 ({detail})")
+
+
+@pytest.mark.timeout(200)
+def test_sigkill_the_hand_source_mid_sentence(tmp_path, bus_config):
+    """The operator's hand source dies while the hand is in view, the sentence half made. It is
+    restarted and its operator performs the sentence again from the top; the fuser drops the
+    half-seen sentence (never fuses it into a broken one); the one intent runs once."""
+    rng = random.Random(SEED)
+    scenario, compose, _ = crash_compose(tmp_path, SEED, speed=3.0, script=None, loop=False)
+    with live_pipeline(compose, compose.select(), bus_config) as (runner, tap, log):
+        half = lambda: any(s.state == "building" and s.action for _, s in tap.sentences)  # noqa: E731
+        assert wait_for(half, 90), "no sentence ever got its action gesture:\n" + log.getvalue()[-3000:]
+        time.sleep(rng.uniform(0.0, 0.3))
+        episode = next(s.episode_id for _, s in tap.sentences if s.state == "building" and s.action)
+        fault = kill_and_wait(runner, tap, "hand_source", log)
+        assert wait_for(lambda: tap.intents and ended(tap, tap.intents[-1].id), 90), log.getvalue()[-3000:]
+        time.sleep(0.5)
+    seqs_before = [q for t, q in tap.frame_seqs if t <= fault["killed_at"]]
+    seqs_after = [q for t, q in tap.frame_seqs if t > fault["killed_at"] + 0.1]
+    assert seqs_after and seqs_after[0] < seqs_before[-1], "frames did not come from a new operator"
+    half_seen = [s for _, s in tap.sentences if s.episode_id == episode]
+    assert half_seen[-1].state != "complete", half_seen[-1]
+    assert all(i.episode_id != episode for i in tap.intents), "the half-seen sentence became an intent"
+    by_intent = commands_by_intent(tap)
+    assert len(tap.intents) == 1, [(i.id, i.action, i.objects) for i in tap.intents]
+    intent = tap.intents[0]
+    assert (intent.action, intent.objects) == ("put", ["can", "bowl"]) and tap.status[intent.id].state == "succeeded"
+    assert list(by_intent) == [intent.id]
+    ok, detail = in_bowl(scenario, tap)
+    assert ok, detail
+    print(f"FIGURE crash hand_source faults_injected=1 survived=1 restart_s={fault['restart_s']:.2f} "
+          f"half_sentence=episode {episode} {half_seen[-1].state}: {half_seen[-1].missing} "
+          f"intents={[(i.action, i.objects, tap.status[i.id].state) for i in tap.intents]} duplicate_commands=0 ({detail})")
