@@ -34,8 +34,9 @@ class Wait(msgspec.Struct, kw_only=True):
 
 class MotionConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     approach: float = 0.10  # clearance above the tallest thing on the way (m)
-    speed: float = 0.35  # m/s for free moves
+    speed: float = 0.5  # m/s for free moves (the teleoperation limit too)
     slow: float = 0.12  # m/s near objects
+    near: float = 0.04  # the slow part of an approach to or retreat from contact (m)
     grasp_depth: float = 0.025  # how far below an object's top the pads close (m)
     min_grasp_z: float = 0.022  # the pads never go lower (m above the table)
     open_width: float = 0.08
@@ -132,10 +133,12 @@ class Recipes:
             self.clear_up(),
             aim,
             over,
-            lambda w: move(plan["entry"], orientation=plan["orient"], speed=cfg.slow),
+            # down to just above it in free space (a side grasp comes in low, beside others: slowly)
+            lambda w: move(plan["entry"], orientation=plan["orient"], speed=cfg.slow if side else cfg.speed),
             lambda w: move(plan["grasp"], orientation=plan["orient"], speed=cfg.slow),
             lambda w: Grasp(object_id=oid),
-            lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["cruise"]), speed=cfg.slow),
+            lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["grasp"][2] + cfg.near), speed=cfg.slow),
+            lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["cruise"]), speed=cfg.speed),
         ]
 
     def clear_up(self) -> Step:
@@ -148,10 +151,17 @@ class Recipes:
         return up
 
     def lift(self, oid: str) -> list[Step]:
-        def up(world: World):
+        """Slowly off the support, then up to cruise height."""
+        plan: dict = {}
+
+        def off(world: World):
             ee = world.robot.ee_pose.position
-            return move((ee[0], ee[1], cruise_height(world, self.cfg, world.get(oid))), speed=self.cfg.slow)
-        return [up]
+            plan["cruise"] = cruise_height(world, self.cfg, world.get(oid))
+            plan["xy"] = (ee[0], ee[1])
+            z = min(ee[2] + self.cfg.near, plan["cruise"])
+            return move((ee[0], ee[1], z), speed=self.cfg.slow)
+
+        return [off, lambda w: move((*plan["xy"], plan["cruise"]), speed=self.cfg.speed)]
 
     def lower_onto(self, oid: str, target: Callable[[World], tuple[float, float, float]]) -> list[Step]:
         """Carry the held ``oid`` so its centre is over ``target(world)`` = (x, y, support height),
@@ -168,13 +178,21 @@ class Recipes:
             x, y, z = target(world)
             plan["down"] = (x + offset[0], y + offset[1], z + offset[2] + cfg.drop_clearance)
             plan["cruise"] = max(cruise_height(world, cfg, held), z + offset[2] + cfg.approach)
+            plan["xy"] = (ee[0], ee[1])
             if ee[2] >= plan["cruise"] - 0.02:
                 return None
-            return move((ee[0], ee[1], plan["cruise"]), speed=cfg.slow)  # lift clear before travelling
+            # lift clear before travelling: slowly off the support, then up
+            return move((ee[0], ee[1], min(ee[2] + cfg.near, plan["cruise"])), speed=cfg.slow)
+
+        def clear(world: World):
+            ee = world.robot.ee_pose.position
+            return None if ee[2] >= plan["cruise"] - 0.02 else move((*plan["xy"], plan["cruise"]), speed=cfg.speed)
 
         return [
             up,
+            clear,
             lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),
+            lambda w: move((plan["down"][0], plan["down"][1], plan["down"][2] + cfg.near), speed=cfg.speed),
             lambda w: move(plan["down"], speed=cfg.slow),
             lambda w: Release(width=cfg.open_width),
             lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),
