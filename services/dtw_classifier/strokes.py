@@ -15,9 +15,10 @@ fixed 1 s window, the detector:
    plane (Leap: x = the user's right, y = up), and a plausible context: strokes that touch it
    (within ``link_s``) may only be one reversal (a wind-up before it, a return after it; of two
    opposite strokes the first is the command when it is at least ``dominance`` of the second,
-   otherwise it was the wind-up) or the hand rising into place before a sideways stroke;
-   anything else - a corner into another direction, a second reversal - marks a drawing or a
-   shake;
+   otherwise it was the wind-up), the hand rising or dropping into place before a sideways
+   stroke, or, after it, strokes slower than ``slow_frac`` of its peak (drifting back); anything
+   else - a corner into another direction, a second reversal - marks a drawing or a shake; and
+   it must be one smooth stroke (``wiggle``, ``speed_dip``: not a drawn curve);
 4. scores a surviving stroke with a logistic model of its features (length, peak speed, axis
    alignment, straightness, DTW distance to the ideal minimum-jerk stroke), fitted on generated
    demonstrations (pipelines/training/dynamic.py), and fires it when the score is >= ``p_fire``.
