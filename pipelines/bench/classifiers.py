@@ -119,10 +119,12 @@ def _accuracy(data: str, result: dict) -> str:
         result[f"static_sfinge3d_{layout}"] = r
         rows.append([f"static {layout}", "SFINGE3D held poses", r["n"], r["balanced_accuracy"], "-"])
     ts = load_swipe_model(default_templates_path())
-    for name, (tr, lab, _), fps in (("GestureMidAir", DS.gesturemidair_trajectories(data), 60.0),
-                                    ("SFINGE3D", DS.sfinge_trajectories(data), 20.0)):
-        r = evaluate(ts, tr, lab, fps)
-        result[f"dynamic_{name.lower()}"] = r
-        rows.append(["swipes", name, len(lab), r["balanced_accuracy"], r["false_activation_rate"]])
+    for name in ("GestureMidAir", "SFINGE3D"):
+        for part in (None,) + DS.PARTS:          # all, then the development and held-out parts
+            tr, lab, _, fps = DS.real_trajectories(data, name, part)
+            r = evaluate(ts, tr, lab, fps)
+            result[f"dynamic_{name.lower()}" + (f"_{part}" if part else "")] = r
+            rows.append(["swipes", f"{name}, {part or 'all'}", len(lab), r["balanced_accuracy"],
+                         r["false_activation_rate"]])
     return table(["model", "data", "n", "balanced acc", "false act."], rows,
                  "accuracy on real hands never used for training (SFINGE3D: Caputo, Giachetti et al. 2020; GestureMidAir)")
