@@ -132,3 +132,30 @@ def test_fuser_drops_a_sentence_whose_frames_stopped():
             out = fuser.handle("hand/frame", frame(2.52, seq + 1, []))     # the hand leaves
         out = perform(fuser, [("grab", 0.8, None), ("none", 0.2, None), ("point", 0.8, can)], start=2.6)
         assert [(i.action, i.objects, i.episode_id) for i in of(out, "intent")] == [("pick", ["can"], 2)]
+
+
+def test_executor_keeps_its_objects_over_a_perception_outage():
+    """A 2 s link cut on the robot host stops scene/objects altogether (tests/test_multihost.py):
+    objects that were not looked at were not unseen, so they are neither forgotten nor made to be
+    confirmed again (which failed the running intent: "objects present is false"). Objects that
+    scenes keep leaving out are still forgotten after ``forget_s``."""
+    from services.bt_executor.world import World, WorldConfig
+    from tests.fuser_kit import scene
+
+    world = World(WorldConfig())
+    both = scene(("can", "soup_can", (0.5, 0.0, 0.05)), ("bowl", "bowl", (0.5, 0.2, 0.03)))
+    for k in range(10):
+        world.update_scene(msgspec_replace(both, stamp=k * 0.1))
+    assert {o.id for o in world.objects()} == {"can", "bowl"}
+    world.update_scene(msgspec_replace(both, stamp=0.9 + 3.0))          # 3 s without any scene
+    assert {o.id for o in world.objects()} == {"can", "bowl"}            # believed at once
+    only_bowl = scene(("bowl", "bowl", (0.5, 0.2, 0.03)))
+    for k in range(1, 13):
+        world.update_scene(msgspec_replace(only_bowl, stamp=3.9 + k * 0.1))
+    assert {o.id for o in world.objects()} == {"bowl"}                   # the can, unseen 1.2 s, is gone
+
+
+def msgspec_replace(msg, **changes):
+    import msgspec
+
+    return msgspec.structs.replace(msg, **changes)

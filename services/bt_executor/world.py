@@ -38,6 +38,7 @@ class World:
     def __init__(self, cfg: WorldConfig) -> None:
         self.cfg = cfg
         self.tracks: dict[str, Track] = {}
+        self.last_scene: Optional[float] = None
         self.robot: Optional[RobotState] = None
         self.stamp = 0.0
         self.command_log: dict[str, CommandStatus] = {}
@@ -45,6 +46,13 @@ class World:
     # ---- updates -------------------------------------------------------------------------
     def update_scene(self, msg: SceneObjects) -> None:
         self.stamp = max(self.stamp, msg.stamp)
+        gap = msg.stamp - self.last_scene if self.last_scene is not None else 0.0
+        self.last_scene = max(self.last_scene or msg.stamp, msg.stamp)
+        if gap > self.cfg.forget_s:
+            # no scene at all for a while (perception or its link was down): nothing went unseen,
+            # so nothing is forgotten nor has to be confirmed again for that gap
+            for track in self.tracks.values():
+                track.last_seen += gap
         for obj in msg.objects:
             track = self.tracks.get(obj.id)
             if track is None or msg.stamp - track.last_seen > self.cfg.forget_s:
