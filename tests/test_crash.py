@@ -134,6 +134,7 @@ def live_pipeline(compose, names, bus_config):
     with Bus(bus_config) as bus:
         for topic in TAPPED:
             bus.subscribe_topic(topic, tap.on)
+        tap.bus = bus   # the watch's session, for more subscriptions and queries
         thread.start()
         try:
             assert wait_for(lambda: tap.first_hand is not None, 120), "the pipeline never started:\n" + log.getvalue()[-3000:]

@@ -1,22 +1,34 @@
 """Many machines (issue 7, part 5): the dataflow split over three network namespaces joined by a
 Zenoh router, started by the runner with per-service endpoints; links cut for 2 s and restored.
 
-Hosts are network namespaces made by this test: ``op`` (hand_source, static_classifier),
+Hosts are network namespaces made by this test: ``op`` (hand_source and the classifiers),
 ``brain`` (intent_fuser, bt_executor), ``robot`` (sim_robot, pose_source) and ``hub`` (the router
 and the runner). Each host reaches the hub over its own veth pair with link-local addresses
 (169.254.7x.0/24), which exist only inside these namespaces; nothing is routed anywhere else.
 
-The services are *probes* with the pipeline's names, topics and shape (hand/frame ->
-gesture/static and intent -> robot/cmd across all three hosts, scene/objects back from the robot),
-not the real nodes: they stamp every message with a sequence number so the receivers can count
-what was lost and what was duplicated (the real nodes' messages carry no end-to-end sequence).
-Run as a script (``python tests/test_multihost.py probe ...``) it is one such probe.
+Two tests:
+
+* ``test_real_services_on_three_hosts_survive_a_link_cut``: the REAL services of compose.yaml on
+  the put_into_bowl scenario (the simulated operator performing its sentence), each started by
+  the runner (pipelines/runner.py, as in pipelines/live_scenario.py) with ``ip netns exec <host>``
+  and its own bus file (a client of the router's address on its link). The robot host's link is
+  cut for 2 s while the arm moves; the test asserts from the simulator's ground truth that the
+  can still ends in the bowl, that the one intent and every robot command ran once, and reports
+  what was lost per key (gaps in stamps / seqs seen at the hub, and the services' own counters).
+  The runner and the bus watch (tests/test_crash.py's ``live_pipeline`` and ``Tap``) run in the
+  hub, in a child process (``python tests/test_multihost.py live ...``).
+* ``test_three_hosts_survive_link_cuts``: *probes* with the pipeline's names, topics and shape,
+  not the real nodes: they stamp every message with an end-to-end sequence number so the
+  receivers can count exactly what was lost and duplicated on each hop (the real messages carry
+  no end-to-end sequence). Run as a script (``python tests/test_multihost.py probe ...``) it is one
+  such probe.
 
 Figures are printed as ``FIGURE name=value`` lines (``pytest -s``); docs/reliability.md quotes them.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -26,6 +38,11 @@ import sys
 import threading
 import time
 from pathlib import Path
+
+import pytest
+import yaml
+
+pytestmark = pytest.mark.reliability
 
 ROOT = Path(__file__).resolve().parent.parent
 HOSTS = {"op": 71, "brain": 72, "robot": 73}        # host -> third octet of its link
@@ -111,17 +128,7 @@ def probe_main(argv: list[str]) -> int:
     return 0
 
 
-if __name__ == "__main__" and len(sys.argv) > 1 and sys.argv[1] == "probe":
-    sys.path.insert(0, str(ROOT))
-    sys.exit(probe_main(sys.argv[2:]))
-
-
-# ----------------------------------------------------------------------------- the test
-
-import pytest  # noqa: E402
-import yaml  # noqa: E402
-
-pytestmark = pytest.mark.reliability
+# ----------------------------------------------------------------------------- the hosts
 
 
 def sh(*argv: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -178,12 +185,16 @@ def bus_file(path: Path, mode: str, connect: list[str], listen: list[str] | None
     return str(path)
 
 
+def router_service(tmp: Path) -> dict:
+    """The router, in the hub: listening on loopback (the runner, the watch) and on each host's link."""
+    hub_listen = ["tcp/127.0.0.1:%d" % PORT] + [f"tcp/169.254.{o}.1:{PORT}" for o in HOSTS.values()]
+    return {"command": ["python", "-m", "services.router", "--bus", bus_file(tmp / "router.yaml", "router", [], hub_listen)],
+            "working_dir": str(ROOT), "healthcheck": {"interval": "200ms"}, "stop_grace_period": "5s"}
+
+
 def compose_for(net: Netns, tmp: Path) -> str:
     """Router and runner in the hub; each probe in its host's namespace with its own endpoint."""
-    hub_listen = ["tcp/127.0.0.1:%d" % PORT] + [f"tcp/169.254.{o}.1:{PORT}" for o in HOSTS.values()]
-    services: dict = {"router": {
-        "command": ["python", "-m", "services.router", "--bus", bus_file(tmp / "router.yaml", "router", [], hub_listen)],
-        "working_dir": str(ROOT), "healthcheck": {"interval": "200ms"}, "stop_grace_period": "5s"}}
+    services: dict = {"router": router_service(tmp)}
     for name, (host, _subs, _pub, _role) in PROBES.items():
         endpoint = f"tcp/169.254.{HOSTS[host]}.1:{PORT}"
         deps = {d: {"condition": "service_healthy"} for d in ["router", *DEPENDS[name]]}
@@ -196,6 +207,169 @@ def compose_for(net: Netns, tmp: Path) -> str:
     path = tmp / "compose.multihost.yaml"
     path.write_text(yaml.safe_dump({"name": "gesturebot-multihost", "services": services}, sort_keys=False))
     return str(path)
+
+
+# ----------------------------------------------------------------------------- the real services
+
+SERVICE_HOSTS = {"hand_source": "op", "static_classifier": "op", "dtw_classifier": "op",
+                 "intent_fuser": "brain", "bt_executor": "brain", "sim_robot": "robot", "pose_source": "robot"}
+SCENARIO = "put_into_bowl"
+
+
+def multihost_compose(names: dict[str, str], tmp: Path, seed: int, speed: float):
+    """compose.yaml with the scenario's settings (live_scenario.scenario_compose), the router first,
+    and each service run in its host's namespace as a client of the router's address on its link."""
+    from pipelines.compose import Compose, loads
+    from pipelines.live_scenario import scenario_compose
+    from pipelines.runner import resolve_command
+
+    scenario, base = scenario_compose(SCENARIO, seed, speed)
+    router = loads(yaml.safe_dump({"services": {"router": router_service(tmp)}})).services["router"]
+    services = {"router": router}
+    for name in base.select():
+        spec, host = base.services[name], SERVICE_HOSTS[name]
+        bus = bus_file(tmp / f"{name}.bus.yaml", "client", [f"tcp/169.254.{HOSTS[host]}.1:{PORT}"])
+        services[name] = dataclasses.replace(
+            spec, command=["ip", "netns", "exec", names[host], *resolve_command(spec.command), "--bus", bus],
+            depends_on={**spec.depends_on, "router": "service_healthy"})
+    return scenario, Compose(services=services, name="gesturebot-multihost", order=list(services),
+                             backoff_factor=base.backoff_factor, backoff_max=base.backoff_max)
+
+
+def stamp_gaps(stamps: list[float], period: float) -> dict:
+    """Gaps over 3 periods in a stream's stamps, and about how many messages they lost."""
+    gaps = [(a, b - a) for a, b in zip(stamps, stamps[1:]) if b - a > 3 * period]
+    return {"received": len(stamps), "gaps": len(gaps), "lost": int(sum(round(g / period) - 1 for _, g in gaps)),
+            "longest_s": round(max((g for _, g in gaps), default=0.0), 3)}
+
+
+def live_main(argv: list[str]) -> int:
+    """In the hub: run the real services across the hosts, cut ``--cut``'s link for 2 s while the
+    arm moves, and write what happened to ``--out`` (JSON) for the test to judge."""
+    import random
+
+    from pipelines.scenarios import evaluate
+    from runtime.codec import decode
+    from runtime.config import BusConfig
+    from schemas import HandFrame, RobotState, SceneObjects, SimState
+    from tests.test_crash import live_pipeline
+    from tests.test_security import wait_for
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--tag", required=True)
+    ap.add_argument("--tmp", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--cut", default="robot")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--speed", type=float, default=3.0)
+    args = ap.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))   # the test's timeout: stop the services on the way out
+    net = Netns(args.tag)
+    scenario, compose = multihost_compose(net.names, Path(args.tmp), args.seed, args.speed)
+    bus_cfg = BusConfig(namespace="gb", mode="peer", connect=[f"tcp/127.0.0.1:{PORT}"])
+    stamps: dict[str, list[float]] = {"sim/state": [], "robot/state": [], "scene/objects": []}
+    seqs: list[int] = []
+    decoders = {"sim/state": SimState, "robot/state": RobotState, "scene/objects": SceneObjects}
+
+    def on_stream(topic: str, payload: bytes) -> None:
+        if topic == "hand/frame":
+            seqs.append(decode(payload, HandFrame).seq)
+        else:
+            stamps[topic].append(decode(payload, decoders[topic]).stamp)
+
+    result: dict = {"cut": args.cut}
+    with live_pipeline(compose, compose.order, bus_cfg) as (runner, tap, log):
+        for topic in (*stamps, "hand/frame"):
+            tap.bus.subscribe_topic(topic, on_stream)
+        moving = lambda: tap.executing() and tap.last_robot.holding == "can"  # noqa: E731
+        result["moving"] = wait_for(moving, 90)
+        if result["moving"]:
+            time.sleep(random.Random(args.seed).uniform(0.0, 0.3))
+            down = time.time()
+            net.link(args.cut, up=False)
+            time.sleep(2.0)
+            net.link(args.cut, up=True)
+            result["cut_at"], result["restored_at"] = down, time.time()
+            result["ended"] = wait_for(lambda: bool(tap.intents) and all(
+                i.id in tap.status and tap.status[i.id].state in ("succeeded", "failed", "refused", "cancelled")
+                for i in tap.intents), 90)
+            time.sleep(0.5)
+            result["stats"] = {n: tap.bus.query_stats(n, timeout=2.0) for n in SERVICE_HOSTS}
+        result["log"] = log.getvalue()[-6000:]
+    with tap.lock:
+        ok, detail = (evaluate(scenario.success[0], tap.first_sim, tap.last_sim, tap.first_robot, tap.last_robot)
+                      if tap.last_sim is not None else (False, "no sim/state"))
+        cmd_ids = [c.id for _, c in tap.commands]
+        after = [t for t in tap.arrivals["robot/state"] if t >= result.get("restored_at", 1e18)]
+        result.update(
+            success=ok, detail=detail, intents=[[i.id, i.action, i.objects] for i in tap.intents],
+            results={i.id: tap.status[i.id].state for i in tap.intents if i.id in tap.status},
+            reasons={i.id: tap.status[i.id].reason for i in tap.intents if i.id in tap.status},
+            robot_commands=[[round(t - result.get("cut_at", 0), 2), m.command.id, m.command.state, m.command.reason]
+                            for (t, m), (_, prev) in zip(tap.robots[1:], tap.robots) if m.command and (
+                                prev.command is None or (prev.command.id, prev.command.state) != (m.command.id, m.command.state))],
+            commands=len(cmd_ids), duplicate_commands=len(cmd_ids) - len(set(cmd_ids)),
+            rejected=sorted({m.command.reason for _, m in tap.robots if m.command and m.command.state == "rejected"}),
+            resume_s=round(after[0] - result["restored_at"], 3) if after else None,
+            streams={t: stamp_gaps(v, 0.01) for t, v in stamps.items() if t != "scene/objects"},
+            scene=stamp_gaps(stamps["scene/objects"], 0.1) | {"period_s": 0.1},
+            hand_frames={"received": len(seqs), "missing_seqs": (max(seqs) - min(seqs) + 1 - len(set(seqs))) if seqs else 0,
+                         "duplicates": len(seqs) - len(set(seqs))})
+    Path(args.out).write_text(json.dumps(result))
+    return 0
+
+
+
+
+# ----------------------------------------------------------------------------- the tests
+
+
+@pytest.mark.timeout(300)
+def test_real_services_on_three_hosts_survive_a_link_cut(tmp_path):
+    tag = str(os.getpid() % 100000)
+    net = netns_or_skip(tag)
+    out_json = tmp_path / "live.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), GB_NAMESPACE="gb", GB_PORT=str(PORT))
+    env.pop("GB_BUS_CONFIG", None)
+    try:
+        net.create()
+        proc = subprocess.Popen(["ip", "netns", "exec", net.hub, sys.executable, str(Path(__file__).resolve()), "live",
+                                 "--tag", tag, "--tmp", str(tmp_path), "--out", str(out_json), "--cut", "robot"],
+                                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            output, _ = proc.communicate(timeout=220)
+        except subprocess.TimeoutExpired:
+            proc.terminate()                      # live_main stops the runner and its services
+            output, _ = proc.communicate(timeout=80)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        net.remove()
+    assert out_json.exists(), output[-4000:]
+    r = json.loads(out_json.read_text())
+    log = r["log"]
+    assert r["moving"], "the arm never carried the can:\n" + log
+    assert r["ended"], "the intent never ended:\n" + log
+    st = r["stats"]
+    hop = {f"{src}->{dst} {topic}": st[src]["sent"].get(topic, 0) - st[dst]["received"].get(topic, 0)
+           for src, dst, topic in (("sim_robot", "bt_executor", "robot/state"), ("sim_robot", "pose_source", "sim/state"),
+                                   ("pose_source", "bt_executor", "scene/objects"),
+                                   ("hand_source", "static_classifier", "hand/frame"),
+                                   ("bt_executor", "sim_robot", "robot/cmd"))}
+    print(f"FIGURE multihost_real faults_injected=1 (robot host's link cut 2 s while the arm carried the can) "
+          f"survived={int(r['success'])}/1 resume_s={r['resume_s']} intents={r['intents']} results={r['results']} "
+          f"commands={r['commands']} duplicate_commands={r['duplicate_commands']} rejected={r['rejected']} ({r['detail']})")
+    print(f"FIGURE multihost_real lost_at_hub {json.dumps(r['streams'])} scene/objects={json.dumps(r['scene'])} "
+          f"hand/frame={json.dumps(r['hand_frames'])}")
+    print(f"FIGURE multihost_real lost_per_hop (producer's sent - consumer's received, services' counters) {json.dumps(hop)}")
+    assert r["success"], f"{r['detail']}: {r['reasons']}; robot: {r['robot_commands']}\n" + log
+    assert len(r["intents"]) == 1 and list(r["results"].values()) == ["succeeded"], (r["intents"], r["results"])
+    assert r["duplicate_commands"] == 0 and r["rejected"] == [], r["rejected"]
+    assert r["hand_frames"]["duplicates"] == 0
+    # what was lost is reported: the robot's streams show the cut as one gap each, nothing else
+    for topic in ("sim/state", "robot/state"):
+        assert r["streams"][topic]["gaps"] == 1 and r["streams"][topic]["lost"] > 0, r["streams"]
+    assert hop["sim_robot->bt_executor robot/state"] > 0 and r["resume_s"] is not None and r["resume_s"] < 5.0
 
 
 def analyse(rows: list, sent_t: list[float], cuts: list[tuple[float, float]]) -> dict:
@@ -284,3 +458,8 @@ def test_three_hosts_survive_link_cuts(tmp_path):
     assert all(r <= 5.0 for h in hops.values() for r in h["resume_s"]), hops
     # what was lost is reported: every receiving probe printed its gaps
     assert out.count("duplicates, lost") >= 5, out
+
+
+if __name__ == "__main__" and len(sys.argv) > 1 and sys.argv[1] in ("probe", "live"):
+    sys.path.insert(0, str(ROOT))
+    sys.exit((probe_main if sys.argv[1] == "probe" else live_main)(sys.argv[2:]))
