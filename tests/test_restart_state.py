@@ -30,7 +30,7 @@ def test_run_state_path_only_under_a_run(tmp_path, monkeypatch):
 def test_sim_restarts_from_its_snapshot_holding_still(tmp_path):
     from services.sim_robot.harness import Client
 
-    snap = tmp_path / "sim.npz"
+    snap = tmp_path / "sim.json"
     sim = make_node("sim_robot", {"scene": "bowl_can", "snapshot": str(snap)})
     client = Client(sim)
     client.pick("can")
@@ -43,7 +43,7 @@ def test_sim_restarts_from_its_snapshot_holding_still(tmp_path):
     del sim, client
 
     sim2 = make_node("sim_robot", {"scene": "bowl_can", "snapshot": str(snap)})
-    assert sim2.restored_from is not None and t_kill - 0.06 <= sim2.time <= t_kill  # the clock carries on
+    assert sim2.restored_from is not None and t_kill - 0.11 <= sim2.time <= t_kill  # the clock carries on
     assert sim2.arm.held == "can"                             # still in the gripper, welded
     can = np.array(next(b.pose.position for b in sim2.sim_state().bodies if b.name == "can"))
     assert np.linalg.norm(can - can_kill) < 0.03

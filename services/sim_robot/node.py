@@ -24,6 +24,7 @@ import itertools
 import json
 import math
 import os
+from pathlib import Path
 from typing import Callable, Literal, Optional, Union
 
 import msgspec
@@ -68,7 +69,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     video_fps: float = 25.0
     video_size: tuple[int, int] = (640, 480)
     snapshot: str = "auto"  # world snapshot to restart from: a path, "" (none), auto (the run's, under the runner)
-    snapshot_period_s: float = 0.05  # sim s between snapshots
+    snapshot_period_s: float = 0.1  # sim s between snapshots (each ~0.5 ms: ~2% of a core at speed 3)
 
     def __post_init__(self) -> None:
         if isinstance(self.speed, (int, float)) and not self.speed > 0:
@@ -115,7 +116,7 @@ class SimRobotNode(Node):
         self.rtf = 0.0
         self._next_robot = 0.0
         self._next_sim = 0.0
-        self.snapshot_path = run_state_path("sim_robot.snapshot.npz", cfg.snapshot)
+        self.snapshot_path = run_state_path("sim_robot.snapshot.json", cfg.snapshot)
         self._next_snapshot = 0.0
         self.restored_from: Optional[float] = None  # sim time of the snapshot this node carried on from
         if self.snapshot_path is not None and self.snapshot_path.exists():
@@ -186,22 +187,22 @@ class SimRobotNode(Node):
         m, d, arm = self.model, self.data, self.arm
         state = np.empty(mujoco.mj_stateSize(m, self._STATE))
         mujoco.mj_getState(m, d, state, self._STATE)
-        meta = dict(held=arm.held, grip_target=arm.grip_target, mode=self.mode, step_count=self.step_count,
+        snap = dict(state=state.tolist(), eq_data=m.eq_data.tolist(), force=m.actuator_forcerange[arm.fact].tolist(),
+                    held=arm.held, grip_target=arm.grip_target, mode=self.mode, step_count=self.step_count,
                     seen_ids=sorted(self.seen_ids),
                     status=None if self.status is None else msgspec.to_builtins(self.status))
         tmp = f"{path}.tmp"
-        with open(tmp, "wb") as f:
-            np.savez(f, state=state, eq_data=m.eq_data, force=m.actuator_forcerange[arm.fact], meta=json.dumps(meta))
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(json.dumps(snap))   # floats round-trip exactly
         os.replace(tmp, path)
         self._next_snapshot = d.time + self.cfg.snapshot_period_s
 
     def _restore(self, path) -> None:
         m, d, arm = self.model, self.data, self.arm
-        with np.load(path, allow_pickle=False) as z:
-            mujoco.mj_setState(m, d, z["state"], self._STATE)
-            m.eq_data[:] = z["eq_data"]
-            m.actuator_forcerange[arm.fact] = z["force"]
-            meta = json.loads(str(z["meta"]))
+        meta = json.loads(Path(path).read_text(encoding="utf-8"))
+        mujoco.mj_setState(m, d, np.asarray(meta["state"], float), self._STATE)
+        m.eq_data[:] = np.asarray(meta["eq_data"], float)
+        m.actuator_forcerange[arm.fact] = np.asarray(meta["force"], float)
         mujoco.mj_forward(m, d)
         arm.held = meta["held"]
         arm.grip_target = float(meta["grip_target"])
@@ -395,10 +396,13 @@ class SimRobotNode(Node):
         arm.set_arm(q, (q - arm.q_des) / self.control_dt)
         if msg.gripper is not None:
             w = float(np.clip(msg.gripper, 0.0, panda.MAX_WIDTH))
-            if w > arm.width() + 0.003:
+            fully_open = w >= panda.MAX_WIDTH - 0.003
+            # an open hand always lets go, and never grips: fingers pushed apart by an object the
+            # gripper came down on are not a grasp (they once welded it at 88 mm, beyond release)
+            if w > arm.width() + 0.003 or fully_open:
                 arm.unweld()
             arm.set_gripper(w)
-            if arm.held is None and w < arm.width() - 0.003:
+            if arm.held is None and not fully_open and w < arm.width() - 0.003:
                 both = set.intersection(*arm.pad_contacts())
                 if both:
                     arm.weld(sorted(both)[0])
