@@ -71,3 +71,24 @@ def test_bench_json_keys(tmp_path, capsys, plot):
         assert {"completion_s", "user_s", "success_rate"} <= set(m)
         assert 0.0 <= m["success_rate"] <= 1.0
     assert (tmp_path / "scenarios_times.png").exists()
+
+
+def test_teleoperator_sees_depth_worse_than_across():
+    """A look's estimate of the gripper-to-target offset errs mostly along the line of sight; the
+    gap to a support (lowering) is judged as finely as across; longer looks see better."""
+    from services.hand_source.teleoperator import Teleoperator
+
+    op = Teleoperator(parse_plan("reach can"), seed=3, sensor_t=np.array([1.05, 0.0, 0.0]))
+    op.ee = np.array([0.45, 0.0, 0.15])
+    target = np.array([0.45, 0.0, 0.10])
+    u = (target - op.eye) / np.linalg.norm(target - op.eye)
+    errs = np.array([op.seen_offset(target) - (target - op.ee) for _ in range(4000)])
+    along = errs @ u
+    across = errs - np.outer(along, u)
+    dist = np.linalg.norm(target - op.eye)
+    assert np.std(along) == pytest.approx(op.depth_sd * dist, rel=0.1)
+    assert np.std(along) > 3 * np.linalg.norm(across, axis=1).std()
+    gap = np.array([op.seen_offset(target, gap=True)[2] - (target - op.ee)[2] for _ in range(4000)])
+    assert np.std(gap) < 0.5 * np.std(errs[:, 2])
+    later = np.array([op.seen_offset(target, looks=4) - (target - op.ee) for _ in range(4000)]) @ u
+    assert np.std(later) == pytest.approx(np.std(along) / 2, rel=0.15)

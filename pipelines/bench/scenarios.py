@@ -121,7 +121,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
            "intents": [f"{i.action} {' '.join(i.objects)}".strip() for i in trace.intents]}
     if hasattr(op, "phases"):
         out["phases"] = {k: round(float(v), 2) for k, v in sorted(op.phases.items())}
-    for k in ("moves", "clutches", "corrections"):
+    for k in ("moves", "clutches", "corrections", "grasp_retries"):
         if hasattr(op, k):
             out[k] = getattr(op, k)
     _ = np
@@ -221,9 +221,14 @@ def main(argv=None) -> int:
     ap.add_argument("--fitts-a", type=float, default=None, help="teleoperator Fitts intercept (s), default 0.20")
     ap.add_argument("--fitts-b", type=float, default=None, help="teleoperator Fitts slope (s/bit), default 0.20")
     ap.add_argument("--reaction", type=float, default=None, help="teleoperator reaction time (s), default 0.25")
+    ap.add_argument("--depth-error", type=float, default=None,
+                    help="teleoperator's depth misjudgement, sd as a fraction of viewing distance, default 0.015")
+    ap.add_argument("--lateral-error", type=float, default=None,
+                    help="the same across the line of sight, default 0.003")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    teleop = {k: v for k, v in (("fitts_a", args.fitts_a), ("fitts_b", args.fitts_b), ("reaction_s", args.reaction))
+    teleop = {k: v for k, v in (("fitts_a", args.fitts_a), ("fitts_b", args.fitts_b), ("reaction_s", args.reaction),
+                                ("depth_error", args.depth_error), ("lateral_error", args.lateral_error))
               if v is not None}
     runs = []
     n = len(args.tasks) * len(args.modes) * args.seeds

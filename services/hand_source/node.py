@@ -62,6 +62,8 @@ class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
     fitts_a: float = 0.20                 # s, Fitts' intercept (per-user mean; each user varies)
     fitts_b: float = 0.20                 # s/bit, Fitts' slope
     reaction_s: float = 0.25              # visual reaction time before each corrective sub-movement
+    depth_error: float = 0.015            # sd of a look's gripper-target estimate along the line of sight, x distance
+    lateral_error: float = 0.003          # the same across the line of sight
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.rate_hz <= 1000.0:
@@ -104,6 +106,7 @@ class HandSource(Node):
 
             self.operator = Teleoperator(parse_plan(c.plan), seed=c.seed, side=c.side, scale=c.teleop_scale,
                                          fitts_a=c.fitts_a, fitts_b=c.fitts_b, reaction_s=c.reaction_s,
+                                         depth_error=c.depth_error, lateral_error=c.lateral_error,
                                          hold_s=c.hold_s, gap_s=c.gap_s, sensor_R=quat_to_matrix(c.sensor_orientation),
                                          sensor_t=np.array(c.sensor_position))
         elif c.source == "leap":
@@ -153,7 +156,7 @@ class HandSource(Node):
     def on_deixis(self, msg: Deixis):
         if self.operator is not None and self.t_start is not None:
             now = self._operator_time(msg.stamp)
-            self.operator.feedback(msg.target_object, now)
+            self.operator.feedback(msg.target_object, now, marker=msg.table_point)
             if msg.dwelt:
                 self.operator.confirmed(None, {msg.target_object}, now)
         return []

@@ -27,6 +27,7 @@ D = np.pi / 180.0
 HOME = np.array([0.0, 0.22, 0.02])            # sensor frame, m: above the sensor
 ENTRY = np.array([0.03, -0.13, 0.12])         # offset of where the hand appears, relative to home
 DOWN_D, DOWN_N = np.array([0.0, 0.0, -1.0]), np.array([0.0, -1.0, 0.0])
+SPOT_TOLERANCE = 0.02                         # m: a table marker this close to the spot looks on it
 
 
 def _unit(v):
@@ -271,12 +272,20 @@ class Operator:
         self.pointing = dict(step=step, hold=hold, corrections=corrections, target_id=step.arg)
         return self._then(self._move(t0, cur, b, self._transition_time(cur, b), "point"), self._hold(0, b, hold, "point"))
 
-    def feedback(self, selected: str | None, now: float) -> None:
-        """The system says it selects ``selected``; re-aim if that is not the target."""
+    def feedback(self, selected: str | None, now: float, marker=None) -> None:
+        """The system says it selects ``selected`` (and shows the ray's table point at
+        ``marker``); re-aim if that is not the target object, or, aiming at a table spot, if the
+        marker sits more than ``SPOT_TOLERANCE`` from it."""
         if not (self.use_feedback and self.pointing and self.cur is not None and self.cur.label == "point"):
             return
         p = self.pointing
-        if selected is None or selected == p["target_id"] or not isinstance(p["target_id"], str):
+        target = p["target_id"]
+        if isinstance(target, str):
+            wrong = selected is not None and selected != target
+        else:
+            wrong = (marker is not None and target is not None
+                     and float(np.hypot(marker[0] - target[0], marker[1] - target[1])) > SPOT_TOLERANCE)
+        if not wrong:
             p.pop("wrong_since", None)
             return
         # judged once the hand has stopped: re-aim when the shown candidate has stayed wrong for

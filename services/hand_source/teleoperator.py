@@ -25,6 +25,16 @@ effector reaches each waypoint:
   it show no hand), travels back outside the field (Fitts-timed, W = 0.1 m) and re-enters through
   the nearest face at a point chosen so that the rest of the movement fits; the executor re-anchors
   there. What the sensor sees of the exit and entry moves the arm too: the operator corrects it;
+* seeing where the gripper is: every look (before each corrective sub-movement, and when judging
+  that a waypoint is reached) estimates the gripper-to-target offset with an error that grows
+  with the viewing distance from the operator's eyes (standing behind the sensor) and is far
+  larger along the line of sight (depth) than across it: sd ``depth_error`` x distance along it
+  and ``lateral_error`` x distance across it (defaults 1.5 % and 0.3 %: at ~1 m, 15 mm and 3 mm).
+  Each further look at the same waypoint sees sqrt(n) times better (the operator watches longer);
+  lowering a held object, its height above the support is judged from the visible gap (lateral sd).
+  The operator stops correcting when the offset *looks* within tolerance, so it ends where it
+  believes it is; a grasp that closes on nothing (the robot holds nothing afterwards) is seen and
+  retried: open, up a little, aim again, close (at most 3 tries);
 * hand shape: a relaxed open hand while moving, a fist (grab_strength ~1 and a fist skeleton) to
   close the gripper, open again to release; closing/opening the hand takes ~0.35 s, then the
   operator waits until the fingers have stopped;
@@ -50,6 +60,8 @@ SETTLED = 0.02                                 # m/s net over SETTLE_WINDOW: the
 SETTLE_WINDOW = 0.3                            # s (the tremor's mm-sized jitter nets out over it)
 LOSS_M = 0.03                                  # palm travel the tracker sees of a quick exit / entry
 MANIP = ("reach", "over", "lower", "lift", "close", "open", "grip", "release", "wait")
+EYE_FROM_SENSOR = np.array([0.35, 0.0, 0.50])  # world offset (m): a standing operator's eyes behind the sensor
+GRASP_TRIES = 3
 ALIASES = {"grip": "close", "release": "open"}
 PHASES = {"primary": "move", "correct": "correct", "partial": "move", "settle": "wait for arm", "react": "react",
           "clutch out": "clutch", "clutch return": "clutch", "clutch in": "clutch", "close": "grip", "open": "grip",
@@ -172,9 +184,15 @@ class Teleoperator(Operator):
 
     def __init__(self, plan: list[list[PlanStep]], seed: int = 0, side: str = "right", scale: float = 1.5,
                  fitts_a: float = 0.20, fitts_b: float = 0.20, reaction_s: float = 0.25,
-                 sensor_R=None, sensor_t=None, hold_s=None, gap_s: float = 1.0) -> None:
+                 sensor_R=None, sensor_t=None, hold_s=None, gap_s: float = 1.0,
+                 depth_error: float = 0.015, lateral_error: float = 0.003) -> None:
         super().__init__([], seed=seed, side=side, hold_s=hold_s, gap_s=gap_s, sensor_R=sensor_R, sensor_t=sensor_t)
         r = self.rng
+        # perception: its own generator, so the motor parameters below stay what they were per seed
+        self.look_rng = np.random.default_rng([seed, 2])
+        self.eye = self.sensor_t + EYE_FROM_SENSOR
+        acuity = float(np.clip(self.look_rng.normal(1.0, 0.15), 0.6, 1.4))   # this user's eyesight
+        self.depth_sd, self.lateral_sd = depth_error * acuity, lateral_error * acuity
         self.plan = plan
         self.scale = scale
         self.a = float(np.clip(r.normal(fitts_a, 0.03), 0.5 * fitts_a, 2 * fitts_a))
@@ -193,6 +211,8 @@ class Teleoperator(Operator):
         self.teleop_on = False
         self.support: str | None = None               # container named by the last ``over``
         self.aim_xy: np.ndarray | None = None          # where the last over/reach put the gripper
+        self.last_reach: PlanStep | None = None        # the reach a close grasps at (retried if it misses)
+        self.grasp_retries = 0
         self._robot_hist: deque = deque()
         self._t = 0.0
         self.moves = 0
@@ -236,6 +256,24 @@ class Teleoperator(Operator):
     # ---------------------------------------------------------------- geometry
     def to_sensor_dir(self, d_world) -> np.ndarray:
         return self.sensor_R.T @ np.asarray(d_world, float)
+
+    def seen_offset(self, target: np.ndarray, looks: int = 1, gap: bool = False) -> np.ndarray:
+        """Target minus end effector as this look sees it: the true offset plus an error along
+        the line of sight (depth) and across it, both growing with the viewing distance; the
+        ``looks``-th look at the same waypoint sees sqrt(looks) times better (watching longer).
+        ``gap``: lowering something onto a support, the height is judged from the visible gap
+        between the two, as precisely as across the line of sight."""
+        err = target - self.ee
+        sight = target - self.eye
+        dist = float(np.linalg.norm(sight))
+        u = sight / max(dist, 1e-9)
+        scale = dist / np.sqrt(max(looks, 1))
+        across = self.look_rng.normal(0.0, self.lateral_sd * scale, 3)
+        across -= np.dot(across, u) * u
+        seen = err + across + self.look_rng.normal(0.0, self.depth_sd * scale) * u
+        if gap:
+            seen[2] = err[2] + self.look_rng.normal(0.0, self.lateral_sd * scale)
+        return seen
 
     def fitts(self, distance: float, width: float) -> float:
         ident = np.log2(max(2.0 * distance / max(width, 1e-4), 1.0))
@@ -355,11 +393,26 @@ class Teleoperator(Operator):
             else:
                 yield self._hold_for(step.opts["s"], "wait")
             return
-        if step.kind in ("close", "open"):
-            yield from self._grip(1.0 if step.kind == "close" else 0.0)
+        if step.kind == "open":
+            yield from self._grip(0.0)
+            return
+        if step.kind == "close":
+            yield from self._grip(1.0)
+            for _ in range(GRASP_TRIES - 1):
+                if self.holding is not None or self.last_reach is None:
+                    break
+                # closed on nothing: open, back up a little, look again and go down once more
+                self.grasp_retries += 1
+                self._say("missed the grasp: trying again")
+                yield from self._grip(0.0)
+                z = min(self.ee[2] + 0.04, self.cruise())
+                yield from self._reach(np.array([self.ee[0], self.ee[1], z]), 0.02, 0.015)
+                yield from self._manip(self.last_reach)
+                yield from self._grip(1.0)
             return
         dx, dy = step.opts.get("dx", 0.0), step.opts.get("dy", 0.0)
         if step.kind in ("reach", "over"):
+            self.last_reach = step if step.kind == "reach" else None
             p = self._point(step.target)
             oid = None if isinstance(step.target, tuple) else str(step.target).partition("@")[0]
             if step.kind == "reach" and step.opts.get("rim") and oid is not None:
@@ -394,7 +447,8 @@ class Teleoperator(Operator):
                 z = surface + step.opts.get("h", 0.012) + bottom_to_ee
             else:
                 z = step.opts.get("h", 0.05)
-            yield from self._reach(np.array([xy[0], xy[1], z]), step.opts.get("tol", 0.01), 0.01, descend=True)
+            yield from self._reach(np.array([xy[0], xy[1], z]), step.opts.get("tol", 0.01), 0.01, descend=True,
+                                   gap=self.holding is not None)
 
     def _observe(self):
         """Wait for the arm to settle (net end-effector speed over the last 0.3 s below 2 cm/s, i.e.
@@ -406,9 +460,10 @@ class Teleoperator(Operator):
             waited += 0.05
         yield self._hold_for(self.rt, "react")
 
-    def _reach(self, target: np.ndarray, tol_xy: float, tol_z: float, descend: bool = False):
+    def _reach(self, target: np.ndarray, tol_xy: float, tol_z: float, descend: bool = False, gap: bool = False):
         """Sub-movements until the end effector is within (tol_xy, tol_z) of ``target``;
-        ``descend``: going down onto something, so the horizontal error is corrected first."""
+        ``descend``: going down onto something, so the horizontal error is corrected first;
+        ``gap``: the height is judged from the gap to the support (``seen_offset``)."""
         while self.ee is None:
             yield self._hold_for(0.05, "wait robot")
         tol = min(tol_xy, tol_z)
@@ -416,7 +471,7 @@ class Teleoperator(Operator):
         for sub in range(16):
             if self.key is not None and sub > 0:
                 yield from self._observe()
-            err = target - self.ee
+            err = self.seen_offset(target, looks=sub + 1, gap=gap)
             if np.linalg.norm(err[:2]) <= tol_xy and abs(err[2]) <= tol_z:
                 return
             if descend and np.linalg.norm(err[:2]) > tol_xy and err[2] < -tol_z:

@@ -29,7 +29,7 @@ class Segment:
         self.target = target
         self.start = stamp
         self.last = stamp
-        self.points: list[tuple] = []
+        self.points: list[tuple[float, tuple]] = []  # (stamp, table point)
         self.scores: dict[str, float] = {}  # smoothed likelihoods summed over the segment
         self.leaving: dict[str, float] = {}  # the same, since the ray last favoured the target
         self.rays: list = []  # the raw (origin, direction) samples
@@ -104,7 +104,7 @@ class PointingSegmenter:
             seg = self.segment = Segment(target, stamp)
         seg.last = stamp
         if point is not None:
-            seg.points.append(point)
+            seg.points.append((stamp, point))
         if ray is not None:
             seg.rays.append(ray)
         seg.add(scores)
@@ -125,7 +125,9 @@ class PointingSegmenter:
             return None
         self.last_committed = seg.target
         self.commits += 1
-        point = tuple(float(v) for v in np.mean(seg.points, axis=0)) if seg.points else None
+        # where the aim rested last: a user who corrected the marker meant the corrected spot
+        recent = [p for t, p in seg.points if t >= seg.last - self.dwell_s]
+        point = tuple(float(v) for v in np.mean(recent, axis=0)) if recent else None
         rivals = sorted(((v, o) for o, v in seg.scores.items() if o != seg.target), reverse=True)
         chosen = seg.scores.get(seg.target, 0.0) if seg.target is not None else 0.0
         if rivals and chosen > 0:
