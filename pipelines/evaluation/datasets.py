@@ -179,3 +179,30 @@ def read_trajectories(path: str | Path):
         labels = [str(s) for s in z["labels"]]
         fps = float(z["fps"])
     return [palm[off[i]:off[i + 1]] for i in range(len(labels))], labels, fps
+
+
+# ----------------------------------------------------------------------------- unsegmented sequences
+# SFINGE3D Sequences/<n>.txt: continuous recordings (20 fps, ','- or ';'-separated, the Dictionary's
+# 140 floats a row) with 3-5 gestures each; Sequences/sequencesGT.csv: per line the sequence index,
+# the number of gestures, then (class 1-13, start frame, end frame) per gesture. The UNTOUCHED test
+# of online detection (docs/gestures.md): nothing was tuned or learned on it.
+
+def sfinge_sequences(data: str | Path):
+    """[(sequence index, palm (T, 3) m in Leap axes, [(label, start s, end s), ...])] of all 72
+    SFINGE3D sequences; labels as in SFINGE_DYNAMIC / dataset_reader.CLASSES, times = frame / 20."""
+    import re
+
+    root = sfinge3d.find_root(data) / "Sequences"
+    gt = {}
+    for line in (root / "sequencesGT.csv").read_text().splitlines():
+        v = [int(x) for x in line.replace(";", ",").split(",") if x.strip()]
+        if v:
+            gt[v[0]] = [(sfinge3d.CLASSES[v[2 + 3 * i]], v[3 + 3 * i] / sfinge3d.FPS, v[4 + 3 * i] / sfinge3d.FPS)
+                        for i in range(v[1])]
+    out = []
+    for idx in sorted(gt):
+        rows = [[float(x) for x in re.split(r"[,;]", line.strip().strip(",;"))[:140]]
+                for line in (root / f"{idx}.txt").read_text().splitlines() if line.strip()]
+        raw = np.asarray(rows, float).reshape(-1, 20, 7)
+        out.append((idx, raw[:, 0, :3] * np.array([1.0, 1.0, -1.0]), gt[idx]))
+    return out
