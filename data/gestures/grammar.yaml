@@ -4,7 +4,9 @@
 # actions.<name>.slots: in sentence order. kind object (filled by pointing), location (a table
 # point from pointing), parameter (a metric gesture). `accepts` lists object kinds that fit;
 # `optional` slots may stay empty; `default` (SI units) fills an empty parameter; `from_held`
-# fills an object slot with what the gripper holds; `repeat` lets one slot take several objects.
+# fills an object slot with what the gripper holds; `repeat` lets one slot take several objects;
+# `contents_first`: pointing at a container that holds something means the thing inside (picking
+# from a bowl), the pointing's runner-up if that is inside, else the first thing inside.
 #
 # gestures.<gesture>: rules tried in order; the first whose `when` matches gives the action.
 # Conditions: holding (bool), robot_busy (bool), objects_at_least (int), last_kind (kind of the last
@@ -14,7 +16,7 @@
 containers: [bowl, drawer]
 
 actions:
-  pick:   {slots: [{name: object, kind: object, rejects: [drawer]}]}
+  pick:   {slots: [{name: object, kind: object, rejects: [drawer], contents_first: true}]}
   place:  {slots: [{name: location, kind: location, optional: true}]}
   put:
     slots:

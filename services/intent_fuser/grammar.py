@@ -18,6 +18,7 @@ class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     rejects: list[str] = []
     from_held: bool = False
     repeat: int = 0  # >0: this slot takes every further pointed object, at least `repeat` of them
+    contents_first: bool = False  # a pointed container that holds something means what it holds
     source: Optional[Literal["roll", "aperture", "hands_distance"]] = None
     unit: str = ""
     default: Optional[float] = None

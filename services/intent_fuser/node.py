@@ -9,6 +9,7 @@ feasible sentence becomes an intent; otherwise the operator is told what is miss
 """
 from __future__ import annotations
 
+from collections import deque
 from typing import Literal, Optional
 
 import msgspec
@@ -28,6 +29,7 @@ from .pointing import PointingSegmenter
 from .sentence import Gathered, Pointing, fill
 
 IMMEDIATE_ACTIONS = ("stop", "teleop")
+STILL_WINDOW_S = 0.1
 SWIPE_DIRECTIONS = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0),  # sensor (Leap) axes
                     "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
 
@@ -47,6 +49,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     calibration_max_deg: float = 10.0
     smooth_s: float = 0.2
     dwell_s: float = 0.4
+    still_speed: float = 0.08  # m/s: a palm slower than this holds its aim (where a table point is read)
     deixis_rate_hz: float = 30.0
     roll_min_deg: float = 25.0
     roll_tolerance_deg: float = 12.0
@@ -82,6 +85,19 @@ class Episode:
         self.roll = StableValue(cfg.hold_s, np.radians(cfg.roll_tolerance_deg))
         self.aperture = StableValue(cfg.hold_s, cfg.aperture_tolerance)
         self.done = False  # an immediate intent was already sent
+        self.still_speed = cfg.still_speed
+        self.palms: deque = deque()  # (stamp, palm) over the last STILL_WINDOW_S
+
+    def still(self, stamp: float, palm: np.ndarray) -> bool:
+        """The palm's net speed over the last STILL_WINDOW_S is below ``still_speed`` (tremor and
+        tracking noise net out over the window; a hand moving to or from a pose does not)."""
+        self.palms.append((stamp, np.asarray(palm, dtype=float)))
+        while len(self.palms) > 2 and self.palms[1][0] <= stamp - STILL_WINDOW_S:
+            self.palms.popleft()
+        t0, p0 = self.palms[0]
+        if stamp - t0 < 0.5 * STILL_WINDOW_S:
+            return False
+        return float(np.linalg.norm(palm - p0)) / (stamp - t0) < self.still_speed
 
     @property
     def id(self) -> str:
@@ -232,7 +248,8 @@ class IntentFuser(Node):
         objects = self.scene.objects if self.scene else []
         cands = object_likelihoods(origin, direction, objects, self.cfg.sigma_deg, self.cfg.max_angle_deg)
         point = table_point(origin, direction, self.cfg.table_z)
-        self._add_pointing(ep.pointing.update(msg.stamp, cands, point, (origin, raw)))
+        self._add_pointing(ep.pointing.update(msg.stamp, cands, point if ep.still(msg.stamp, world.palm) else None,
+                                              (origin, raw)))
         if msg.stamp - self.last_deixis_stamp < 1.0 / self.cfg.deixis_rate_hz:
             return []
         self.last_deixis_stamp = msg.stamp
@@ -314,6 +331,9 @@ class IntentFuser(Node):
     def _kinds(self) -> dict[str, str]:
         return {o.id: o.kind for o in (self.scene.objects if self.scene else [])}
 
+    def _contents(self) -> dict[str, list[str]]:
+        return {o.id: list(o.state.contains) for o in (self.scene.objects if self.scene else []) if o.state.contains}
+
     def _object(self, object_id: str):
         return next((o for o in (self.scene.objects if self.scene else []) if o.id == object_id), None)
 
@@ -324,7 +344,7 @@ class IntentFuser(Node):
             return None, [], None, 0.0
         actions = actions_for(self.grammar, gesture, self._context())
         held = self.robot.holding if self.robot else None
-        filled = fill(self.grammar.actions[actions[0]], self.episode.gathered, self._kinds(), held)
+        filled = fill(self.grammar.actions[actions[0]], self.episode.gathered, self._kinds(), held, self._contents())
         return gesture, actions, filled, evidence
 
     def _sentence_outputs(self, stamp: float, note: str = "") -> list[Output]:
@@ -427,7 +447,8 @@ class IntentFuser(Node):
                 continue
             swapped = list(ep.gathered.pointings)
             swapped[i] = msgspec.structs.replace(p, object=p.runner_up)
-            if not fill(spec, Gathered(pointings=swapped, params=ep.gathered.params), self._kinds(), held).problems:
+            if not fill(spec, Gathered(pointings=swapped, params=ep.gathered.params), self._kinds(), held,
+                        self._contents()).problems:
                 out.append(IntentAlternative(action=actions[0], target_object=p.runner_up,
                                              confidence=float(min(1.0, confidence) * p.runner_up_ratio)))
         out.sort(key=lambda a: -a.confidence)

@@ -42,10 +42,12 @@ class Filled(msgspec.Struct, kw_only=True):
     complexity: int
 
 
-def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Optional[str]) -> Filled:
+def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Optional[str],
+         contents: Optional[dict[str, list[str]]] = None) -> Filled:
     """Objects fill object slots in pointing order (surplus early pointings count as corrected);
     an action without object slots reads its location from the last pointing, even one near an
-    object (place it *there*)."""
+    object (place it *there*). ``contents`` (container -> ids inside) serves ``contents_first``
+    slots: the pointing's runner-up if it is inside the pointed container, else the first inside."""
     object_slots = [s for s in spec.slots if s.kind == "object"]
     pointed = gathered.objects if object_slots else []
     capacity = None if any(s.repeat for s in object_slots) else len(object_slots)
@@ -71,6 +73,8 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
                 values, pointed = pointed[:keep], pointed[keep:]
             else:
                 values, pointed = pointed[:1], pointed[1:]
+            if spec_slot.contents_first and contents:
+                values = [_content_meant(obj, gathered, contents) for obj in values]
             for obj in values:
                 kind = kinds.get(obj, "unknown")
                 if not spec_slot.fits(kind):
@@ -104,3 +108,11 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
         slots.append(slot)
     return Filled(slots=slots, missing=missing, problems=problems, objects=objects, location=location,
                   params=params, complexity=min(complexity, 3))
+
+
+def _content_meant(obj: str, gathered: Gathered, contents: dict[str, list[str]]) -> str:
+    inside = contents.get(obj) or []
+    if not inside:
+        return obj
+    runner_up = next((p.runner_up for p in reversed(gathered.pointings) if p.object == obj), None)
+    return runner_up if runner_up in inside else inside[0]
