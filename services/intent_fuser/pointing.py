@@ -125,8 +125,10 @@ class PointingSegmenter:
             return None
         self.last_committed = seg.target
         self.commits += 1
-        # where the aim rested last: a user who corrected the marker meant the corrected spot
-        recent = [p for t, p in seg.points if t >= seg.last - self.dwell_s]
+        # where the aim rested last (the caller passes table points only while the hand is still):
+        # a user who corrected the marker meant the corrected spot
+        rested = seg.points[-1][0] if seg.points else seg.last
+        recent = [p for t, p in seg.points if t >= rested - self.dwell_s]
         point = tuple(float(v) for v in np.mean(recent, axis=0)) if recent else None
         rivals = sorted(((v, o) for o, v in seg.scores.items() if o != seg.target), reverse=True)
         chosen = seg.scores.get(seg.target, 0.0) if seg.target is not None else 0.0
