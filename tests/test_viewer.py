@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -118,6 +119,10 @@ def test_deixis_gives_a_ray_and_highlights_the_target():
     draws = by_path(v.draw("deixis", deixis(0.2, target="obj7")))
     assert tuple(draws["world/objects/obj7"].data["colors"][0]) == TARGET
     assert tuple(draws["world/objects/obj4"].data["colors"][0]) != TARGET
+    # pointed at long enough to count: shown as taken, so the user may move on
+    draws = by_path(v.draw("deixis", msgspec.structs.replace(deixis(0.3, target="obj7"), dwelt=True)))
+    assert tuple(draws["world/objects/obj7"].data["colors"][0]) == SELECTED
+    assert draws["world/hand/right/ray"].data["labels"] == ["-> obj7 (counts)"]
     # no deixis for longer than ray_hold_s: the ray is cleared at the next hand frame
     out = v.draw("hand/frame", HandFrame(stamp=1.0, seq=1, hands=[make_hand()], sensor_pose=SENSOR))
     assert ("world/hand/right/ray", "Clear") in [(d.path, d.kind) for d in out]

@@ -174,6 +174,7 @@ class Viewer(Node):
         self._box_colours: dict[str, tuple] = {}
         self._scene_seen = False
         self._target: Optional[str] = None
+        self._target_dwelt = False
         self._candidates: dict[str, float] = {}
         self._selected: set[str] = set()
         self._docs: dict[str, str] = {}              # last text per document: log only changes
@@ -268,6 +269,8 @@ class Viewer(Node):
         n = np.linalg.norm(d)
         d = d / n if n > 1e-9 else d
         label = msg.target_object or ("table" if msg.table_point is not None else "nothing")
+        if msg.dwelt:
+            label += " (counts)"   # pointed at long enough: the user may move on
         length = self.config.ray_length
         if msg.table_point is not None:  # the ray stops where it meets the table
             length = min(length, float(np.linalg.norm(np.subtract(msg.table_point, msg.ray_origin))))
@@ -280,6 +283,7 @@ class Viewer(Node):
         else:
             out.append(Draw(f"world/hand/{side}/table_point", "Clear", {"recursive": False}))
         self._target = msg.target_object
+        self._target_dwelt = msg.dwelt
         self._candidates = {c.object_id: c.likelihood for c in msg.candidates}
         return out + self._draw_boxes()
 
@@ -323,7 +327,7 @@ class Viewer(Node):
 
     def colour_of(self, oid: str) -> tuple:
         if oid == self._target:
-            return TARGET
+            return SELECTED if self._target_dwelt else TARGET
         if oid in self._selected:
             return SELECTED
         if oid in self._candidates:  # fade from the plain colour toward orange by likelihood
