@@ -12,7 +12,8 @@ Also reported: the same users without feedback but with the fuser's online offse
 (``calibrate=true``), and the *ceiling* without feedback: the accuracy of an ideal decoder that
 picks the object nearest in angle to a ray carrying only the users' error model (offset + jitter,
 no tremor or sensor noise), from the hand positions the users pointed from - what no deixis method
-can beat for single pointings at this geometry and noise.
+can beat for single pointings at this geometry and noise; and that ceiling for a user whose offset
+is known exactly (only the per-pointing jitter left), the best any calibration can give.
 """
 from __future__ import annotations
 
@@ -123,16 +124,20 @@ def main(argv=None) -> int:
                          "mean_error_deg": float(np.mean(errors)) if errors else float("nan")}
         if name is False:
             results["ceiling"] = ceiling(runs, args.bias_deg, args.jitter_deg)
-    cols = (False, "calibrated", True, "ceiling")
+            # a perfectly calibrated user: the offset known and taken off, the jitter left
+            results["ceiling_calibrated"] = ceiling(runs, 0.0, args.jitter_deg)
+    cols = (False, "calibrated", True, "ceiling", "ceiling_calibrated")
     rows = [(t, *(results[c]["per_position"][t] for c in cols)) for t in GRID]
     rows.append(("all", *(results[c]["accuracy"] for c in cols)))
-    text = table(("grid position", "no feedback", "no feedback, calibrating", "feedback", "ceiling, no feedback"), rows,
+    text = table(("grid position", "no feedback", "no feedback, calibrating", "feedback", "ceiling, no feedback",
+                  "ceiling, offset known"), rows,
                  title=f"Pointing on the 3x3 grid, {args.users} simulated users, mean angular error "
                        f"{results[False]['mean_error_deg']:.1f} deg (research system: 41-69% without, 100% with feedback)")
     save_plot(results, args.plot)
     result = {"accuracy_no_feedback": results[False]["accuracy"], "accuracy_feedback": results[True]["accuracy"],
               "accuracy_no_feedback_calibrated": results["calibrated"]["accuracy"],
               "ceiling_no_feedback": results["ceiling"]["accuracy"],
+              "ceiling_no_feedback_offset_known": results["ceiling_calibrated"]["accuracy"],
               "per_position_no_feedback": results[False]["per_position"],
               "per_position_feedback": results[True]["per_position"],
               "per_position_ceiling": results["ceiling"]["per_position"],
