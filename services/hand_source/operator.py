@@ -28,6 +28,7 @@ HOME = np.array([0.0, 0.22, 0.02])            # sensor frame, m: above the senso
 ENTRY = np.array([0.03, -0.13, 0.12])         # offset of where the hand appears, relative to home
 DOWN_D, DOWN_N = np.array([0.0, 0.0, -1.0]), np.array([0.0, -1.0, 0.0])
 SPOT_TOLERANCE = 0.02                         # m: a table marker this close to the spot looks on it
+CORRECTION_GAIN = 0.5                         # a re-aim goes this fraction of the seen miss beyond the target
 
 
 def _unit(v):
@@ -258,18 +259,22 @@ class Operator:
             return self._then(prep, settle, motion, self._hold(0, final, 0.3 * tempo, kind))
         raise ValueError(f"cannot perform step {step.kind!r}")
 
-    def _point(self, step: Step, t0: float, hold: float, corrections: int = 0, error_scale: float = 1.0) -> Activity:
+    def _point(self, step: Step, t0: float, hold: float, corrections: int = 0, error_scale: float = 1.0,
+               shift=None) -> Activity:
+        """Point at ``step.arg`` (aiming ``shift`` beside it, sensor frame m: a correction)."""
         cur = self.key
         target = self.target_point(step.arg) if step.arg is not None else None
         P = self.shape("point")
         palm = HOME + self.rng.normal(0, 0.015, 3)
         if target is None:                      # unknown object: point ahead and down
             target = palm + np.array([0.0, -0.25, -0.35])
+        shift = np.zeros(3) if shift is None else np.asarray(shift, float)
+        target = target + shift
         err_deg = step.opts.get("error")
         bias = self.point_bias if err_deg is None else self.point_bias / max(np.linalg.norm(self.point_bias), 1e-9) * float(err_deg) * D
         error = error_scale * (bias + self.rng.normal(0, self.point_jitter, 2))
         b = self.aim(palm, P, target, error)
-        self.pointing = dict(step=step, hold=hold, corrections=corrections, target_id=step.arg)
+        self.pointing = dict(step=step, hold=hold, corrections=corrections, target_id=step.arg, shift=shift)
         return self._then(self._move(t0, cur, b, self._transition_time(cur, b), "point"), self._hold(0, b, hold, "point"))
 
     def feedback(self, selected: str | None, now: float, marker=None) -> None:
@@ -293,9 +298,13 @@ class Operator:
         since = p.setdefault("wrong_since", max(now, getattr(self.cur, "arrive", self.cur.t0)))
         if p["corrections"] >= 3 or now - since < self.rt:
             return
+        # the user moves the highlight, not its idea of the object: it aims a little beyond the
+        # target, away from what is shown (the wrong object, or the table marker)
+        seen = self.target_point(selected) if isinstance(target, str) else self.world_to_sensor(marker)
+        shift = p["shift"] + (CORRECTION_GAIN * (self.target_point(target) - seen) if seen is not None else 0.0)
         self.key = self.cur.at(now)
         self.cur = self._point(p["step"], now, p["hold"] + 0.3, p["corrections"] + 1,
-                               error_scale=0.3 ** (p["corrections"] + 1))
+                               error_scale=0.3 ** (p["corrections"] + 1), shift=shift)
 
     def confirmed(self, gesture: str | None, objects: set[str], now: float) -> None:
         """Pace by the system's confirmation (``use_feedback``): a user who sees the held gesture
