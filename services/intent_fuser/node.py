@@ -49,7 +49,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     calibration_max_deg: float = 10.0
     smooth_s: float = 0.2
     dwell_s: float = 0.4
-    still_speed: float = 0.08  # m/s: a palm slower than this holds its aim (where a table point is read)
+    still_speed: float = 0.08  # m/s: a palm slower than this holds its aim (dwells count, table points are read)
     deixis_rate_hz: float = 30.0
     roll_min_deg: float = 25.0
     roll_tolerance_deg: float = 12.0
@@ -248,8 +248,8 @@ class IntentFuser(Node):
         objects = self.scene.objects if self.scene else []
         cands = object_likelihoods(origin, direction, objects, self.cfg.sigma_deg, self.cfg.max_angle_deg)
         point = table_point(origin, direction, self.cfg.table_z)
-        self._add_pointing(ep.pointing.update(msg.stamp, cands, point if ep.still(msg.stamp, world.palm) else None,
-                                              (origin, raw)))
+        self._add_pointing(ep.pointing.update(msg.stamp, cands, point, (origin, raw),
+                                              still=ep.still(msg.stamp, world.palm)))
         if msg.stamp - self.last_deixis_stamp < 1.0 / self.cfg.deixis_rate_hz:
             return []
         self.last_deixis_stamp = msg.stamp

@@ -2,7 +2,8 @@
 
 People keep the pointing shape while they move from one object to the next ("point at the can,
 then the bowl"), so one pointing hold can select several things. The ray's choice is smoothed over
-``smooth_s``; a target counts once the smoothed choice has dwelt on it for ``dwell_s``, and is
+``smooth_s``; a target counts once the smoothed choice has dwelt on it for ``dwell_s`` with the
+hand still (a hand sweeping in, out or on does not dwell), and is
 committed when the aim moves on to something else or the hold ends. A brief pass over other
 objects on the way (shorter than the dwell) selects nothing; returning to the same target does
 not select it twice. Aim corrections shorter than the dwell are therefore free.
@@ -33,6 +34,7 @@ class Segment:
         self.scores: dict[str, float] = {}  # smoothed likelihoods summed over the segment
         self.leaving: dict[str, float] = {}  # the same, since the ray last favoured the target
         self.rays: list = []  # the raw (origin, direction) samples
+        self.still_s = 0.0  # how long the hand was still while this was the choice
 
     def add(self, scores: dict[str, float]) -> None:
         favoured = self.target is None or max(scores, key=scores.get, default=self.target) == self.target
@@ -50,7 +52,9 @@ class Segment:
 
     @property
     def dwell(self) -> float:
-        return self.last - self.start
+        """Time on this target with the hand still: a hand sweeping past an object on its way in
+        or out of the field does not dwell on it, however slowly the choice moves."""
+        return self.still_s
 
 
 class PointingSegmenter:
@@ -67,6 +71,7 @@ class PointingSegmenter:
         self.trail: deque = deque()
         self.segment: Optional[Segment] = None
         self.last_committed: object = ()  # nothing yet (None would mean "the table")
+        self.prev: Optional[float] = None  # stamp of the last update
         self.commits = 0
 
     @property
@@ -89,7 +94,10 @@ class PointingSegmenter:
         return (best[0] if best is not None and best[1] >= self.min_likelihood else None), scores
 
     def update(self, stamp: float, cands: list[DeixisCandidate], point: Optional[tuple],
-               ray: Optional[tuple] = None) -> Optional[Pointing]:
+               ray: Optional[tuple] = None, still: bool = True) -> Optional[Pointing]:
+        """One ray; ``point`` where it meets the table; ``still``: the hand is holding its aim."""
+        dt = min(max(stamp - self.prev, 0.0), 0.1) if self.prev is not None else 0.0
+        self.prev = stamp
         self.trail.append((stamp, cands))
         while stamp - self.trail[0][0] > self.smooth_s:
             self.trail.popleft()
@@ -103,7 +111,9 @@ class PointingSegmenter:
         if seg is None:
             seg = self.segment = Segment(target, stamp)
         seg.last = stamp
-        if point is not None:
+        if still:
+            seg.still_s += dt
+        if point is not None and still:
             seg.points.append((stamp, point))
         if ray is not None:
             seg.rays.append(ray)
