@@ -156,3 +156,15 @@ def test_real_swipes(shared_data):
         tr, lab, _ = select_part(name, tr, lab, who, "dev")
         r = evaluate(model, tr, lab, fps)
         assert r["balanced_accuracy"] >= 0.95 and r["false_activation_rate"] <= 0.06, (name, r)
+
+
+def test_sequence_scoring_rule():
+    # docs/gestures.md "Untouched test": a hit starts within [start - 1 s, end] and fires by end + 1.5 s;
+    # each annotated swipe is hit once; every other detection is a false activation
+    from pipelines.evaluation.sequences import score
+    truth = [("swipe_left", 2.0, 3.0), ("grab", 5.0, 6.0), ("swipe_right", 8.0, 9.0)]
+    det = [("swipe_left", 3.6, 1.5), ("swipe_left", 3.8, 2.5), ("swipe_up", 5.5, 5.2),
+           ("swipe_left", 9.5, 8.2), ("swipe_right", 11.0, 8.5)]
+    hit, false = score(det, truth)
+    assert hit == [True, False, False]
+    assert [f[1] for f in false] == [3.8, 5.5, 9.5, 11.0]

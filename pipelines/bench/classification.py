@@ -4,7 +4,9 @@ system's simpler baselines, on data no model here was trained on.
 Data (../shared/data; cite when reporting): static = SFINGE3D held-pose frames (Caputo, Giachetti
 et al., "SFINGE 3D", Computers & Graphics 2020), class mapping in pipelines/evaluation/datasets.py;
 dynamic = GestureMidAir (Caputo, Giachetti et al.; 14 users, index-fingertip trajectories) and
-SFINGE3D swipes. The shipped models are trained on generated hands only; recall is per class,
+SFINGE3D swipes, and online detection on SFINGE3D's unsegmented Sequences (pipelines/evaluation/
+sequences.py). The static models are trained on generated hands only, the swipe detector's context
+net on generated hands and the development parts only; recall is per class,
 averaged (balanced accuracy). Swipes are also reported per part of the protocol in
 docs/gestures.md (pipelines/evaluation/datasets.py: GestureMidAir by user, SFINGE3D by instance;
 the development part was looked at while tuning the detector's rules, the held-out part was not).
@@ -115,6 +117,11 @@ def main(argv=None) -> int:
             r = evaluate(swipe_model, tr, lab, fps)
             dynamic[name][part] = {**{k: r[k] for k in keep}, "n": len(tr),
                                    "false_activations_by_motion": r["false_activations_by_motion"]}
+    # The untouched test: online detection on SFINGE3D's unsegmented Sequences (rule in
+    # pipelines/evaluation/sequences.py and docs/gestures.md).
+    from pipelines.evaluation.sequences import evaluate_sequences
+
+    seq = evaluate_sequences(swipe_model, DS.sfinge_sequences(args.data))
     rows = [("static, SFINGE3D held poses", f"{len(y)} frames", static["ours"]["balanced_accuracy"],
              static["baseline"]["balanced_accuracy"], "", f"{PAPER['static']['ours']} / {PAPER['static']['baseline']}")]
     for name, r in dynamic.items():
@@ -126,6 +133,9 @@ def main(argv=None) -> int:
             q = r[part]
             rows.append((f"  {name}, {part} part", f"{q['n']} recordings", q["balanced_accuracy"], "",
                          f"{q['false_activation_rate']:.3f}", ""))
+    rows.append(("swipes, SFINGE3D Sequences (online)", f"{len(seq['per_sequence'])} sequences, {seq['minutes']:.1f} min",
+                 seq["balanced_accuracy"], "", f"{seq['false_activation_rate']:.3f} ({seq['false_activations']} / "
+                 f"{seq['n_other_gestures']}; {seq['false_per_minute']:.2f}/min)", ""))
     text = table(("task, real data (held out)", "size", "ours BA", "baseline BA", "false act. ours / base",
                   "research system (own data)"), rows,
                  title="Gesture classification on real hands (models trained on generated hands only)")
@@ -134,5 +144,6 @@ def main(argv=None) -> int:
                            static["baseline"]["per_class_recall"].get(c, float("nan"))) for c in STATIC_GESTURES])
     for r in static.values():
         r.pop("confusion", None)
-    emit({"static": static, "dynamic": dynamic, "wall_s": time.perf_counter() - t0}, args.json, text)
+    seq_summary = {k: v for k, v in seq.items() if k != "per_sequence"}
+    emit({"static": static, "dynamic": dynamic, "sequences": seq_summary, "wall_s": time.perf_counter() - t0}, args.json, text)
     return 0

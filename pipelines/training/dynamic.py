@@ -10,6 +10,8 @@ of the positive windows of each class and of the negative windows (``none`` temp
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
@@ -221,10 +223,13 @@ SCORE_FEATURES = ("axis_cos", "straightness", "dtw", "n_context")
 
 
 def learn_strokes(seed: int = 0, n_users: int = 12, reps: int = 2, fa_weight: float = 2.0,
-                  use=SCORE_FEATURES, progress: bool = True, log=print):
-    """The shipped stroke detector: the scorer fitted on generated users, the firing threshold
-    chosen on other generated users (the best swipe recall - fa_weight x false activations per
-    negative demonstration; the fuser ignores swipes below confidence 0.5, so >= 0.5)."""
+                  use=SCORE_FEATURES, progress: bool = True, log=print, data=None, context: bool = True):
+    """The shipped stroke detector. With ``context`` (default): the learned judgement
+    (learn_context: generated users + the real development parts under ``data``, default
+    ../shared/data) firing at CONTEXT_P_FIRE. The rule path's scorer (used when a model has no
+    context net) is fitted on generated users as before, its threshold chosen on other generated
+    users (the best swipe recall - fa_weight x false activations per negative demonstration; the
+    fuser ignores swipes below confidence 0.5, so >= 0.5)."""
     from services.dtw_classifier.strokes import StrokeDetector, StrokeParams
 
     from services.dtw_classifier.strokes import FEATURES
@@ -260,4 +265,237 @@ def learn_strokes(seed: int = 0, n_users: int = 12, reps: int = 2, fa_weight: fl
     log(f"stroke scorer fitted on {len(y)} candidates ({int(y.sum())} swipes); threshold {best:.2f} on held-out "
         f"generated users: swipe recall {prm.meta['heldout_swipe_recall']:.3f}, false activations "
         f"{prm.meta['heldout_false_activations']:.3f} per negative demonstration")
+    if context:
+        prm.meta["rules_p_fire"] = prm.p_fire
+        prm.p_fire = CONTEXT_P_FIRE
+        learn_context(prm, SHARED_DATA if data is None else data, seed, n_users, reps, progress=progress, log=log)
     return prm
+
+
+# The context net's firing threshold: chosen by cross-validation on the development parts (folds
+# by GestureMidAir user / SFINGE3D instance triple; 0.4-0.5 equally good there) and >= 0.5, the
+# fuser's confidence floor.
+CONTEXT_P_FIRE = 0.5
+SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+# ----------------------------------------------------------------------------- learned judgement
+# The stroke detector's context judgement learned from data (strokes.ContextNet): every stroke the
+# detector would judge (past the geometric gates) on generated demonstrations AND on the real
+# DEVELOPMENT parts only (GestureMidAir users andrea, chiara, claudio, elena, elenaf; SFINGE3D
+# instances 1-18; pipelines/evaluation/datasets.py), each mirrored left-right and replayed 0.8x /
+# 1.25x as fast. A candidate is positive when it is the swipe of a swipe recording (its direction,
+# and for generated swipes inside the swipe's own span); every other candidate (wind-ups, returns,
+# strokes of drawings, shakes, grabs ...) is negative. The held-out parts and SFINGE3D's Sequences
+# are never read here.
+
+def _dummy_context(n_hidden: int = 1) -> dict:
+    from services.dtw_classifier.strokes import CONTEXT_FEATURES
+
+    n = len(CONTEXT_FEATURES)
+    return dict(mu=[0.0] * n, sd=[1.0] * n, W1=[[0.0] * n_hidden] * n, b1=[0.0] * n_hidden, W2=[0.0] * n_hidden, b2=0.0)
+
+
+def candidate_logs(params, recordings, progress: bool = False, desc: str = "candidates"):
+    """For each recording (pos, fps, label, swipe span or None): the strokes the learned path
+    judges, in order, as (features, nearest class, passes the gates, is the swipe)."""
+    import copy
+
+    from tqdm import tqdm
+
+    from schemas.gesture import DYNAMIC_GESTURES
+
+    prm = copy.copy(params)
+    if not prm.context:
+        prm.context = _dummy_context()
+    out = []
+    for pos, fps, label, span in tqdm(recordings, desc=desc, disable=not progress, leave=False):
+        rows = []
+        log = judged_strokes(prm, pos, fps)
+        if span == "largest":           # the swipe is the most forceful stroke of its direction
+            mine = [e for e in log if e["geo"] and e["label"] == label]
+            best = max(mine, key=lambda e: e["features"][0] + e["features"][1]) if mine else None
+            span = (best["t0"], best["t1"]) if best else (-1.0, -1.0)
+        for e in log:
+            yes = label in DYNAMIC_GESTURES and e["label"] == label and (
+                span is None or (e["t0"] < span[1] and e["t1"] > span[0]))
+            rows.append((e["features"], e["label"], bool(e["geo"]), bool(yes)))
+        out.append(rows)
+    return out
+
+
+MIRROR = {"swipe_left": "swipe_right", "swipe_right": "swipe_left"}
+
+
+def augment(pos: np.ndarray, fps: float, label: str, speeds=(0.8, 1.25), mirror: bool = True, tilts=(-12.0, 12.0)):
+    """Variants of a real recording: as recorded, mirrored left-right (the label mirrored too),
+    each of those replayed ``speeds`` times as fast and turned by ``tilts`` deg in the sensor's
+    x-y plane: [(pos, fps, label)]."""
+    base = [(pos, fps, label)]
+    if mirror:
+        base.append((pos * np.array([-1.0, 1.0, 1.0]), fps, MIRROR.get(label, label)))
+    out = list(base)
+    for q, _, lab in base:
+        for s in speeds:
+            n = max(4, int(round(len(q) / s)))
+            ti = np.linspace(0, len(q) - 1, n)
+            out.append((np.stack([np.interp(ti, np.arange(len(q)), q[:, j]) for j in range(3)], 1), fps, lab))
+        for deg in tilts:
+            a = np.radians(deg)
+            R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+            out.append((q @ R.T, fps, lab))
+    return out
+
+
+def real_dev_recordings(data):
+    """The development parts only: [(pos, fps, label, source, group)] (group = GestureMidAir user,
+    SFINGE3D instance number)."""
+    from pipelines.evaluation.datasets import real_trajectories
+
+    out = []
+    for name in ("GestureMidAir", "SFINGE3D"):
+        tr, lab, who, fps = real_trajectories(data, name, "dev")
+        out += [(x, fps, l, name, str(w)) for x, l, w in zip(tr, lab, who)]
+    return out
+
+
+def generated_recordings(seed: int, n_users: int, reps: int, fps: float = 60.0, progress: bool = False):
+    return [(pos, fps, kind, span) for pos, kind, span, _ in stroke_demos(seed, n_users, reps, fps, progress)]
+
+
+OPERATOR_SWIPES = ("swipe {d}", "five; swipe {d}", "grab; swipe {d}")
+OPERATOR_OTHERS = ("grab", "five; three", "point 0.55,0,0; grab", "pinch 0.05; roll 90", "thumbsup", "stop",
+                   "two; four", "tap", "shake", "circle", "wave", "push")
+
+
+def operator_recordings(seeds, fps: float = 120.0):
+    """The simulated operator's own sentences (services/hand_source/operator.py), one episode
+    each: swipes (span "largest": the swipe is the most forceful stroke of its direction; the
+    operator winds up half a stroke the other way first) and other sentences (negatives)."""
+    from services.hand_source.operator import Operator
+    from services.hand_source.script import parse
+
+    out = []
+    scripts = [(s.format(d=d), f"swipe_{d}") for s in OPERATOR_SWIPES for d in ("left", "right", "up", "down")]
+    scripts += [(s, s.split()[0]) for s in OPERATOR_OTHERS]
+    for seed in seeds:
+        for i, (text, label) in enumerate(scripts):
+            op, t, path = Operator(parse(text), seed=seed * 100 + i), 0.0, []
+            while t < 12.0 and not op.done:
+                k = op.state(t)
+                if k is not None:
+                    path.append(k.palm)
+                t += 1 / fps
+            if len(path) > 10:
+                out.append((np.array(path), fps, label, "largest" if label in DYNAMIC_GESTURES else None))
+    return out
+
+
+def outcomes(logs, probs_of, thr: float) -> list[str]:
+    """The first swipe fired on each recording at threshold ``thr`` (``probs_of(i)``: the
+    probabilities of recording i's candidates)."""
+    from schemas.gesture import NO_GESTURE
+
+    out = []
+    for i, rows in enumerate(logs):
+        p = probs_of(i)
+        out.append(next((r[1] for r, q in zip(rows, p) if r[2] and q >= thr), NO_GESTURE))
+    return out
+
+
+def recording_scores(preds: list[str], labels: list[str]) -> tuple[float, float]:
+    """(balanced accuracy over the swipe classes present, false-activation rate)."""
+    from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
+
+    swipes = [c for c in DYNAMIC_GESTURES if c in labels]
+    rec = [np.mean([p == c for p, l in zip(preds, labels) if l == c]) for c in swipes]
+    neg = [p != NO_GESTURE for p, l in zip(preds, labels) if l not in DYNAMIC_GESTURES]
+    return (float(np.mean(rec)) if rec else 0.0), (float(np.mean(neg)) if neg else 0.0)
+
+
+def _stack(logs, weights):
+    X, y, w = [], [], []
+    for rows, wt in zip(logs, weights):
+        for f, _, geo, yes in rows:
+            if geo:
+                X.append(f)
+                y.append(float(yes))
+                w.append(wt)
+    return np.array(X), np.array(y), np.array(w)
+
+
+def fit_context_net(X, y, w, n_hidden: int = 16, weight_decay: float = 1e-3, steps: int = 1500, seed: int = 0,
+                    lr: float = 0.01) -> dict:
+    """A one-hidden-layer tanh MLP by full-batch Adam on the weighted logistic loss (each class
+    given equal total weight): the ContextNet arrays."""
+    import torch
+
+    torch.manual_seed(seed)
+    mu, sd = X.mean(0), X.std(0) + 1e-6
+    Xt = torch.tensor((X - mu) / sd, dtype=torch.float32)
+    yt = torch.tensor(y, dtype=torch.float32)
+    wt = np.asarray(w, float).copy()
+    for c in (0.0, 1.0):
+        m = y == c
+        if m.any():
+            wt[m] *= 0.5 / wt[m].sum()
+    wt = torch.tensor(wt, dtype=torch.float32)
+    net = torch.nn.Sequential(torch.nn.Linear(X.shape[1], n_hidden), torch.nn.Tanh(), torch.nn.Linear(n_hidden, 1))
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=weight_decay)
+    for _ in range(steps):
+        opt.zero_grad()
+        z = net(Xt).squeeze(1)
+        loss = (torch.nn.functional.binary_cross_entropy_with_logits(z, yt, reduction="none") * wt).sum()
+        loss.backward()
+        opt.step()
+    W1, b1 = net[0].weight.detach().numpy().T, net[0].bias.detach().numpy()
+    W2, b2 = net[2].weight.detach().numpy()[0], float(net[2].bias.detach().numpy()[0])
+    return dict(mu=mu.tolist(), sd=sd.tolist(), W1=W1.tolist(), b1=b1.tolist(), W2=W2.tolist(), b2=b2)
+
+
+def net_probs(context: dict, logs):
+    from services.dtw_classifier.strokes import ContextNet
+
+    net = ContextNet(context)
+    return [np.array([net(f) for f, *_ in rows]) for rows in logs]
+
+
+def _compact(ctx: dict, digits: int = 5) -> dict:
+    """The arrays rounded (the shipped file stays small)."""
+    r = lambda v: np.round(np.asarray(v, float), digits).tolist()
+    return {k: (r(v) if k != "b2" else round(float(v), digits)) for k, v in ctx.items()}
+
+
+def learn_context(prm, data, seed: int = 0, n_users: int = 12, reps: int = 2, n_members: int = 3,
+                  n_hidden: int = 16, weight_decay: float = 1e-3, real_weight: float = 2.0,
+                  progress: bool = True, log=print) -> None:
+    """Fit the ContextNet ensemble on generated users (``seed``) plus the real development parts
+    under ``data`` (augmented; total weight ``real_weight`` x the generated candidates'), into
+    ``prm.context``; report it on other generated users (``seed + 1``). Without ``data`` it learns
+    from generated users only (and says so in ``prm.meta``)."""
+
+    gen = generated_recordings(seed, n_users, reps, progress=progress) + operator_recordings(range(1000 + seed, 1000 + seed + n_users))
+    logs = candidate_logs(prm, gen, progress, "generated candidates")
+    weights = [1.0] * len(logs)
+    sources = [f"generated demonstrations (services/hand_source/motion.py): {n_users} users, seed {seed}",
+               f"the simulated operator's sentences (operator.py): {n_users} users, seeds from {1000 + seed}"]
+    if data is not None and Path(data).is_dir():
+        real = [(q, f, lab, None) for pos, fps, l, _, _ in real_dev_recordings(data) for q, f, lab in augment(pos, fps, l)]
+        rlogs = candidate_logs(prm, real, progress, "real development candidates")
+        ng = sum(r[2] for rows in logs for r in rows)
+        nr = sum(r[2] for rows in rlogs for r in rows)
+        logs += rlogs
+        weights += [real_weight * ng / max(nr, 1)] * len(rlogs)
+        sources.append("real DEVELOPMENT parts only (GestureMidAir andrea chiara claudio elena elenaf; SFINGE3D "
+                       "instances 1-18), mirrored, at 0.8x / 1.25x speed and tilted +-12 deg")
+    X, y, w = _stack(logs, weights)
+    prm.context = dict(members=[_compact(fit_context_net(X, y, w, n_hidden, weight_decay, seed=seed + m))
+                                for m in range(n_members)])
+    held = generated_recordings(seed + 1, max(4, n_users // 2), reps, progress=progress)
+    hlogs = candidate_logs(prm, held, progress, "held-out generated")
+    probs = net_probs(prm.context, hlogs)
+    ba, fa = recording_scores(outcomes(hlogs, lambda i: probs[i], prm.p_fire), [h[2] for h in held])
+    prm.meta.update(context_sources=sources, context_candidates=int(len(y)), context_positives=int(y.sum()),
+                    context_heldout_generated=dict(balanced_accuracy=ba, false_activation_rate=fa))
+    log(f"context net: {n_members} x MLP({X.shape[1]}-{n_hidden}-1) on {len(y)} candidates ({int(y.sum())} swipes); "
+        f"held-out generated users at p_fire {prm.p_fire:.2f}: balanced accuracy {ba:.3f}, false activations {fa:.3f}")

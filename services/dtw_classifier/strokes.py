@@ -82,6 +82,9 @@ class StrokeParams:
     feat_mean: list = field(default_factory=lambda: [0.0] * len(FEATURES))
     feat_std: list = field(default_factory=lambda: [1.0] * len(FEATURES))
     meta: dict = field(default_factory=dict)
+    # The learned judgement (empty: the hand-written context rules above): a small MLP over
+    # CONTEXT_FEATURES of a candidate stroke and its surroundings; arrays as nested lists.
+    context: dict = field(default_factory=dict)
 
     kind = "strokes"
 
@@ -201,6 +204,91 @@ def stroke_features(st: dict, t: np.ndarray, p: np.ndarray, n_context: int) -> t
                   st["length"] / max(st["path"], 1e-9), dist, np.log(max(st["t1"] - st["t0"], 1e-3)),
                   float(n_context), wiggle(seg), speed_dip(seg)])
     return _AX_NAMES[k], f
+
+
+# ----------------------------------------------------------------------------- learned judgement
+# Features of a candidate stroke S and what surrounds it, all relative to S (its direction d, its
+# length L, its peak speed), so they hold for any size and speed of swipe. Context strokes: the two
+# nearest significant strokes (>= sig_min) ending before S and the two starting after it.
+_OWN = ("log_length", "log_peak", "axis_cos", "straightness", "dtw", "log_duration", "wiggle", "dip",
+        "lateral", "d_y", "d_z")
+_NEIGH = ("present", "cos", "v_y", "log_len_ratio", "log_peak_ratio", "gap")
+_AGG = ("rest_before", "rest_after", "path_before", "path_after", "vmax_before", "vmax_after",
+        "n_before", "n_after", "dominance", "disp_before_d", "disp_before_y", "disp_before",
+        "disp_after_d", "disp_after_y", "disp_after")
+CONTEXT_FEATURES = _OWN + tuple(f"{w}_{f}" for w in ("prev1", "prev2", "next1", "next2") for f in _NEIGH) + _AGG
+BEFORE_S, AFTER_S, MAX_GAP_S = 1.0, 0.7, 2.0
+
+
+def _neighbour(o: dict | None, d: np.ndarray, S: dict, gap: float) -> list[float]:
+    if o is None or gap > MAX_GAP_S:
+        return [0.0, 0.0, 0.0, 0.0, 0.0, MAX_GAP_S]
+    u = o["vec"] / max(o["length"], 1e-9)
+    return [1.0, float(u @ d), float(u[1]), float(np.log(o["length"] / S["length"])),
+            float(np.log(max(o["peak"], 1e-3) / max(S["peak"], 1e-3))), float(max(gap, 0.0))]
+
+
+def context_features(k: int, strokes: list[dict], t: np.ndarray, p: np.ndarray, speed: np.ndarray,
+                     prm: StrokeParams) -> tuple[str, np.ndarray]:
+    """(nearest swipe class, CONTEXT_FEATURES) of stroke k: its own shape, the two strokes before
+    and after it (direction relative to it, rise/drop, size and speed ratios, gaps), the pauses
+    and the path, speed and displacement in the second before and the 0.7 s after it."""
+    S = strokes[k]
+    L, peak = S["length"], max(S["peak"], 1e-3)
+    d = S["vec"] / L
+    label, f = stroke_features(S, t, p, 0)
+    own = [f[0], f[1], f[2], f[3], f[4], f[5], f[7], f[8], float(abs(d[0]) >= abs(d[1])), float(d[1]), float(abs(d[2]))]
+    sig = [o for o in strokes if o is not S and o["length"] >= prm.sig_min]
+    before = sorted((o for o in sig if o["t1"] <= S["t0"] + 1e-6), key=lambda o: -o["t1"])[:2]
+    after = sorted((o for o in sig if o["t0"] >= S["t1"] - 1e-6), key=lambda o: o["t0"])[:2]
+    neigh = []
+    for i in range(2):
+        o = before[i] if i < len(before) else None
+        neigh += _neighbour(o, d, S, S["t0"] - o["t1"] if o else MAX_GAP_S)
+    for i in range(2):
+        o = after[i] if i < len(after) else None
+        neigh += _neighbour(o, d, S, o["t0"] - S["t1"] if o else MAX_GAP_S)
+    i0, i1, n = S["i0"], S["i1"], len(t)
+    nb, na = int(round(BEFORE_S * prm.hz)), int(round(AFTER_S * prm.hz))
+    a, b = max(i0 - nb, 0), min(i1 + na, n - 1)
+    rest = speed < prm.v_rest
+    rb = 0
+    while i0 - rb - 1 >= 0 and rest[i0 - rb - 1]:
+        rb += 1
+    ra = 0
+    while i1 + ra + 1 < n and rest[i1 + ra + 1]:
+        ra += 1
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    db, da = p[i0] - p[a], p[b] - p[i1]
+    vig = L * peak
+    others = [o["length"] * o["peak"] for o in sig if o["t1"] >= S["t0"] - 1.5 and o["t0"] <= S["t1"] + 1.5]
+    agg = [min(rb / prm.hz, 1.5), min(ra / prm.hz, 1.5), float(step[a:i0].sum()) / L, float(step[i1:b].sum()) / L,
+           float(speed[a:i0].max()) / peak if i0 > a else 0.0, float(speed[i1 + 1:b + 1].max()) / peak if b > i1 else 0.0,
+           float(sum(o["t1"] >= S["t0"] - 1.5 for o in before)), float(sum(o["t0"] <= S["t1"] + AFTER_S for o in after)),
+           float(np.log(vig / max(others))) if others else 3.0,
+           float(db @ d) / L, float(db[1]) / L, float(np.linalg.norm(db)) / L,
+           float(da @ d) / L, float(da[1]) / L, float(np.linalg.norm(da)) / L]
+    return label, np.array(own + neigh + agg, float)
+
+
+class ContextNet:
+    """The learned judgement: standardised CONTEXT_FEATURES -> tanh hidden layer -> probability
+    that the stroke is a swipe command, averaged over the ensemble's members (weights from
+    pipelines/training/dynamic.py; ``c`` is one member's arrays or {"members": [...]})."""
+
+    def __init__(self, c: dict) -> None:
+        members = c.get("members", [c])
+        self.mu = np.stack([np.asarray(m["mu"], float) for m in members])[:, None, :]
+        self.sd = np.stack([np.asarray(m["sd"], float) for m in members])[:, None, :]
+        self.W1 = np.stack([np.asarray(m["W1"], float) for m in members])
+        self.b1 = np.stack([np.asarray(m["b1"], float) for m in members])[:, None, :]
+        self.W2 = np.stack([np.asarray(m["W2"], float) for m in members])[:, :, None]
+        self.b2 = np.array([float(m["b2"]) for m in members])[:, None, None]
+
+    def __call__(self, f: np.ndarray) -> float:
+        h = np.tanh(((np.asarray(f, float)[None, None, :] - self.mu) / self.sd) @ self.W1 + self.b1)
+        z = np.clip(h @ self.W2 + self.b2, -40, 40)
+        return float(np.mean(1.0 / (1.0 + np.exp(-z))))
 
 
 def speed_dip(seg: np.ndarray) -> float:
@@ -338,6 +426,7 @@ class StrokeDetector:
         self.mu = np.pad(np.asarray(params.feat_mean, float), (0, n - len(params.feat_mean)))
         self.sd = np.pad(np.asarray(params.feat_std, float), (0, n - len(params.feat_std)), constant_values=1.0)
         self.classes = list(DYNAMIC_GESTURES)
+        self.net = ContextNet(params.context) if params.context else None
         self.reset()
 
     def reset(self) -> None:
@@ -376,21 +465,14 @@ class StrokeDetector:
         p = _smooth(p, max(1, int(round(prm.smooth_s * prm.hz))) | 1)
         strokes = segment(t, p, prm)
         fired, scores, dist, start = NO_GESTURE, none, float("inf"), now - prm.window_s
+        if self.net is not None:
+            return self._decide_learned(now, t, p, strokes, none)
         for k, S in enumerate(strokes):
             if S["t1"] <= self.judged_until + 0.1 or S["moving"] or S["length"] < prm.min_len:
                 continue
             # Wait: a wind-up pause, a return or the next stroke of a drawing may change the verdict.
-            ok, n_ctx, why, chain_end, chain_moving = judge_context(k, strokes, prm)
-            open_ = chain_moving or now < chain_end + prm.link_s + 0.5 / prm.hz
-            # a movement just starting (too short yet to count) may be a reversal or the next stroke
-            last = strokes[-1]
-            if last is not S and last["moving"] and last["t0"] - chain_end <= prm.windup_s:
-                # ... unless it is already clearly going elsewhere after a pause (the hand leaving)
-                known = last["length"] >= max(prm.sig_frac * S["length"], prm.sig_min)
-                c = float(np.dot(last["vec"], S["vec"])) / max(last["length"] * S["length"], 1e-12)
-                elsewhere = known and c > prm.return_cos and last["t0"] - chain_end > prm.link_s
-                open_ = open_ or not elsewhere
-            if (ok or chain_moving) and (now < S["t1"] + prm.wait_s or open_) and now < S["t1"] + prm.max_wait_s:
+            ok, n_ctx, why, wait, chain_moving = self._context(k, strokes, now)
+            if (ok or chain_moving) and wait:
                 break                                   # judge strokes in order
             self.judged_until = S["t1"]
             label, f = stroke_features(S, t, p, n_ctx)
@@ -409,3 +491,47 @@ class StrokeDetector:
                 self.last_fire = now
                 break
         return fired, scores, dist, start
+
+    def _context(self, k: int, strokes: list[dict], now: float) -> tuple[bool, int, str, bool, bool]:
+        """(the rules' verdict, context strokes, why not, whether to wait, whether the chain of
+        strokes linked to it is still under way): stroke k is judged
+        ``wait_s`` after it ends, longer (up to ``max_wait_s``) while what follows is still under
+        way (the chain of strokes linked to it, or a movement just starting)."""
+        prm, S = self.prm, strokes[k]
+        ok, n_ctx, why, chain_end, chain_moving = judge_context(k, strokes, prm)
+        open_ = chain_moving or now < chain_end + prm.link_s + 0.5 / prm.hz
+        # a movement just starting (too short yet to count) may be a reversal or the next stroke ...
+        last = strokes[-1]
+        if last is not S and last["moving"] and last["t0"] - chain_end <= prm.windup_s:
+            # ... unless it is already clearly going elsewhere after a pause (the hand leaving)
+            known = last["length"] >= max(prm.sig_frac * S["length"], prm.sig_min)
+            c = float(np.dot(last["vec"], S["vec"])) / max(last["length"] * S["length"], 1e-12)
+            open_ = open_ or not (known and c > prm.return_cos and last["t0"] - chain_end > prm.link_s)
+        wait = (now < S["t1"] + prm.wait_s or open_) and now < S["t1"] + prm.max_wait_s
+        return ok, n_ctx, why, wait, chain_moving
+
+    def _decide_learned(self, now: float, t: np.ndarray, p: np.ndarray, strokes: list[dict], none: dict):
+        """Each finished stroke that passes the geometric gates (length, peak speed, duration,
+        axis) is judged once by the learned ContextNet on its own shape and its context."""
+        prm = self.prm
+        speed = np.linalg.norm(np.gradient(p, axis=0), axis=1) * prm.hz
+        for k, S in enumerate(strokes):
+            if S["t1"] <= self.judged_until + 0.1 or S["moving"] or S["length"] < prm.min_len:
+                continue
+            if self._context(k, strokes, now)[3]:
+                break                                   # judge strokes in order
+            self.judged_until = S["t1"]
+            label, f = context_features(k, strokes, t, p, speed, prm)
+            geo = (S["peak"] >= prm.min_peak and S["t1"] - S["t0"] <= prm.max_duration
+                   and f[2] >= np.cos(np.radians(prm.max_axis_deg)))
+            prob = self.net(f) if geo else 0.0
+            if self.keep_log:
+                self.log.append(dict(t0=S["t0"], t1=S["t1"], label=label, features=f, ok=True, geo=geo,
+                                     why="" if geo else "gates", prob=prob))
+            if prob >= prm.p_fire and now - self.last_fire >= self.refractory_s:
+                scores = {c: 0.0 for c in self.classes}
+                scores[label] = prob
+                scores[NO_GESTURE] = 1.0 - prob
+                self.last_fire = now
+                return label, scores, float(f[4]), S["t0"]
+        return NO_GESTURE, none, float("inf"), now - prm.window_s
