@@ -10,7 +10,12 @@ fixed 1 s window, the detector:
 2. cuts it into movements (speed above ``v_rest``) and each movement into straight strokes
    (greedy: a stroke ends where the path stops being straight, at the point farthest from its
    start);
-3. judges each finished stroke once, ``wait_s`` after it ends (longer if a reversal is under way):
+3. judges each finished stroke once, ``wait_s`` after it ends (longer if a reversal is under way).
+   With a learned context net in the model (the default, ``StrokeParams.context``): a stroke that
+   passes the geometric gates (length, peak speed, duration, axis) fires when the ContextNet
+   ensemble, over CONTEXT_FEATURES of the stroke and what surrounds it (the strokes before and
+   after, pauses, path, speed, displacement), gives p >= ``p_fire`` (``_decide_learned``;
+   pipelines/training/dynamic.py learn_context). Without one, the hand-written rules decide:
    long, fast and straight enough, within ``max_axis_deg`` of a swipe axis in the sensor's x-y
    plane (Leap: x = the user's right, y = up), and a plausible context: strokes that touch it
    (within ``link_s``) may only be one reversal (a wind-up before it, a return after it; of two
@@ -19,7 +24,7 @@ fixed 1 s window, the detector:
    stroke, or, after it, strokes slower than ``slow_frac`` of its peak (drifting back); anything
    else - a corner into another direction, a second reversal - marks a drawing or a shake; and
    it must be one smooth stroke (``wiggle``, ``speed_dip``: not a drawn curve);
-4. scores a surviving stroke with a logistic model of its features (length, peak speed, axis
+4. (rules path) scores a surviving stroke with a logistic model of its features (length, peak speed, axis
    alignment, straightness, DTW distance to the ideal minimum-jerk stroke), fitted on generated
    demonstrations (pipelines/training/dynamic.py), and fires it when the score is >= ``p_fire``.
 
