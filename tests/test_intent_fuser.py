@@ -124,3 +124,59 @@ def test_ambiguous_pointing_offers_the_near_miss_as_an_alternative():
     rival = [a for a in intent.alternatives if a.action == "pick" and a.target_object != intent.target_object]
     assert rival and rival[0].target_object in ("cup", "mug")
     assert rival[0].confidence > 0.5 * intent.confidence
+
+
+# ----------------------------------------------------------------------------- pointing segments
+def _cands(**likelihoods):
+    from schemas import DeixisCandidate
+
+    return [DeixisCandidate(object_id=k, likelihood=v, angle_deg=1.0) for k, v in likelihoods.items()]
+
+
+def _segmenter():
+    from services.intent_fuser.pointing import PointingSegmenter
+
+    return PointingSegmenter(smooth_s=0.2, dwell_s=0.4, min_likelihood=0.3)
+
+
+def test_a_hand_sweeping_past_an_object_does_not_select_it():
+    seg, got = _segmenter(), []
+    t = 0.0
+    for _ in range(60):                                   # 0.67 s on "cube" while moving: no dwell
+        t += 1 / 90
+        got.append(seg.update(t, _cands(cube=0.9), None, still=False))
+    for _ in range(60):                                   # then still on "can"
+        t += 1 / 90
+        got.append(seg.update(t, _cands(can=0.9), None, still=True))
+    got.append(seg.finish())
+    assert [p.object for p in got if p is not None] == ["can"]
+
+
+def test_table_point_is_where_the_aim_rested_not_where_the_exit_slowed():
+    seg, t = _segmenter(), 0.0
+    for k in range(60):                                   # a rest at (0.40, 0.00), 0.67 s
+        t += 1 / 90
+        seg.update(t, [], (0.40 + 0.01 * (-1) ** k, 0.0, 0.0), still=True)
+    for _ in range(20):                                   # the exit: moving
+        t += 1 / 90
+        seg.update(t, [], (0.6, 0.0, 0.0), still=False)
+    for _ in range(4):                                    # the hand slows at the end of it
+        t += 1 / 90
+        seg.update(t, [], (0.92, 0.0, 0.0), still=True)
+    p = seg.finish()
+    assert p.object is None and p.point[0] == pytest.approx(0.40, abs=0.005)
+
+
+def test_pick_from_an_occupied_bowl_means_its_content_but_put_into_it_means_the_bowl():
+    from services.intent_fuser.grammar import load_grammar
+    from services.intent_fuser.sentence import Gathered, Pointing, fill
+    from runtime.service import data_dir
+
+    grammar = load_grammar(data_dir() / "gestures" / "grammar.yaml")
+    kinds = {"bowl": "bowl", "cube": "cube", "can": "soup_can"}
+    at_bowl = Pointing(object="bowl", runner_up="cube", runner_up_ratio=0.9)
+    contents = {"bowl": ["cube"]}
+    assert fill(grammar.actions["pick"], Gathered(pointings=[at_bowl]), kinds, None, contents).objects == ["cube"]
+    put = fill(grammar.actions["put"], Gathered(pointings=[Pointing(object="can"), at_bowl]), kinds, None, contents)
+    assert put.objects == ["can", "bowl"] and not put.problems
+    assert fill(grammar.actions["pick"], Gathered(pointings=[at_bowl]), kinds, None, {}).objects == ["bowl"]

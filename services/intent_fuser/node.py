@@ -87,6 +87,19 @@ class Episode:
         self.done = False  # an immediate intent was already sent
         self.still_speed = cfg.still_speed
         self.palms: deque = deque()  # (stamp, palm) over the last STILL_WINDOW_S
+        self.table_points: deque = deque()  # (stamp, point) over the last smooth_s
+        self.smooth_s = cfg.smooth_s
+
+    def marker(self, stamp: float, point: Optional[tuple]) -> Optional[tuple]:
+        """The table point shown to the user: the ray's meeting points with the table averaged over
+        ``smooth_s`` (at a grazing angle one frame's point jitters by several cm)."""
+        if point is None:
+            self.table_points.clear()
+            return None
+        self.table_points.append((stamp, point))
+        while self.table_points[0][0] < stamp - self.smooth_s:
+            self.table_points.popleft()
+        return tuple(float(v) for v in np.mean([p for _, p in self.table_points], axis=0))
 
     def still(self, stamp: float, palm: np.ndarray) -> bool:
         """The palm's net speed over the last STILL_WINDOW_S is below ``still_speed`` (tremor and
@@ -258,7 +271,7 @@ class IntentFuser(Node):
         shown = seg.target if seg is not None else None
         return [("deixis", Deixis(stamp=msg.stamp, episode_id=ep.number, side=self.cfg.primary_hand,
                                   ray_origin=tuple(map(float, origin)), ray_direction=tuple(map(float, direction)),
-                                  candidates=cands[:5], target_object=shown, table_point=point,
+                                  candidates=cands[:5], target_object=shown, table_point=ep.marker(msg.stamp, point),
                                   dwelt=shown is not None and seg.dwell >= self.cfg.dwell_s))]
 
     def _add_pointing(self, pointing: Optional[Pointing]) -> None:

@@ -25,6 +25,9 @@ from schemas import DeixisCandidate
 from .sentence import Pointing
 
 
+STILL_GAP_S = 0.05  # still table points further apart than this belong to different rests
+
+
 class Segment:
     def __init__(self, target: Optional[str], stamp: float) -> None:
         self.target = target
@@ -130,16 +133,32 @@ class PointingSegmenter:
         seg.settle()
         return self._commit(seg) if seg.dwell >= need else None
 
+    def _rested_point(self, seg: Segment) -> Optional[tuple]:
+        """Where the aim rested last: the last ``dwell_s`` of the last still stretch that lasted
+        half a dwell (a user who corrected the marker meant the corrected spot; the hand slowing
+        at the end of its exit is no rest), else of the longest. ``seg.points`` holds only
+        points taken while the hand was still."""
+        if not seg.points:
+            return None
+        runs, run = [], [seg.points[0]]
+        for prev, cur in zip(seg.points, seg.points[1:]):
+            if cur[0] - prev[0] > STILL_GAP_S:
+                runs.append(run)
+                run = []
+            run.append(cur)
+        runs.append(run)
+        length = [r[-1][0] - r[0][0] for r in runs]
+        rest = next((r for r, d in zip(reversed(runs), reversed(length)) if d >= 0.5 * self.dwell_s),
+                    runs[int(np.argmax(length))])
+        recent = [p for t, p in rest if t >= rest[-1][0] - self.dwell_s]
+        return tuple(float(v) for v in np.mean(recent, axis=0))
+
     def _commit(self, seg: Segment) -> Optional[Pointing]:
         if seg.target == self.last_committed:
             return None
         self.last_committed = seg.target
         self.commits += 1
-        # where the aim rested last (the caller passes table points only while the hand is still):
-        # a user who corrected the marker meant the corrected spot
-        rested = seg.points[-1][0] if seg.points else seg.last
-        recent = [p for t, p in seg.points if t >= rested - self.dwell_s]
-        point = tuple(float(v) for v in np.mean(recent, axis=0)) if recent else None
+        point = self._rested_point(seg)
         rivals = sorted(((v, o) for o, v in seg.scores.items() if o != seg.target), reverse=True)
         chosen = seg.scores.get(seg.target, 0.0) if seg.target is not None else 0.0
         if rivals and chosen > 0:
