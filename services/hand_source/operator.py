@@ -309,8 +309,8 @@ class Operator:
     def confirmed(self, gesture: str | None, objects: set[str], now: float) -> None:
         """Pace by the system's confirmation (``use_feedback``): a user who sees the held gesture
         (``gesture``) or the pointed object (in ``objects``) taken into the sentence, or shown as
-        pointed at long enough, moves on a
-        reaction time later instead of holding for the whole hold time; holds only get shorter."""
+        pointed at long enough, moves on a reaction time later instead of holding for the whole
+        hold time; holds only get shorter."""
         cur = self.cur
         if not self.use_feedback or cur is None or cur is self._acknowledged or now < cur.t0:
             return
