@@ -137,8 +137,7 @@ class Recipes:
             lambda w: move(plan["entry"], orientation=plan["orient"], speed=cfg.slow if side else cfg.speed),
             lambda w: move(plan["grasp"], orientation=plan["orient"], speed=cfg.slow),
             lambda w: Grasp(object_id=oid),
-            lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["grasp"][2] + cfg.near), speed=cfg.slow),
-            lambda w: move((plan["grasp"][0], plan["grasp"][1], plan["cruise"]), speed=cfg.speed),
+            *self.rise(lambda w: plan["cruise"]),
         ]
 
     def clear_up(self) -> Step:
@@ -150,18 +149,27 @@ class Recipes:
             return None if ee[2] >= cruise - 0.02 else move((ee[0], ee[1], cruise), speed=self.cfg.slow)
         return up
 
-    def lift(self, oid: str) -> list[Step]:
-        """Slowly off the support, then up to cruise height."""
+    def rise(self, cruise: Callable[[World], float]) -> list[Step]:
+        """Straight up to ``cruise(world)``: slowly for the first ``near`` (off the support, out
+        of the grasp), then at free speed; nothing if the hand is that high already."""
+        cfg = self.cfg
         plan: dict = {}
 
         def off(world: World):
             ee = world.robot.ee_pose.position
-            plan["cruise"] = cruise_height(world, self.cfg, world.get(oid))
-            plan["xy"] = (ee[0], ee[1])
-            z = min(ee[2] + self.cfg.near, plan["cruise"])
-            return move((ee[0], ee[1], z), speed=self.cfg.slow)
+            plan["xy"], plan["z"] = (ee[0], ee[1]), cruise(world)
+            if ee[2] >= plan["z"] - 0.02:
+                return None
+            return move((ee[0], ee[1], min(ee[2] + cfg.near, plan["z"])), speed=cfg.slow)
 
-        return [off, lambda w: move((*plan["xy"], plan["cruise"]), speed=self.cfg.speed)]
+        def up(world: World):
+            ee = world.robot.ee_pose.position
+            return None if ee[2] >= plan["z"] - 0.02 else move((*plan["xy"], plan["z"]), speed=cfg.speed)
+
+        return [off, up]
+
+    def lift(self, oid: str) -> list[Step]:
+        return self.rise(lambda w: cruise_height(w, self.cfg, w.get(oid)))
 
     def lower_onto(self, oid: str, target: Callable[[World], tuple[float, float, float]]) -> list[Step]:
         """Carry the held ``oid`` so its centre is over ``target(world)`` = (x, y, support height),
@@ -170,7 +178,7 @@ class Recipes:
         cfg = self.cfg
         plan: dict = {}
 
-        def up(world: World):
+        def aim(world: World):
             held = world.get(oid)
             ee = np.asarray(world.robot.ee_pose.position, dtype=float)
             offset = ee - np.asarray(held.pose.position) if held is not None else np.array([0.0, 0.0, 0.05])
@@ -178,19 +186,11 @@ class Recipes:
             x, y, z = target(world)
             plan["down"] = (x + offset[0], y + offset[1], z + offset[2] + cfg.drop_clearance)
             plan["cruise"] = max(cruise_height(world, cfg, held), z + offset[2] + cfg.approach)
-            plan["xy"] = (ee[0], ee[1])
-            if ee[2] >= plan["cruise"] - 0.02:
-                return None
-            # lift clear before travelling: slowly off the support, then up
-            return move((ee[0], ee[1], min(ee[2] + cfg.near, plan["cruise"])), speed=cfg.slow)
-
-        def clear(world: World):
-            ee = world.robot.ee_pose.position
-            return None if ee[2] >= plan["cruise"] - 0.02 else move((*plan["xy"], plan["cruise"]), speed=cfg.speed)
+            return None
 
         return [
-            up,
-            clear,
+            aim,
+            *self.rise(lambda w: plan["cruise"]),  # lift clear before travelling
             lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),
             lambda w: move((plan["down"][0], plan["down"][1], plan["down"][2] + cfg.near), speed=cfg.speed),
             lambda w: move(plan["down"], speed=cfg.slow),

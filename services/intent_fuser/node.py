@@ -85,10 +85,9 @@ class Episode:
         self.roll = StableValue(cfg.hold_s, np.radians(cfg.roll_tolerance_deg))
         self.aperture = StableValue(cfg.hold_s, cfg.aperture_tolerance)
         self.done = False  # an immediate intent was already sent
-        self.still_speed = cfg.still_speed
+        self.cfg = cfg
         self.palms: deque = deque()  # (stamp, palm) over the last STILL_WINDOW_S
         self.table_points: deque = deque()  # (stamp, point) over the last smooth_s
-        self.smooth_s = cfg.smooth_s
 
     def marker(self, stamp: float, point: Optional[tuple]) -> Optional[tuple]:
         """The table point shown to the user: the ray's meeting points with the table averaged over
@@ -97,7 +96,7 @@ class Episode:
             self.table_points.clear()
             return None
         self.table_points.append((stamp, point))
-        while self.table_points[0][0] < stamp - self.smooth_s:
+        while self.table_points[0][0] < stamp - self.cfg.smooth_s:
             self.table_points.popleft()
         return tuple(float(v) for v in np.mean([p for _, p in self.table_points], axis=0))
 
@@ -110,7 +109,7 @@ class Episode:
         t0, p0 = self.palms[0]
         if stamp - t0 < 0.5 * STILL_WINDOW_S:
             return False
-        return float(np.linalg.norm(palm - p0)) / (stamp - t0) < self.still_speed
+        return float(np.linalg.norm(palm - p0)) / (stamp - t0) < self.cfg.still_speed
 
     @property
     def id(self) -> str:
