@@ -39,6 +39,7 @@ class Node:
     name: ClassVar[str] = "node"
     publishes: ClassVar[tuple[str, ...]] = ()
     handlers: ClassVar[dict[str, str]] = {}
+    exit_code: Optional[int] = None      # a source that is done (a video ended, a camera lost) sets it: the service stops
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -63,6 +64,10 @@ class Node:
     def tick(self, now: float) -> list[Output]:
         """Called with the run's clock; sources emit what is due up to ``now``."""
         return []
+
+    def status(self) -> dict:
+        """The node's own state for the service's stats (``gesturebot ps``); empty: nothing to say."""
+        return {}
 
     def close(self) -> None:
         """Release resources (files, renderers) at shutdown."""
@@ -149,4 +154,5 @@ class Dispatcher:
             "rejected": dict(self.rejected),
             "errors": dict(self.errors),
             "last_rejection": self.last_rejection,
+            **({"status": status} if (status := self.node.status()) else {}),
         }

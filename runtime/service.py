@@ -57,7 +57,7 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         period = 1.0 / tick_hz
         next_tick = time.monotonic()
         wall_ticks = clock == "wall" and node.ticks
-        while not stop.is_set():
+        while not stop.is_set() and node.exit_code is None:
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
             try:
                 topic, payload = inbox.get(timeout=min(timeout, 0.1))
@@ -132,7 +132,7 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
         return int(serve(bus_cfg) or 0)
     clock = args.clock or getattr(node_cls, "default_clock", "sim")
     run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz)
-    return 0
+    return node.exit_code or 0
 
 
 def data_dir() -> Path:

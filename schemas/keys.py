@@ -8,6 +8,7 @@ from __future__ import annotations
 import re
 
 from .bt import BtStatus
+from .camera import CameraImage
 from .gesture import DynamicGesture, StaticGesture
 from .hand import HandFrame
 from .intent import Deixis, Feedback, Intent, Sentence
@@ -18,6 +19,7 @@ DEFAULT_NAMESPACE = "gb"
 
 TOPICS: dict[str, type] = {
     "hand/frame": HandFrame,
+    "camera/image": CameraImage,
     "gesture/static": StaticGesture,
     "gesture/dynamic": DynamicGesture,
     "scene/objects": SceneObjects,

@@ -85,7 +85,8 @@ def test_operator_points_at_target_with_small_error():
                            noise_mm=0.0, drop_rate=0.0)
     node = HandSource(cfg)
     frames = [f for f in _run(node, 3.0) if f.hands]
-    R, t = quat_to_matrix(cfg.sensor_orientation), np.array(cfg.sensor_position)
+    pose = cfg.sensor_pose()
+    R, t = quat_to_matrix(pose.orientation), np.array(pose.position)
     h = frames[-10].hands[0].fingers[1].bones
     knuckle, tip = R @ np.array(h[1].prev_joint) + t, R @ np.array(h[3].next_joint) + t
     ray = (tip - knuckle) / np.linalg.norm(tip - knuckle)

@@ -24,6 +24,8 @@ def sample_hand(side="right") -> schemas.Hand:
 
 SAMPLES = {
     "hand/frame": schemas.HandFrame(seq=3, stamp=1.5, hands=[sample_hand("left"), sample_hand()]),
+    "camera/image": schemas.CameraImage(frame_seq=3, stamp=1.5, width=4, height=3, data=b"\xff\xd8", hands=[
+        schemas.ImageHand(side="right", landmarks=[(float(i), 2.0) for i in range(21)], score=0.9)]),
     "gesture/static": schemas.StaticGesture(frame_seq=3, hands=[schemas.HandGesture(
         side="right", label="point", confidence=0.9, probabilities={"point": 0.9, "none": 0.1})]),
     "gesture/dynamic": schemas.DynamicGesture(side="right", label="swipe_left", confidence=0.8,

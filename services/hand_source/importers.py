@@ -7,8 +7,8 @@
   fingers[5].bones[4].prev_joint/next_joint, millimetres, Leap axes; the side from ``type`` /
   ``is_left`` / ``side``; the wrist from ``wrist`` / ``wrist_position`` / ``arm.next_joint``, else
   estimated from the metacarpals; ``timestamp`` (us) when present, else ``fps`` (default 60);
-* mediapipe: a CSV of MediaPipe HandLandmarker output (``wx0..wz20`` world landmarks, metres)
-  or a video file (mediapipe_source.py, optional extra).
+* mediapipe: a CSV of MediaPipe HandLandmarker output (``wx0..wz20`` world landmarks, metres);
+  videos, webcams and streams are the ``camera`` source (camera.py), frame by frame.
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from schemas.hand import HandFrame
 
+from .hand_model import PALM_FRACTION
 from .skeleton import complete, to_hand
 
 HOLD_AT = np.array([0.0, 0.20, 0.0])   # datasets without a sensor origin are shown 20 cm above it
@@ -92,26 +93,33 @@ def toolbox_frames(path: str, fps: float = 60.0):
     return list(zip(stamps.tolist(), out)), fps
 
 
+MEDIAPIPE_FINGERS = np.array([[5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]])
+
+
+def landmarks_to_hand(p: np.ndarray, side: str, confidence: float = 1.0):
+    """21 landmarks in MediaPipe's order, already in the sensor frame (m), -> Hand."""
+    p = np.asarray(p, float).reshape(21, 3)
+    sign = np.array([1.0 if side == "right" else -1.0])
+    q = p[MEDIAPIPE_FINGERS]                               # (4, 4, 3)
+    J, palm, wrist, d, n = complete(p[None, 0], q[None, :, 0], q[None, :, 1], q[None, :, 2], q[None, :, 3],
+                                    p[None, 2:5], sign, thumb_cmc=p[None, 1])
+    return to_hand(J[0], palm[0], wrist[0], d[0], n[0], side, confidence=confidence)
+
+
 def mediapipe_to_hand(world: np.ndarray, handedness: str, at=HOLD_AT):
     """21 MediaPipe world landmarks (m; x right, y down, z away from the camera) -> Hand in Leap
     axes (y up, z toward the user), its palm placed at ``at``. MediaPipe names the hand as seen in
     a mirrored (selfie) image; pass the side you want reported."""
     p = np.asarray(world, float).reshape(21, 3) * np.array([1.0, -1.0, -1.0])
     side = "left" if handedness.lower().startswith("l") else "right"
-    sign = np.array([1.0 if side == "right" else -1.0])
-    fingers = np.array([[5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]])
-    q = p[fingers]                                         # (4, 4, 3)
-    J, palm, wrist, d, n = complete(p[None, 0], q[None, :, 0], q[None, :, 1], q[None, :, 2], q[None, :, 3],
-                                    p[None, 2:5], sign, thumb_cmc=p[None, 1])
-    shift = np.asarray(at) - palm[0]
-    return to_hand(J[0] + shift, palm[0] + shift, wrist[0] + shift, d[0], n[0], side)
+    palm = p[0] + PALM_FRACTION * (p[MEDIAPIPE_FINGERS[:, 0]].mean(axis=0) - p[0])   # as skeleton.complete
+    return landmarks_to_hand(p + (np.asarray(at) - palm), side)
 
 
 def mediapipe_frames(path: str, fps: float = 30.0):
     if not str(path).lower().endswith(".csv"):
-        from .mediapipe_source import video_frames
-
-        return video_frames(path)
+        raise ValueError(f"source 'mediapipe' reads a landmark CSV, got {path!r}; "
+                         "for a video, webcam or stream use source=camera")
     by_frame: dict[tuple[str, int], list] = {}
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
