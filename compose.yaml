@@ -1,4 +1,8 @@
 # The default dataflow: `gesturebot up` (add `--profile record` to record everything to MCAP).
+# The simulated operator loops its script, so the bus has traffic until Ctrl-C (`gesturebot echo`,
+# a viewer opened later). `--profile camera`: a person in front of a webcam instead of the simulated
+# operator, and the live viewer (`--set device=1`, `--set path=VIDEO` or a stream URL; see
+# services/hand_source/README.md).
 # Docker Compose field names; see docs/dataflow.md for what the runner supports.
 # Authenticated, access-controlled variant (every service a client of one router): compose.secure.yaml.
 # Start order is consumers first, sources next, the simulator (the run's clock) last
@@ -25,12 +29,23 @@ x-recorded: &recorded
 services:
   hand_source:
     <<: *service
-    command: gesturebot service hand_source
-    depends_on:
+    command: gesturebot service hand_source --set loop=true
+    x-gesturebot: {not_in_profiles: [camera]}     # the camera takes its place
+    depends_on: &hand_consumers
       <<: *recorded
       static_classifier: {condition: service_healthy}
       dtw_classifier: {condition: service_healthy}
       intent_fuser: {condition: service_healthy}
+
+  # hands from a webcam (first one by default), a video file or a stream URL, on the sim's clock
+  hand_camera:
+    <<: *service
+    command: gesturebot service hand_source --set source=camera
+    profiles: [camera]
+    healthcheck: {test: [LIVELINESS, hand_source], interval: 500ms, retries: 3, start_period: 30s}
+    depends_on:
+      <<: *hand_consumers
+      viewer: {condition: service_healthy}
 
   static_classifier:
     <<: *service
@@ -51,7 +66,8 @@ services:
       MUJOCO_GL: egl
     depends_on:
       <<: *recorded
-      hand_source: {condition: service_healthy}
+      hand_source: {condition: service_healthy, required: false}
+      hand_camera: {condition: service_healthy, required: false}
       pose_source: {condition: service_healthy}
       bt_executor: {condition: service_healthy}
 
@@ -77,6 +93,14 @@ services:
     depends_on:
       <<: *recorded
       intent_fuser: {condition: service_healthy}
+
+  # the live 3-D view, gesture probabilities, sentence, plan and the camera image (http://127.0.0.1:9090)
+  viewer:
+    <<: *service
+    command: gesturebot service viewer
+    profiles: [camera, view]
+    depends_on:
+      <<: *recorded
 
   recorder:
     <<: *service

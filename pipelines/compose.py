@@ -29,7 +29,10 @@ Supported (everything else is refused, naming the field, before anything starts)
           disable: false
         stop_grace_period: 10s       # SIGTERM, then SIGKILL after this long
         profiles: [record]           # started only when a profile is active or the service is named
-        x-...: anything              # extensions are ignored
+        x-gesturebot:                # project extension (Docker Compose ignores it)
+          not_in_profiles: [camera]  # not started while one of these profiles is active (another
+                                     # service takes its place: the camera for the simulated operator)
+        x-...: anything              # other extensions are ignored
 
 Durations are Compose durations: ``1m30s``, ``500ms``, ``2.5s``, ``1h``; a bare number is seconds.
 """
@@ -108,6 +111,10 @@ class RawExtension(_Strict):
     backoff_max: Duration = "10s"
 
 
+class RawServiceExtension(_Strict):
+    not_in_profiles: list[str] = []
+
+
 # ----------------------------------------------------------------------------- resolved model
 
 
@@ -137,6 +144,11 @@ class Service:
     healthcheck: Optional[Healthcheck]
     stop_grace_period: float
     profiles: list[str]
+    not_in_profiles: list[str] = field(default_factory=list)
+
+    def active(self, profiles: set[str]) -> bool:
+        """Started by ``up`` with these profiles (and no service named)."""
+        return (not self.profiles or bool(profiles & set(self.profiles))) and not profiles & set(self.not_in_profiles)
 
 
 @dataclass
@@ -160,7 +172,7 @@ class Compose:
         if names:
             wanted = list(names)
         else:
-            wanted = [n for n, s in self.services.items() if not s.profiles or profiles & set(s.profiles)]
+            wanted = [n for n, s in self.services.items() if s.active(profiles)]
         chosen: set[str] = set()
 
         def add(n: str) -> None:
@@ -168,12 +180,47 @@ class Compose:
                 return
             chosen.add(n)
             for dep in self.services[n].depends_on:
-                if dep not in self.services[n].optional_deps:
-                    add(dep)
+                if dep in self.services[n].optional_deps:
+                    continue
+                if profiles & set(self.services[dep].not_in_profiles):
+                    raise ComposeError(f"services.{n}.depends_on: {dep!r} is required but is off in profile(s) "
+                                       f"{', '.join(sorted(profiles & set(self.services[dep].not_in_profiles)))}")
+                add(dep)
 
         for n in wanted:
             add(n)
         return [n for n in self.order if n in chosen]
+
+    def apply_sets(self, names: list[str], pairs: list[str]) -> None:
+        """``up --set [SERVICE.]KEY=VALUE``: appended as ``--set KEY=VALUE`` to the command of the
+        selected SERVICE, or, without SERVICE, of the one selected service whose settings have KEY
+        (refused when none or several have it, naming them)."""
+        from pipelines.catalog import load_service
+
+        def settings_of(n: str) -> set[str]:
+            inv = service_invocation(self.services[n].command)
+            if inv is None:
+                return set()
+            try:
+                return set(load_service(inv[0])[1].__struct_fields__)
+            except KeyError:
+                return set()
+
+        for pair in pairs:
+            dotted = pair.split("=", 1)[0]
+            if "=" not in pair or not dotted:
+                raise ComposeError(f"--set {pair!r}: expected [SERVICE.]KEY=VALUE")
+            head, _, rest = dotted.partition(".")
+            if head in names and rest:
+                target, setting = head, pair[len(head) + 1:]
+            else:
+                having = [n for n in names if head in settings_of(n)]
+                if len(having) != 1:
+                    raise ComposeError(f"--set {pair!r}: {'no' if not having else 'more than one'} selected service "
+                                       f"has setting {head!r}{': ' + ', '.join(having) if having else ''}; "
+                                       f"write SERVICE.{dotted}")
+                target, setting = having[0], pair
+            self.services[target].command = self.services[target].command + ["--set", setting]
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -349,6 +396,7 @@ def _service(name: str, data: Any) -> Service:
     if not isinstance(data, dict):
         raise ComposeError(f"{where}: expected a mapping, got {type(data).__name__}")
     raw = _convert(_strip_extensions(data), RawService, where)
+    ext = _convert(data.get("x-gesturebot") or {}, RawServiceExtension, f"{where}.x-gesturebot")
     deps, optional = _depends(raw.depends_on, f"{where}.depends_on")
     mode, max_attempts, delay, window = _restart(raw, "restart" in data, where)
     return Service(
@@ -365,6 +413,7 @@ def _service(name: str, data: Any) -> Service:
         healthcheck=_healthcheck(raw.healthcheck, name, f"{where}.healthcheck"),
         stop_grace_period=parse_duration(raw.stop_grace_period, f"{where}.stop_grace_period"),
         profiles=list(raw.profiles),
+        not_in_profiles=list(ext.not_in_profiles),
     )
 
 

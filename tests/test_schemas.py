@@ -62,7 +62,7 @@ def test_round_trip_msgpack_and_json(topic):
 @pytest.mark.parametrize("topic", list(TOPICS))
 def test_old_reader_reads_newer_writer(topic):
     """A writer one version ahead adds a field (with a default, per the rules); old readers ignore it."""
-    newer = msgspec.to_builtins(SAMPLES[topic])
+    newer = msgspec.to_builtins(SAMPLES[topic], builtin_types=(bytes,))   # msgpack carries bytes as bytes
     newer["v"] = 2
     newer["field_added_in_v2"] = {"nested": [1, 2, 3]}
     got = decode(msgspec.msgpack.encode(newer), TOPICS[topic])

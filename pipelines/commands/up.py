@@ -12,6 +12,8 @@ def register(sub) -> None:
     p.add_argument("-f", "--file", help="compose file (default ./compose.yaml, else the project's)")
     p.add_argument("--profile", action="append", default=[],
                    help="enable a profile (repeatable; also $COMPOSE_PROFILES, comma-separated)")
+    p.add_argument("--set", action="append", default=[], metavar="[SERVICE.]KEY=VALUE",
+                   help="a setting for one service (without SERVICE: the one selected service that has KEY)")
     p.add_argument("--no-color", action="store_true", help="never colour the log prefixes")
     p.add_argument("--dry-run", action="store_true", help="validate and print the start order only")
     p.set_defaults(func=run)
@@ -27,6 +29,7 @@ def run(args) -> int:
     try:
         compose = load(path)
         names = compose.select(args.services, profiles)
+        compose.apply_sets(names, args.set)
     except ComposeError as exc:
         print(f"gesturebot up: {path}: {exc}", file=sys.stderr)
         return 2

@@ -102,26 +102,32 @@ class CameraSource:
         self._stop = threading.Event()
         self._last_palm: dict[str, tuple[float, np.ndarray]] = {}
         self._last_image = -np.inf
+        # started by the first poll: a file plays, and a camera's frames count, from when the run's
+        # clock first ticks (under a simulator the source starts before the clock does)
         self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
-        self._thread.start()
 
     # ---------------------------------------------------------------- node side
-    def poll(self) -> list[Captured]:
+    def poll(self) -> tuple[float, list[Captured]]:
+        """(the wall clock now, the frames captured since the last poll): the node moves capture
+        times onto the run's clock (sim time when a simulator is the clock) by that offset."""
+        if self._thread.ident is None:
+            self._thread.start()
         out = []
         while True:
             try:
                 out.append(self._queue.get_nowait())
             except queue.Empty:
-                return out
+                return self.clock(), out
 
     @property
     def finished(self) -> bool:
         """The reader stopped (ended or lost) and everything it produced was polled."""
-        return not self._thread.is_alive() and self._queue.empty()
+        return self._thread.ident is not None and not self._thread.is_alive() and self._queue.empty()
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=5.0)
+        if self._thread.ident is not None:
+            self._thread.join(timeout=5.0)
         self._cap.release()
         self._detector.close()
 

@@ -95,9 +95,9 @@ class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
         if self.source in ("replay", "sfinge3d", "toolbox_json", "mediapipe") and not isinstance(self.path, str):
             raise ValueError(f"source {self.source!r} needs path (a file)")
         if self.source == "camera":
-            if (self.path is None) == (self.device is None):
-                raise ValueError("source 'camera' needs exactly one of device (webcam index) or path "
-                                 "(video file or stream URL)")
+            if self.path is not None and self.device is not None:
+                raise ValueError("source 'camera' takes device (a webcam index) or path (a video file, a "
+                                 "stream URL or a webcam index), not both")
             if not 10.0 <= self.hfov_deg <= 170.0:
                 raise ValueError(f"hfov_deg must be 10..170, got {self.hfov_deg}")
             if not 1 <= self.max_hands <= 4:
@@ -113,7 +113,8 @@ class HandSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
     def camera_settings(self):
         from .camera import CameraSettings
 
-        return CameraSettings(target=self.device if self.device is not None else self.path, hfov_deg=self.hfov_deg,
+        target = self.path if self.path is not None else (self.device or 0)    # neither: the first webcam
+        return CameraSettings(target=target, hfov_deg=self.hfov_deg,
                               intrinsics=self.intrinsics, mirrored=self.mirrored, realtime=self.realtime,
                               loop=self.loop, image_hz=self.image_hz, image_width=self.image_width,
                               model=self.model, max_hands=self.max_hands, min_confidence=self.min_confidence)
@@ -169,6 +170,7 @@ class HandSource(Node):
             self.file_period = 1.0 / fps
         self._last_palm: Optional[np.ndarray] = None
         self._last_now: Optional[float] = None
+        self._last_camera_stamp = -np.inf
         self.pending: set[str] = set()            # intents the robot has not finished (await_robot)
         self.paused_s = 0.0
 
@@ -237,7 +239,7 @@ class HandSource(Node):
         if c.source == "leap":
             return [("hand/frame", f) for f in self.device.poll(now, self.sensor_pose)]
         if c.source == "camera":
-            return self._camera_frames()
+            return self._camera_frames(now)
         out = []
         period = 1.0 / c.rate_hz if self.operator is not None else self.file_period
         last, self._last_now = self._last_now, now
@@ -287,15 +289,19 @@ class HandSource(Node):
         return HandFrame(stamp=t, seq=self.seq, device_stamp=t - self.t_start, hands=hands,
                          sensor_pose=self.sensor_pose, source=c.source)
 
-    def _camera_frames(self):
+    def _camera_frames(self, now: float):
+        """Frames captured since the last tick, their capture (wall) times moved onto the run's
+        clock: ``now`` is sim time under a simulator, the wall clock without one."""
         out = []
-        for cap in self.device.poll():
-            frame = HandFrame(stamp=cap.stamp, seq=cap.index, device_stamp=cap.device_t, hands=cap.hands,
+        wall, captured = self.device.poll()
+        for cap in captured:
+            stamp = self._last_camera_stamp = max(cap.stamp + (now - wall), self._last_camera_stamp)  # monotonic
+            frame = HandFrame(stamp=stamp, seq=cap.index, device_stamp=cap.device_t, hands=cap.hands,
                               sensor_pose=self.sensor_pose, source="camera")
             out.append(("hand/frame", frame))
             if cap.image is not None:
                 data, width, height, marks = cap.image
-                out.append(("camera/image", CameraImage(stamp=cap.stamp, frame_seq=cap.index, width=width,
+                out.append(("camera/image", CameraImage(stamp=stamp, frame_seq=cap.index, width=width,
                                                         height=height, data=data, hands=marks, source="camera")))
         if self.exit_code is None and self.device.finished:
             st = self.device.status

@@ -16,6 +16,8 @@ What is drawn (entity paths):
   world/hand/<side>/fingers|palm                 5 finger line strips (+ palm) moved into the world
                                                  by HandFrame.sensor_pose, throttled to hand_hz
   world/hand/<side>/ray|table_point              the deixis ray (Arrows3D) and where it meets z=0
+  camera/image, camera/hands                     a camera source's image (EncodedImage) with the
+                                                 tracked hands' landmarks and bones drawn on it
   gestures/static/<side>/<label>                 Scalars: calibrated probabilities over time
   gestures/dynamic, feedback, intent             TextLog lines
   sentence, plan                                 TextDocument (markdown)
@@ -31,11 +33,11 @@ import numpy as np
 
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
-from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState, SceneObjects,
-                     Sentence, SimState, StaticGesture)
+from schemas import (BtStatus, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
+                     SceneObjects, Sentence, SimState, StaticGesture)
 
 KINDS = ("Boxes3D", "LineStrips3D", "Points3D", "Arrows3D", "Scalars", "SeriesLines", "TextDocument", "TextLog",
-         "Clear")
+         "EncodedImage", "LineStrips2D", "Points2D", "Clear")
 
 # colours (RGB)
 OBJECT = (120, 150, 190)
@@ -53,6 +55,9 @@ GESTURE = {"grab": (228, 26, 28), "pinch": (55, 126, 184), "point": (77, 175, 74
 
 # Franka Panda modified-DH rows (a_{i-1}, d_i, alpha_{i-1}) for joints 1..7 and the flange, from
 # Franka's published kinematics: enough to draw the arm's centre line from RobotState.q.
+# MediaPipe's 21 landmarks as bone chains: each finger from the wrist, and the palm's knuckle line
+LANDMARK_CHAINS = ((0, 1, 2, 3, 4), (0, 5, 6, 7, 8), (0, 9, 10, 11, 12), (0, 13, 14, 15, 16), (0, 17, 18, 19, 20),
+                   (5, 9, 13, 17))
 PANDA_MDH = np.array([[0, .333, 0], [0, 0, -math.pi / 2], [0, .316, math.pi / 2], [.0825, 0, math.pi / 2],
                       [-.0825, .384, -math.pi / 2], [0, 0, math.pi / 2], [.088, 0, math.pi / 2], [0, .107, 0]])
 
@@ -63,6 +68,7 @@ class ViewerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     ``auto`` (sim/state until the first scene/objects arrives, then perception only)."""
 
     hand_hz: float = 30.0
+    image_hz: float = 10.0             # camera images drawn (each is a JPEG: bound the browser's load)
     gesture_hz: float = 30.0
     scene_hz: float = 10.0
     robot_hz: float = 30.0
@@ -78,7 +84,7 @@ class ViewerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     memory_limit: str = "25%"          # of RAM the data server keeps for late-joining browsers
 
     def __post_init__(self) -> None:
-        for name in ("hand_hz", "gesture_hz", "scene_hz", "robot_hz"):
+        for name in ("hand_hz", "image_hz", "gesture_hz", "scene_hz", "robot_hz"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
@@ -163,6 +169,7 @@ class Viewer(Node):
         self.sink = sink
         c = self.config
         self._hand = Throttle(c.hand_hz)
+        self._image = Throttle(c.image_hz)
         self._gesture = Throttle(c.gesture_hz)
         self._scene = Throttle(c.scene_hz)
         self._robot = Throttle(c.robot_hz)
@@ -235,6 +242,20 @@ class Viewer(Node):
                              "labels": [f"{hand.side} hand"]}))
             self._hands_drawn.add(hand.side)
         return out
+
+    @on("camera/image")
+    def on_camera(self, msg: CameraImage) -> list[Draw]:
+        if not self._image(msg.stamp):
+            return []
+        out = [Draw("camera/image", "EncodedImage", {"contents": msg.data, "media_type": f"image/{msg.encoding}"})]
+        if not msg.hands:
+            return out + [Draw("camera/hands", "Clear", {"recursive": False})]
+        strips, colours = [], []
+        for hand in msg.hands:
+            for chain in LANDMARK_CHAINS:
+                strips.append([hand.landmarks[i] for i in chain])
+                colours.append(HAND.get(hand.side, (255, 255, 255)))
+        return out + [Draw("camera/hands", "LineStrips2D", {"strips": strips, "colors": colours, "radii": [1.5]})]
 
     # ------------------------------------------------------------------ gestures
     @on("gesture/static")

@@ -10,7 +10,8 @@ WALL_CLOCK_EPOCH = 1e8  # stamps above this are seconds since 1970 (wall clock),
 
 
 def blueprint():
-    """3D scene left; gesture probabilities, sentence, plan and event log right; timeline below."""
+    """3D scene left; camera image (when a camera is the source) and gesture probabilities,
+    sentence, plan and event log right; timeline below."""
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(
@@ -19,7 +20,8 @@ def blueprint():
                               eye_controls=rrb.EyeControls3D(position=(1.45, -0.75, 0.75), look_target=(0.6, 0.0, 0.1),
                                                              eye_up=(0.0, 0.0, 1.0))),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="gestures/static", name="static gestures"),
+                rrb.Horizontal(rrb.Spatial2DView(origin="camera", name="camera"),
+                               rrb.TimeSeriesView(origin="gestures/static", name="static gestures")),
                 rrb.Horizontal(rrb.TextDocumentView(origin="sentence", name="sentence"),
                                rrb.TextDocumentView(origin="plan", name="plan")),
                 rrb.TextLogView(origin="/", contents=["feedback", "intent", "gestures/dynamic"], name="events"),
