@@ -1,12 +1,13 @@
 """The camera source: hands from a webcam, a video file or a stream URL, frame by frame.
 
-A reader thread grabs each frame, stamps it with its capture time (the wall clock when the grab
-returned; a file's frames are paced to their own rate from the first frame on, or read as fast as
-possible with ``realtime: false``), runs MediaPipe's HandLandmarker (mediapipe_source.py), puts
-each hand in metres in front of the camera (camera_geometry.py) and hands the result to the node
-through a short queue; ``poll()`` takes what is ready. Falling behind a live source skips frames
-(the frame counter still advances, so hand/frame ``seq`` gaps show them) instead of queueing
-latency. The end of a file and a camera or stream that stops delivering are *states* (``ended``,
+A grabber thread reads each frame and stamps it with its capture time (the wall clock when the
+grab returned; a file's frames are paced to their own rate from the first frame on, or read as
+fast as possible with ``realtime: false``); a tracker thread runs MediaPipe's HandLandmarker
+(mediapipe_source.py) on the newest frame, puts each hand in metres in front of the camera
+(camera_geometry.py) and hands the result to the node through a short queue; ``poll()`` takes what
+is ready. A tracker slower than the source skips frames (the frame counter still advances, so
+hand/frame ``seq`` gaps show them) instead of queueing latency: a stream's decoder buffers
+whatever is not read, so the grabber always reads. The end of a file and a camera or stream that stops delivering are *states* (``ended``,
 ``lost``) the node reports and acts on; nothing ends silently.
 """
 from __future__ import annotations
@@ -98,20 +99,24 @@ class CameraSource:
 
         self.status = CameraStatus(fps=float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0) or 30.0)
         self._K: Optional[Intrinsics] = None
-        self._queue: queue.Queue = queue.Queue(maxsize=8)
+        self._frame: queue.Queue = queue.Queue(maxsize=1)     # grabber -> tracker: the newest frame
+        self._queue: queue.Queue = queue.Queue(maxsize=8)     # tracker -> node
         self._stop = threading.Event()
         self._last_palm: dict[str, tuple[float, np.ndarray]] = {}
         self._last_image = -np.inf
         # started by the first poll: a file plays, and a camera's frames count, from when the run's
         # clock first ticks (under a simulator the source starts before the clock does)
-        self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
+        self._threads = [threading.Thread(target=self._guarded, args=(self._grab_loop,), name="camera-grab", daemon=True),
+                         threading.Thread(target=self._guarded, args=(self._track_loop,), name="camera-track",
+                                          daemon=True)]
 
     # ---------------------------------------------------------------- node side
     def poll(self) -> tuple[float, list[Captured]]:
         """(the wall clock now, the frames captured since the last poll): the node moves capture
         times onto the run's clock (sim time when a simulator is the clock) by that offset."""
-        if self._thread.ident is None:
-            self._thread.start()
+        if self._threads[0].ident is None:
+            for thread in self._threads:
+                thread.start()
         out = []
         while True:
             try:
@@ -121,67 +126,93 @@ class CameraSource:
 
     @property
     def finished(self) -> bool:
-        """The reader stopped (ended or lost) and everything it produced was polled."""
-        return self._thread.ident is not None and not self._thread.is_alive() and self._queue.empty()
+        """The stream stopped (ended or lost) and everything it produced was polled."""
+        return all(t.ident is not None and not t.is_alive() for t in self._threads) and self._queue.empty()
 
     def close(self) -> None:
         self._stop.set()
-        if self._thread.ident is not None:
-            self._thread.join(timeout=5.0)
+        for thread in self._threads:
+            if thread.ident is not None:
+                thread.join(timeout=5.0)
         self._cap.release()
         self._detector.close()
 
-    # ---------------------------------------------------------------- reader thread
-    def _run(self) -> None:
+    # ---------------------------------------------------------------- threads
+    def _guarded(self, loop: Callable[[], None]) -> None:
         try:
-            self._read_loop()
-        except Exception as exc:  # a tracker or decoder crash ends the stream, reported like a lost camera
-            log.exception("camera source: reader failed")
-            self.status.state, self.status.detail = "lost", f"reader failed: {exc}"
+            loop()
+        except Exception as exc:  # a decoder or tracker crash ends the stream, reported like a lost camera
+            log.exception("camera source: %s failed", loop.__name__)
+            self.status.state, self.status.detail = "lost", f"{loop.__name__} failed: {exc}"
+            self._stop.set()
+        finally:
+            if loop == self._grab_loop:
+                self._hand_over(None, newest_only=False)     # tells the tracker the stream is over
 
-    def _read_loop(self) -> None:
+    def _hand_over(self, item, newest_only: bool) -> None:
+        """Give the tracker ``item``: a live source replaces a frame not yet taken (it is stale);
+        a file read as fast as possible waits until the tracker is ready."""
+        if newest_only:
+            try:
+                self._frame.get_nowait()
+                self.status.skipped += 1
+            except queue.Empty:
+                pass
+            self._frame.put_nowait(item)
+            return
+        while not self._stop.is_set() or item is None:
+            try:
+                self._frame.put(item, timeout=0.1)
+                return
+            except queue.Full:
+                if item is None and self._stop.is_set():
+                    return
+
+    def _grab_loop(self) -> None:
         import cv2
 
         s, st = self.settings, self.status
         period = 1.0 / st.fps
-        t0: Optional[float] = None           # files: wall time of the stream's start
-        offset = 0.0                         # files: stream time of earlier loops
-        pos = 0.0
+        t0: Optional[float] = None           # wall time of the stream's start
+        offset = pos = 0.0                   # files: stream time of earlier loops, of this frame
         while not self._stop.is_set():
             if not self._cap.grab():
                 if self.is_file and s.loop and st.frames:
                     offset += pos + period
                     self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
                     continue
-                st.state = "ended" if self.is_file else "lost"
-                st.detail = (f"end of {s.target} after {st.frames} frames" if self.is_file
-                             else f"{'webcam ' if isinstance(s.target, int) else ''}{s.target} stopped delivering "
-                                  f"frames after {st.frames}")
+                if st.state == "streaming":
+                    st.state = "ended" if self.is_file else "lost"
+                    st.detail = (f"end of {s.target} after {st.frames} frames" if self.is_file
+                                 else f"{'webcam ' if isinstance(s.target, int) else ''}{s.target} stopped "
+                                      f"delivering frames after {st.frames}")
                 return
             now = self.clock()
             st.frames += 1
-            index = st.frames - 1
             if self.is_file:
                 pos = float(self._cap.get(cv2.CAP_PROP_POS_MSEC)) / 1000.0
+                t0 = now - (offset + pos) if t0 is None else t0
                 t = offset + pos
-                t0 = now - t if t0 is None else t0
-                stamp = t0 + t
                 if s.realtime:
-                    if self.clock() > stamp + period:          # behind: skip to catch up
-                        st.skipped += 1
-                        continue
-                    self._stop.wait(max(0.0, stamp - self.clock()))
+                    self._stop.wait(max(0.0, t0 + t - self.clock()))
             else:
                 t0 = now if t0 is None else t0
-                stamp, t = now, now - t0
-                if self._queue.full():                          # the node is behind: drop, do not queue
-                    st.skipped += 1
-                    continue
+                t = now - t0
             ok, bgr = self._cap.retrieve()
             if not ok:
                 st.skipped += 1
                 continue
-            captured = self._process(bgr, stamp, index, t)
+            self._hand_over((t0 + t, st.frames - 1, t, bgr), newest_only=s.realtime or not self.is_file)
+
+    def _track_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                item = self._frame.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if item is None:
+                return
+            captured = self._process(item[3], *item[:3])
             while not self._stop.is_set():
                 try:
                     self._queue.put(captured, timeout=0.1)
@@ -190,6 +221,7 @@ class CameraSource:
                     continue
 
     def _process(self, bgr: np.ndarray, stamp: float, index: int, t: float) -> Captured:
+        """Tracker and geometry for one frame (the tracker thread)."""
         import cv2
 
         s, st = self.settings, self.status
