@@ -43,6 +43,7 @@ class CameraSettings:
     loop: bool = False                 # files: start again at the end
     image_hz: float = 10.0             # camera/image rate for the viewer's panel (0: none)
     image_width: int = 480             # camera/image width (px), aspect kept
+    track_width: int = 640             # frames wider than this are scaled down for the tracker
     model: Optional[str] = None        # HandLandmarker .task bundle (default: the packaged one)
     max_hands: int = 2
     min_confidence: float = 0.5
@@ -229,8 +230,11 @@ class CameraSource:
         h, w = bgr.shape[:2]
         if self._K is None:
             self._K = Intrinsics(*s.intrinsics) if s.intrinsics else Intrinsics.from_fov(w, h, s.hfov_deg)
-        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        detections = self._detector.detect(rgb, int(round(t * 1000)))
+        scale = min(1.0, s.track_width / w)      # the tracker's own input is 192-224 px: a big frame only costs
+        small = cv2.resize(bgr, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA) if scale < 1 else bgr
+        detections = self._detector.detect(cv2.cvtColor(small, cv2.COLOR_BGR2RGB), int(round(t * 1000)))
+        for det in detections:
+            det.image = det.image / scale                     # landmarks in the full frame's pixels
         hands, image_hands = [], []
         for det in detections:
             side, uv, world = _unmirrored(det, w) if s.mirrored else (_side(det.label), det.image, det.world)

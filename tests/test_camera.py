@@ -1,0 +1,170 @@
+"""The camera source (issue 14): hands in metres where the truth is known, its settings, real
+footage, and a never-ending stream that publishes, reports its loss and stops cleanly."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipelines.catalog import make_node
+from pipelines.evaluation.camera_views import errors, make_views
+from runtime.codec import decode
+from runtime.config import ConfigError
+from runtime.service import load_service_config
+from schemas import CameraImage, HandFrame
+from services.hand_source.camera import _unmirrored
+from services.hand_source.camera_geometry import Intrinsics
+from services.hand_source.mediapipe_source import Detection
+from services.hand_source.node import DEFAULT_CAMERA, HandSourceConfig
+
+ROOT = Path(__file__).resolve().parent.parent
+K = Intrinsics.from_fov(640, 480, 60.0)
+
+
+# ----------------------------------------------------------------------------- geometry
+
+def test_noise_free_landmarks_give_the_hand_exactly():
+    views = make_views(30, K, 640, 480, px_noise=0.0, world_noise_m=0.0, seed=3)
+    e = errors(views, K)
+    assert e["palm_m"].max() < 1e-6 and e["ray_deg"].max() < 1e-3
+
+
+@pytest.mark.parametrize("pose", ["pointing", "shown"])
+def test_palm_and_pointing_ray_within_the_targets_at_half_a_metre(pose):
+    """2 px on the image landmarks, 5 mm per coordinate on the world landmarks, the world shape
+    turned 12 deg against the camera as MediaPipe's is: palm <= 3 cm, ray <= 5 deg (median)."""
+    views = make_views(200, K, 640, 480, world_tilt_deg=12.0, pose=pose, seed=5)
+    e = errors(views, K)
+    assert np.mean(e["palm_m"]) <= 0.03
+    assert np.median(e["ray_deg"]) <= 5.0
+    if pose == "pointing":
+        assert np.mean(e["ray_deg"]) <= 5.0
+
+
+def test_a_world_shape_turned_against_the_camera_needs_the_rotation_fit():
+    views = make_views(200, K, 640, 480, world_tilt_deg=12.0, pose="shown", seed=6)
+    assert np.mean(errors(views, K, rotate=True)["ray_deg"]) < 0.8 * np.mean(errors(views, K, rotate=False)["ray_deg"])
+
+
+def test_intrinsics_from_the_field_of_view():
+    k = Intrinsics.from_fov(640, 480, 90.0)
+    assert (k.fx, k.cx, k.cy) == pytest.approx((320.0, 320.0, 240.0))
+    with pytest.raises(ValueError, match="field of view"):
+        Intrinsics.from_fov(640, 480, 200.0)
+
+
+def test_a_mirrored_image_is_seen_as_the_camera_saw_it():
+    det = Detection(label="Left", image=np.array([[10.0, 5.0]] * 21), world=np.array([[0.01, 0.02, 0.03]] * 21),
+                    score=0.9)
+    side, uv, world = _unmirrored(det, 640)
+    assert side == "right" and uv[0].tolist() == [630.0, 5.0] and world[0].tolist() == [-0.01, 0.02, 0.03]
+
+
+# ----------------------------------------------------------------------------- settings
+
+def settings(*pairs: str) -> HandSourceConfig:
+    return load_service_config(HandSourceConfig, None, list(pairs), "hand_source")
+
+
+def test_camera_targets_from_the_command_line():
+    assert settings("source=camera", "path=0").camera_settings().target == 0          # a webcam index
+    assert settings("source=camera", "device=2").camera_settings().target == 2
+    assert settings("source=camera").camera_settings().target == 0                    # the first webcam
+    assert settings("source=camera", "path=rtsp://cam/1").camera_settings().target == "rtsp://cam/1"
+    assert settings("source=camera").sensor_pose() == DEFAULT_CAMERA
+
+
+@pytest.mark.parametrize("pairs, message", [
+    (["source=camera", "device=0", "path=a.mp4"], "not both"),
+    (["source=camera", "hfov_deg=5"], "hfov_deg"),
+    (["source=camera", "max_hands=9"], "max_hands"),
+    (["source=mediapipe", "path=0"], "needs path"),
+])
+def test_bad_camera_settings_are_refused(pairs, message):
+    with pytest.raises(ConfigError, match=message):
+        settings(*pairs)
+
+
+def test_a_missing_video_is_refused_before_anything_starts(tmp_path):
+    with pytest.raises(ValueError, match="no video file"):
+        make_node("hand_source", {"source": "camera", "path": str(tmp_path / "none.mp4")})
+
+
+def test_the_mediapipe_source_reads_landmark_csvs_only(tmp_path):
+    with pytest.raises(ValueError, match="source=camera"):
+        make_node("hand_source", {"source": "mediapipe", "path": str(tmp_path / "clip.mp4")})
+
+
+# ----------------------------------------------------------------------------- real footage
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("video", ["hand_landmarker_test_video.mp4",
+                                   pytest.param("gesture_recognizer_test_video.mp4", marks=pytest.mark.slow)])
+def test_held_gestures_on_real_footage_are_recognised(shared_data, video):
+    from pipelines.evaluation.camera_footage import run_footage
+
+    run = run_footage(video, shared_data / "mediapipe_samples")
+    assert run.frames in (195, 202)                          # every frame, none skipped
+    for seg in run.segments():
+        if seg["kind"] == "held":
+            assert seg["rate"] >= 0.95, seg
+
+
+# ----------------------------------------------------------------------------- a never-ending stream
+
+def test_a_never_ending_stream_publishes_reports_its_loss_and_the_service_stops(bus_config):
+    """An MJPEG stream on loopback (generated frames: no hands) through the service on the bus:
+    hand frames with increasing capture stamps and seq, camera images; the stream stopping is a
+    lost camera (exit 1, said in the log); a SIGTERM before that stops it with exit 0."""
+    from pipelines.evaluation.mjpeg_stream import MjpegStream
+    from runtime.bus import Bus
+
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port), PYTHONPATH=str(ROOT))
+    got: dict[str, list] = {"hand/frame": [], "camera/image": []}
+    enough = threading.Event()
+
+    def on(topic: str, payload: bytes) -> None:
+        got[topic].append(decode(payload, {"hand/frame": HandFrame, "camera/image": CameraImage}[topic]))
+        if len(got["hand/frame"]) >= 10 and got["camera/image"]:
+            enough.set()
+
+    def start(url: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "pipelines.cli", "service", "hand_source", "--clock", "wall",
+                                 "--set", "source=camera", "--set", f"path={url}"],
+                                env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    with Bus(bus_config) as bus, MjpegStream(fps=30.0) as stream:
+        for topic in got:
+            bus.subscribe_topic(topic, on)
+        proc = start(stream.url)
+        try:
+            assert enough.wait(60), f"hand frames: {len(got['hand/frame'])}, images: {len(got['camera/image'])}"
+            proc.send_signal(signal.SIGTERM)
+            _, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, err[-2000:]
+        frames = got["hand/frame"]
+        assert all(f.source == "camera" and not f.hands for f in frames)
+        assert all(b.stamp > a.stamp and b.seq > a.seq for a, b in zip(frames, frames[1:]))
+        image = got["camera/image"][0]
+        assert image.data[:2] == b"\xff\xd8" and (image.width, image.height) == (320, 240)
+
+        enough.clear()
+        got["hand/frame"].clear()
+        proc = start(stream.url)
+        try:
+            assert enough.wait(60)
+            stream.stop()                                    # the camera goes away
+            _, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 1 and "camera lost" in err, err[-2000:]
