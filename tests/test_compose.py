@@ -30,6 +30,38 @@ def test_project_compose_file_is_valid_and_ordered():
         assert service_invocation(c.services[name].command)[0] == name
 
 
+def test_camera_profile_replaces_the_simulated_operator_and_adds_the_viewer():
+    c = load(ROOT / "compose.yaml")
+    default, camera = c.select(), c.select(profiles=["camera"])
+    assert "hand_source" in default and "hand_camera" not in default and "viewer" not in default
+    assert "hand_source" not in camera and {"hand_camera", "viewer", "sim_robot", "bt_executor"} <= set(camera)
+    assert camera.index("viewer") < camera.index("hand_camera") < camera.index("sim_robot")
+    assert c.services["hand_camera"].healthcheck.token == "hand_source"
+    assert "loop=true" in c.services["hand_source"].command     # the default keeps performing until stopped
+
+
+def test_up_settings_go_to_the_service_that_has_them():
+    c = load(ROOT / "compose.yaml")
+    names = c.select(profiles=["camera"])
+    c.apply_sets(names, ["path=clip.mp4", "viewer.web_port=9191", "hand_camera.hfov_deg=70"])
+    assert c.services["hand_camera"].command[-4:] == ["--set", "path=clip.mp4", "--set", "hfov_deg=70"]
+    assert c.services["viewer"].command[-2:] == ["--set", "web_port=9191"]
+    for bad, why in (["nonsense=1"], "no selected service"), (["seed=1"], "more than one"):
+        with pytest.raises(ComposeError, match=why):
+            c.apply_sets(names, bad)
+
+
+def test_a_required_dependency_off_in_a_profile_is_refused():
+    c = loads("""
+services:
+  a: {command: "true", x-gesturebot: {not_in_profiles: [p]}}
+  b: {command: "true", depends_on: [a]}
+""")
+    assert c.select() == ["a", "b"]
+    with pytest.raises(ComposeError, match="off in profile"):
+        c.select(profiles=["p"])
+
+
 def test_fields_resolve():
     c = loads("""
 x-gesturebot: {backoff_factor: 3, backoff_max: 2s}

@@ -79,6 +79,18 @@ def test_operator_rate_and_episodes():
     assert all(isinstance(f, HandFrame) for f in frames)
 
 
+def test_a_looping_operator_keeps_performing_its_script():
+    """`gesturebot up`'s default (loop=true): the hand enters again after the script's last
+    sentence, for as long as the clock runs; without loop it stays away."""
+    def entries(loop: bool) -> int:
+        frames = _run(HandSource(HandSourceConfig(script="grab hold=0.5", gap_s=0.5, loop=loop, drop_rate=0.0)), 12.0)
+        seen = [bool(f.hands) for f in frames]
+        return int(seen[0]) + sum(1 for a, b in zip(seen, seen[1:]) if b and not a)
+
+    assert entries(loop=False) == 1
+    assert entries(loop=True) >= 4
+
+
 def test_operator_points_at_target_with_small_error():
     from runtime.geometry import quat_to_matrix
     cfg = HandSourceConfig(script="point 0.55,0.2,0.0 hold=1.5", point_bias_deg=2.0, point_jitter_deg=0.5,

@@ -13,9 +13,10 @@ import msgspec
 import numpy as np
 import pytest
 
-from schemas import (Bone, BtNode, BtStatus, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
+from schemas import (Bone, BtNode, BtStatus, CameraImage, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
                      HandFrame, HandGesture, Intent, Pose, RobotState, SceneObject, SceneObjects, Sentence, SimState,
                      Slot, StaticGesture)
+from schemas.camera import ImageHand
 from schemas.scene import BodyState
 from services.viewer.node import SELECTED, TARGET, Viewer, ViewerConfig, panda_joint_origins
 
@@ -204,6 +205,19 @@ def test_gestures_feedback_intent_and_robot():
     assert len(draws["world/robot/ee_axes"].data["vectors"]) == 3
     arm = np.asarray(draws["world/robot/arm"].data["strips"][0])
     assert arm.shape == (10, 3) and arm[1][2] == pytest.approx(0.333)
+
+
+def test_camera_image_is_drawn_with_its_hands_bones_at_a_bounded_rate():
+    v = Viewer(ViewerConfig(image_hz=10.0))
+    hand = ImageHand(side="right", landmarks=[(float(i), float(2 * i)) for i in range(21)])
+    image = lambda t, hands: CameraImage(stamp=t, frame_seq=0, width=4, height=3, data=b"\xff\xd8jpeg",  # noqa: E731
+                                         hands=hands)
+    d = by_path(v.draw("camera/image", image(0.0, [hand])))
+    assert d["camera/image"].kind == "EncodedImage" and d["camera/image"].data["media_type"] == "image/jpeg"
+    strips = d["camera/hands"].data["strips"]
+    assert len(strips) == 6 and strips[1] == [(0.0, 0.0), (5.0, 10.0), (6.0, 12.0), (7.0, 14.0), (8.0, 16.0)]
+    assert v.draw("camera/image", image(0.05, [hand])) == []             # 20 Hz in: every other one drawn
+    assert by_path(v.draw("camera/image", image(0.1, [])))["camera/hands"].kind == "Clear"
 
 
 def test_panda_forward_kinematics_matches_the_published_zero_pose():
