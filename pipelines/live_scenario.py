@@ -68,7 +68,8 @@ def scenario_compose(name: str, seed: int, speed: float, script: Optional[str] =
     scenario = load_scenario(name)
     compose = load(default_path())
     extra = {"sim_robot": [f"scene={scenario.scene}", f"seed={seed}", f"speed={speed}"],
-             "hand_source": [f"script={script or scenario.operator}", f"seed={seed}", "use_feedback=true"]}
+             # performed once (compose.yaml's operator loops its script so a bare `up` never falls silent)
+             "hand_source": [f"script={script or scenario.operator}", f"seed={seed}", "use_feedback=true", "loop=false"]}
     for svc, sets in extra.items():
         spec = compose.services[svc]
         args = [a for s in sets for a in ("--set", s)]

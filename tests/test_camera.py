@@ -168,3 +168,35 @@ def test_a_never_ending_stream_publishes_reports_its_loss_and_the_service_stops(
             if proc.poll() is None:
                 proc.kill()
         assert proc.returncode == 1 and "camera lost" in err, err[-2000:]
+
+
+# ----------------------------------------------------------------------------- calibration
+
+def test_touched_points_place_the_camera_in_the_world():
+    from runtime.geometry import quat_to_matrix
+    from services.hand_source.camera_calibration import pose_settings, rigid_fit
+
+    R = quat_to_matrix(DEFAULT_CAMERA.orientation)
+    t = np.array(DEFAULT_CAMERA.position)
+    world = np.array([[0.3, -0.3, 0.0], [0.3, 0.3, 0.0], [0.8, 0.0, 0.0], [0.6, 0.2, 0.1]])
+    camera = (world - t) @ R                                  # the same points seen from the camera
+    noisy = camera + np.random.default_rng(0).normal(0, 0.003, camera.shape)
+    R_fit, t_fit, rms = rigid_fit(noisy, world)
+    assert np.degrees(np.arccos((np.trace(R_fit.T @ R) - 1) / 2)) < 2.0 and np.linalg.norm(t_fit - t) < 0.02
+    assert rms < 0.01
+    pose = pose_settings(R_fit, t_fit)
+    assert np.allclose(quat_to_matrix(pose["sensor_orientation"]), R_fit, atol=1e-3)
+    with pytest.raises(ValueError, match="one line"):
+        rigid_fit(camera[:1].repeat(3, 0) + np.outer([0, 1, 2], [0.1, 0, 0]), world[:3])
+
+
+def test_a_touch_counts_once_the_fingertip_is_still_long_enough():
+    from services.hand_source.camera_calibration import StillPoint
+
+    still = StillPoint(hold_s=1.0, radius=0.01)
+    moving = [still.add(i / 30, (0.01 * i, 0.0, 0.5)) for i in range(30)]      # sliding 1 cm a frame
+    assert all(m is None for m in moving)
+    held = [still.add(1 + i / 30, (0.3 + 0.002 * (i % 2), 0.1, 0.5)) for i in range(40)]
+    done = [(i, h) for i, h in enumerate(held) if h is not None]
+    assert len(done) == 1 and np.allclose(done[0][1], (0.3, 0.1, 0.5), atol=0.003)
+    assert done[0][0] >= 29                                   # not before a second of stillness
