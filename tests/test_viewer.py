@@ -264,11 +264,26 @@ def session(seconds=2.0):
         if i >= n // 2 and i % 3 == 0:
             yield "deixis", deixis(t)
     t = seconds
+    yield "camera/image", camera_image(t)
     yield "sentence", sentence(t)
     yield "feedback", Feedback(stamp=t, text="put obj1: point at where it should go", missing=["location"])
     yield "bt/status", BtStatus(stamp=t, intent_id="i0", state="running", plan=["open drawer", "pick obj1",
                                                                                    "place obj1"],
                                 plan_index=1, active_node="pick obj1")
+
+
+CAMERA_GREEN = (40, 200, 70)
+
+
+def camera_image(stamp: float) -> CameraImage:
+    """A 160x120 camera frame of one flat colour with a hand's landmarks on it."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (160, 120), CAMERA_GREEN).save(buf, format="JPEG")
+    marks = [(20.0 + 5 * i, 100.0 - 4 * i) for i in range(21)]
+    return CameraImage(stamp=stamp, frame_seq=0, width=160, height=120, data=buf.getvalue(),
+                       hands=[ImageHand(side="right", landmarks=marks)])
 
 
 def write_recording(path: Path) -> None:
@@ -289,7 +304,8 @@ def colour_stats(png: bytes):
     _, counts = np.unique(flat[::7], axis=0, return_counts=True)
     near = lambda c, tol=40: int((np.abs(flat.astype(int) - np.array(c)).max(axis=1) < tol).sum())  # noqa: E731
     return {"distinct": len(counts), "dominant": float(counts.max() / counts.sum()),
-            "std": float(img.std()), "target_px": near(TARGET), "hand_px": near((255, 120, 160))}
+            "std": float(img.std()), "target_px": near(TARGET), "hand_px": near((255, 120, 160)),
+            "camera_px": near(CAMERA_GREEN, 25)}
 
 
 def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
@@ -319,6 +335,7 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     assert stats["std"] > 25, stats
     assert stats["target_px"] > 50, stats          # the highlighted target box is on screen (yellow)
     assert stats["hand_px"] > 20, stats            # and the right hand's skeleton (pink)
+    assert stats["camera_px"] > 2000, stats        # and the camera panel's image (green)
     assert ", 0 to other hosts" in r.stderr, r.stderr[-2000:]  # offline: nothing fetched from the internet
 
 
