@@ -40,6 +40,9 @@ class Node:
     publishes: ClassVar[tuple[str, ...]] = ()
     handlers: ClassVar[dict[str, str]] = {}
     exit_code: Optional[int] = None      # a source that is done (a video ended, a camera lost) sets it: the service stops
+    # topics of which the live adapter may drop older pending messages when the node falls behind
+    # (a display needs only the newest); empty for every node whose outputs must be reproducible
+    coalesce_topics: frozenset[str] = frozenset()
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -92,6 +95,7 @@ class Dispatcher:
         self.rejected: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
         self.errors: Counter[str] = Counter()
+        self.coalesced: Counter[str] = Counter()     # dropped by the adapter: a newer one was pending
         self.last_rejection: Optional[str] = None
 
     @property
@@ -154,5 +158,6 @@ class Dispatcher:
             "rejected": dict(self.rejected),
             "errors": dict(self.errors),
             "last_rejection": self.last_rejection,
+            **({"coalesced": dict(self.coalesced)} if self.coalesced else {}),
             **({"status": status} if (status := self.node.status()) else {}),
         }

@@ -57,13 +57,18 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         period = 1.0 / tick_hz
         next_tick = time.monotonic()
         wall_ticks = clock == "wall" and node.ticks
+        coalesce = frozenset(node.coalesce_topics)
         while not stop.is_set() and node.exit_code is None:
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
             try:
-                topic, payload = inbox.get(timeout=min(timeout, 0.1))
-                outputs = dispatcher.deliver(topic, payload)
+                batch = [inbox.get(timeout=min(timeout, 0.1))]
             except queue.Empty:
-                outputs = []
+                batch = []
+            if batch and coalesce:
+                batch = newest_only(batch + drain(inbox), coalesce, dispatcher.coalesced)
+            outputs = []
+            for topic, payload in batch:
+                outputs += dispatcher.deliver(topic, payload)
             if wall_ticks and time.monotonic() >= next_tick:
                 next_tick += period
                 outputs += dispatcher.tick(time.time())
@@ -72,6 +77,28 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         node.close()
         log.info("%s down: %s", node.name, dispatcher.stats())
     return dispatcher
+
+
+def drain(inbox: queue.SimpleQueue) -> list:
+    out = []
+    while True:
+        try:
+            out.append(inbox.get_nowait())
+        except queue.Empty:
+            return out
+
+
+def newest_only(batch: list, coalesce: frozenset, dropped) -> list:
+    """``batch`` in order, less every message of a ``coalesce`` topic that a newer one of the same
+    topic follows (counted in ``dropped``): a node that fell behind catches up at once."""
+    last = {topic: i for i, (topic, _) in enumerate(batch) if topic in coalesce}
+    kept = []
+    for i, (topic, payload) in enumerate(batch):
+        if topic in last and last[topic] != i:
+            dropped[topic] += 1
+        else:
+            kept.append((topic, payload))
+    return kept
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:

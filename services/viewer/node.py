@@ -82,6 +82,7 @@ class ViewerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     bind: str = "127.0.0.1"
     save: Optional[str] = None
     memory_limit: str = "25%"          # of RAM the data server keeps for late-joining browsers
+    keep_up: bool = True               # live: draw only the newest pending frame / state per topic
 
     def __post_init__(self) -> None:
         for name in ("hand_hz", "image_hz", "gesture_hz", "scene_hz", "robot_hz"):
@@ -186,6 +187,19 @@ class Viewer(Node):
         self._selected: set[str] = set()
         self._docs: dict[str, str] = {}              # last text per document: log only changes
         self._series: set[str] = set()
+
+    # hands, images, poses and probabilities are redrawn by the next message anyway; events are not
+    KEEP_UP_TOPICS = frozenset({"hand/frame", "camera/image", "gesture/static", "scene/objects", "sim/state",
+                                "robot/state"})
+
+    @property
+    def coalesce_topics(self) -> frozenset[str]:
+        return self.KEEP_UP_TOPICS if self.config.keep_up else frozenset()
+
+    def status(self) -> dict:
+        """Live: how far behind the bus the drawing is (wall-clock stamps only)."""
+        lag = getattr(self.sink, "lag", None)
+        return {} if lag is None else {"lag_s": lag.last, "max_lag_s": lag.max, "lag_samples": lag.n}
 
     # ------------------------------------------------------------------ Node API
     def handle(self, topic: str, msg) -> list:

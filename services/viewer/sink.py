@@ -2,6 +2,8 @@
 offline web viewer in front of it, the operator's layout as a blueprint."""
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from typing import Iterable, Optional
 
 from .node import KINDS, Draw
@@ -34,6 +36,20 @@ def blueprint():
         rrb.SelectionPanel(state="collapsed"),
         collapse_panels=True,
     )
+
+
+@dataclass
+class Lag:
+    """Wall clock at drawing minus the drawn message's stamp (live runs, wall-clock stamps)."""
+
+    last: float = 0.0
+    max: float = 0.0
+    n: int = 0
+
+    def add(self, stamp: float) -> None:
+        self.last = time.time() - stamp
+        self.max = max(self.max, self.last)
+        self.n += 1
 
 
 def archetype(d: Draw):
@@ -72,6 +88,7 @@ class RerunSink:
 
             self.web = OfflineWebViewer(port=web_port, grpc_port=grpc_port, bind=bind)
         self.logged = 0
+        self.lag: Optional[Lag] = Lag() if web else None
 
     @property
     def url(self) -> Optional[str]:
@@ -85,6 +102,8 @@ class RerunSink:
 
     def log(self, stamp: float, draws: Iterable[Draw]) -> None:
         self.set_time(stamp)
+        if self.lag is not None and stamp >= WALL_CLOCK_EPOCH:
+            self.lag.add(stamp)
         for d in draws:
             self.rec.log(d.path, archetype(d), static=d.static)
             self.logged += 1
