@@ -396,3 +396,19 @@ def test_live_viewer_service_draws_the_bus_and_serves_the_offline_page(tmp_path,
         err = stop_service(proc)
     assert proc.returncode == 0, err[-3000:]
     assert rrd.stat().st_size > 5_000
+
+
+def test_a_backlog_is_drawn_from_its_newest_frames_and_every_event():
+    from collections import Counter
+
+    from runtime.service import newest_only
+
+    v = Viewer()
+    backlog = [("hand/frame", b"1"), ("intent", b"a"), ("hand/frame", b"2"), ("sentence", b"s"),
+               ("robot/state", b"r1"), ("hand/frame", b"3"), ("intent", b"b"), ("robot/state", b"r2")]
+    dropped: Counter = Counter()
+    kept = newest_only(backlog, v.coalesce_topics, dropped)
+    assert kept == [("intent", b"a"), ("sentence", b"s"), ("hand/frame", b"3"), ("intent", b"b"),
+                    ("robot/state", b"r2")]
+    assert dropped == {"hand/frame": 2, "robot/state": 1}
+    assert Viewer(ViewerConfig(keep_up=False)).coalesce_topics == frozenset()
