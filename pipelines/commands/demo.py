@@ -62,6 +62,13 @@ def run(args) -> int:
         print(f"video of {filmed}: {args.video}")
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
+    if viewer is not None and sys.stdin.isatty():   # someone is watching: the view stays until they close it
+        print("the live viewer stays open: Ctrl-C to close it", flush=True)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
     return 1 if failed else 0
 
 

@@ -1,4 +1,5 @@
-"""``gesturebot view SESSION.mcap [--save OUT.rrd] [--web] [--port N] [--screenshot PNG]``.
+"""``gesturebot view SESSION.mcap [--save OUT.rrd] [--web] [--port N] [--screenshot PNG]``, or
+``gesturebot view --live`` (the running dataflow, until Ctrl-C).
 
 Reads a recording (pipelines/recording.py: log-time order, a truncated file up to its last closed
 chunk), turns every message the viewer draws into Rerun data through the viewer service's own
@@ -15,7 +16,8 @@ import time
 
 def register(sub) -> None:
     p = sub.add_parser("view", help="show a recording in Rerun: an .rrd file and/or the web viewer")
-    p.add_argument("input", help="MCAP recording")
+    p.add_argument("input", nargs="?", help="MCAP recording (none with --live)")
+    p.add_argument("--live", action="store_true", help="draw the live bus instead, until Ctrl-C")
     p.add_argument("--save", metavar="OUT.rrd", help="write the Rerun recording to this file")
     p.add_argument("--web", action="store_true", help="serve the web viewer (default when --save is not given)")
     p.add_argument("--port", type=int, default=9090, help="web viewer port (default 9090)")
@@ -59,7 +61,9 @@ def run(args) -> int:
 
     from services.viewer.node import ViewerConfig
 
-    if not Path(args.input).is_file():
+    if args.live:
+        return live(args)
+    if not args.input or not Path(args.input).is_file():
         print(f"gesturebot view: no such recording {args.input}", file=sys.stderr)
         return 2
     web = args.web or not args.save or bool(args.screenshot)
@@ -94,6 +98,21 @@ def run(args) -> int:
     finally:
         sink.close()
     return rc
+
+
+def live(args) -> int:
+    """The viewer service in the foreground, on the bus of $GB_BUS_CONFIG / $GB_NAMESPACE, until Ctrl-C."""
+    from runtime.config import load_bus_config
+    from runtime.service import setup_logging
+    from services.viewer.node import Viewer, ViewerConfig
+
+    setup_logging()
+    if args.input or args.save or args.screenshot:
+        print("gesturebot view --live: takes no recording, --save or --screenshot", file=sys.stderr)
+        return 2
+    viewer = Viewer(ViewerConfig(hand_hz=args.hand_hz, web_port=args.port, grpc_port=args.grpc_port, bind=args.bind))
+    print("gesturebot view --live: Ctrl-C to close", file=sys.stderr)
+    return viewer.serve(load_bus_config())
 
 
 def screenshot(url: str, out: str, wait: float) -> int:
