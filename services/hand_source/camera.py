@@ -89,6 +89,8 @@ def open_capture(target: Target):
 
 class CameraSource:
     def __init__(self, settings: CameraSettings, clock: Callable[[], float] = time.time) -> None:
+        import cv2
+
         from .mediapipe_source import LandmarkDetector
 
         self.settings = s = settings
@@ -96,8 +98,6 @@ class CameraSource:
         self.is_file = isinstance(s.target, str) and "://" not in s.target
         self._cap = open_capture(s.target)
         self._detector = LandmarkDetector(s.model, max_hands=s.max_hands, min_confidence=s.min_confidence)
-        import cv2
-
         self.status = CameraStatus(fps=float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0) or 30.0)
         self._K: Optional[Intrinsics] = None
         self._frame: queue.Queue = queue.Queue(maxsize=1)     # grabber -> tracker: the newest frame
