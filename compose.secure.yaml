@@ -70,18 +70,36 @@ services:
       MUJOCO_GL: egl
     depends_on:
       <<: *behind_router
-      hand_source: {condition: service_healthy}
+      hand_source: {condition: service_healthy, required: false}
+      hand_camera: {condition: service_healthy, required: false}
       pose_source: {condition: service_healthy}
       bt_executor: {condition: service_healthy}
 
   hand_source:
     <<: *service
-    command: gesturebot service hand_source --bus data/secure/bus/hand_source.yaml
-    depends_on:
+    command: gesturebot service hand_source --set loop=true --bus data/secure/bus/hand_source.yaml
+    x-gesturebot: {not_in_profiles: [camera]}
+    depends_on: &hand_consumers
       <<: *behind_router
       static_classifier: {condition: service_healthy}
       dtw_classifier: {condition: service_healthy}
       intent_fuser: {condition: service_healthy}
+
+  # the webcam plays the hand source's part, with its credentials
+  hand_camera:
+    <<: *service
+    command: gesturebot service hand_source --set source=camera --bus data/secure/bus/hand_source.yaml
+    profiles: [camera]
+    healthcheck: {test: [LIVELINESS, hand_source], interval: 500ms, retries: 3, start_period: 30s}
+    depends_on:
+      <<: *hand_consumers
+      viewer: {condition: service_healthy}
+
+  viewer:
+    <<: *service
+    command: gesturebot service viewer --bus data/secure/bus/viewer.yaml
+    profiles: [camera, view]
+    depends_on: *behind_router
 
   recorder:
     <<: *service

@@ -244,13 +244,14 @@ def test_secure_compose_file_puts_every_service_behind_the_router():
         assert secure == spec.depends_on, name
     for name, spec in compose.services.items():
         inv = service_invocation(spec.command)
-        assert inv is not None and inv[0] == name, spec.command
+        # a profile's service may play another's part (the webcam is the hand source), as that principal
+        assert inv is not None and (inv[0] == name or spec.profiles), spec.command
         opts = inv[1]
-        assert opts[opts.index("--bus") + 1] == f"data/secure/bus/{name}.yaml"
-        assert (SECURE / "bus" / f"{name}.yaml").exists()
+        assert opts[opts.index("--bus") + 1] == f"data/secure/bus/{inv[0]}.yaml"
+        assert (SECURE / "bus" / f"{inv[0]}.yaml").exists()
         if name != "router":
             assert spec.depends_on["router"] == "service_healthy", name
-            assert load_bus_config(str(SECURE / "bus" / f"{name}.yaml")).mode == "client"
+            assert load_bus_config(str(SECURE / "bus" / f"{inv[0]}.yaml")).mode == "client"
 
 
 def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_config, tmp_path):

@@ -7,7 +7,7 @@ identity: username          # or cert_common_name (mutual TLS: the client certif
 default_permission: deny
 read: ["**"]
 principals:
-  hand_source:       {publish: [hand/frame]}          # the operator's hand source, and only it
+  hand_source:       {publish: [hand/frame, camera/image]}  # the hand source (operator or camera), and only it
   static_classifier: {publish: [gesture/static]}
   dtw_classifier:    {publish: [gesture/dynamic]}
   intent_fuser:      {publish: [deixis, sentence, intent, feedback, robot/teleop]}
