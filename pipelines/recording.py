@@ -102,20 +102,39 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
         return rec.metadata
 
 
+RAW_MAX_DEPTH = 32  # an unregistered payload nested deeper than this is shown as bytes, not data
+
+
 def to_builtins(topic: Optional[str], payload: bytes):
     """A message as plain data: decoded with its registered type when it validates, else raw
-    msgpack, else a hex dump."""
-    from runtime.codec import decode
+    msgpack (ext values as ``{"_ext": code, "hex": ...}``), else ``{"_undecodable": why, ...}``.
+    Never raises, whatever the bytes: echo, export and the viewers print what they are given."""
+    from runtime.codec import Rejected, decode
 
     if topic in TOPICS:
         try:
             return msgspec.to_builtins(decode(payload, TOPICS[topic]))
-        except (msgspec.DecodeError, msgspec.ValidationError):
+        except Rejected:
             pass
     try:
-        return msgspec.msgpack.decode(payload)
-    except msgspec.DecodeError:
-        return {"_undecodable": payload.hex()}
+        data = msgspec.msgpack.decode(payload, ext_hook=lambda code, raw: {"_ext": code, "hex": raw.hex()})
+        why = "" if _depth_at_most(data, RAW_MAX_DEPTH) else f"nested deeper than {RAW_MAX_DEPTH}"
+    except Exception as exc:  # malformed, truncated, nested past the interpreter's recursion limit
+        why = f"{type(exc).__name__}: {exc}"[:200]
+    if not why:
+        return data
+    return {"_undecodable": why, "bytes": len(payload), "hex": payload[:256].hex()}
+
+
+def _depth_at_most(data, limit: int) -> bool:
+    """Whether ``data``'s containers nest at most ``limit`` deep (iteratively: no recursion)."""
+    level = [data]
+    for _ in range(limit + 1):
+        level = [x for c in level if isinstance(c, (list, dict))
+                 for x in (c.values() if isinstance(c, dict) else c)]
+        if not level:
+            return True
+    return False
 
 
 def to_json(topic: Optional[str], payload: bytes) -> bytes:

@@ -13,9 +13,9 @@ from typing import Callable, ClassVar, Iterable, Optional
 
 import msgspec
 
-from schemas.keys import TOPICS
+from schemas.keys import MAX_PAYLOAD_BYTES, TOPICS
 
-from .codec import decode, encode
+from .codec import Rejected, decode, encode
 
 Output = tuple[str, msgspec.Struct]
 log = logging.getLogger("gesturebot")
@@ -71,8 +71,10 @@ class Node:
 class Dispatcher:
     """Feeds wire bytes to a node and encodes what it returns, counting everything.
 
-    Undecodable or invalid payloads are rejected: counted per topic, logged with key and reason
-    (the first few in full, then one line per thousand), never raised.
+    Undecodable or invalid payloads are rejected (``runtime.codec.decode`` says why; a payload over
+    the key's size cap is refused unread): counted per topic, logged with key and reason (the first
+    few in full, then one line per thousand), never raised. A handler that raises is counted in
+    ``errors``, logged with the node and the input, and the node goes on with the next message.
     """
 
     LOG_FIRST = 20
@@ -88,6 +90,7 @@ class Dispatcher:
         self.sent: Counter[str] = Counter()
         self.errors: Counter[str] = Counter()
         self.last_rejection: Optional[str] = None
+        self.last_error: Optional[str] = None
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -100,31 +103,36 @@ class Dispatcher:
     def deliver(self, topic: str, payload: bytes) -> list[tuple[str, bytes]]:
         self.received[topic] += 1
         key = f"{self.namespace}/{topic}"
-        if len(payload) > self.max_payload_bytes:
-            self._reject(topic, key, f"payload of {len(payload)} bytes exceeds {self.max_payload_bytes}")
+        limit = min(self.max_payload_bytes, MAX_PAYLOAD_BYTES[topic])
+        if len(payload) > limit:
+            self._reject(topic, key, f"payload of {len(payload)} bytes exceeds {limit} for this key")
             return []
         try:
             msg = decode(payload, TOPICS[topic])
-        except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        except Rejected as exc:
             self._reject(topic, key, str(exc))
             return []
         out: list[Output] = []
         if topic in self.node.handlers:
-            out += self._call(topic, lambda: self.node.handle(topic, msg))
+            out += self._call(topic, msg, lambda: self.node.handle(topic, msg))
         if topic == "sim/state" and self.clock == "sim" and self.node.ticks:
-            out += self._call("tick", lambda: self.node.tick(msg.stamp))
+            out += self._call("tick", msg, lambda: self.node.tick(msg.stamp))
         return self._encode(out)
 
     def tick(self, now: float) -> list[tuple[str, bytes]]:
-        return self._encode(self._call("tick", lambda: self.node.tick(now)))
+        return self._encode(self._call("tick", now, lambda: self.node.tick(now)))
 
-    def _call(self, what: str, fn: Callable[[], list[Output]]) -> list[Output]:
+    def _call(self, what: str, given, fn: Callable[[], list[Output]]) -> list[Output]:
         # A bug in a handler must not take the service down with it: count, log, carry on.
         try:
             return list(fn() or [])
-        except Exception:
+        except Exception as exc:
             self.errors[what] += 1
-            log.exception("%s: handler for %s raised", self.node.name, what)
+            self.last_error = f"{what}: {type(exc).__name__}: {exc}"[:500]
+            n = sum(self.errors.values())
+            if n <= self.LOG_FIRST or n % 1000 == 0:
+                log.exception("%s: handler for %s raised (error #%d) on input %.300r",
+                              self.node.name, what, n, given)
             return []
 
     def _encode(self, outputs: Iterable[Output]) -> list[tuple[str, bytes]]:
@@ -149,4 +157,5 @@ class Dispatcher:
             "rejected": dict(self.rejected),
             "errors": dict(self.errors),
             "last_rejection": self.last_rejection,
+            "last_error": self.last_error,
         }

@@ -5,10 +5,10 @@ from typing import Literal, Optional
 
 import msgspec
 
-from .base import Message
+from .base import Message, Record
 
 
-class BtNode(msgspec.Struct, kw_only=True):
+class BtNode(Record):
     """One node of the tree as last ticked (depth-first order)."""
 
     name: str

@@ -5,14 +5,14 @@ from typing import Literal
 
 import msgspec
 
-from .base import Finite, Message
+from .base import Finite, Message, Record
 
 STATIC_GESTURES = ("grab", "pinch", "point", "two", "three", "four", "five", "thumbsup")
 DYNAMIC_GESTURES = ("swipe_up", "swipe_down", "swipe_left", "swipe_right")
 NO_GESTURE = "none"
 
 
-class HandGesture(msgspec.Struct, kw_only=True):
+class HandGesture(Record):
     """Calibrated class probabilities for one hand (they sum to 1, ``none`` included)."""
 
     side: Literal["left", "right"]

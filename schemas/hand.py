@@ -10,13 +10,13 @@ from typing import Annotated, Literal, Optional
 
 import msgspec
 
-from .base import Finite, Message, Pose, Vec3
+from .base import Finite, Message, Pose, Record, Vec3
 
 FINGER_NAMES = ("thumb", "index", "middle", "ring", "pinky")
 BONE_NAMES = ("metacarpal", "proximal", "intermediate", "distal")
 
 
-class Bone(msgspec.Struct, kw_only=True):
+class Bone(Record):
     """One finger bone from ``prev_joint`` (toward the wrist) to ``next_joint`` (toward the tip), m."""
 
     prev_joint: Vec3
@@ -24,13 +24,13 @@ class Bone(msgspec.Struct, kw_only=True):
     width: Finite = 0.0
 
 
-class Finger(msgspec.Struct, kw_only=True):
+class Finger(Record):
     """Four bones, metacarpal..distal. The thumb's metacarpal has zero length, as on the Leap."""
 
     bones: Annotated[list[Bone], msgspec.Meta(min_length=4, max_length=4)]
 
 
-class Hand(msgspec.Struct, kw_only=True):
+class Hand(Record):
     """One tracked hand in the sensor frame (m). Directions are unit vectors.
 
     ``direction`` points from the palm centre toward the fingers; ``palm_normal`` points out of the

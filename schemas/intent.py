@@ -5,13 +5,13 @@ from typing import Literal, Optional, Union
 
 import msgspec
 
-from .base import Finite, Message, Vec3
+from .base import Finite, Message, Record, Vec3
 
 ACTIONS = ("move", "rotate", "place", "pick", "put", "pour", "push", "open", "close", "swap",
            "stack", "tidy", "teleop", "stop", "cancel")
 
 
-class DeixisCandidate(msgspec.Struct, kw_only=True):
+class DeixisCandidate(Record):
     """An object the pointing ray may mean: normalised likelihood and angle off the ray (deg)."""
 
     object_id: str
@@ -34,7 +34,7 @@ class Deixis(Message, kw_only=True):
     dwelt: bool = False
 
 
-class Slot(msgspec.Struct, kw_only=True):
+class Slot(Record):
     """One slot of a sentence. ``kind`` is object, location or parameter. An object slot lists the
     ids it holds in ``objects`` (``value`` is the first); a location slot holds a world ``point``
     (m); a parameter slot holds a number ``value`` in ``unit``."""
@@ -62,7 +62,7 @@ class Sentence(Message, kw_only=True):
     complexity: int = 0
 
 
-class IntentAlternative(msgspec.Struct, kw_only=True):
+class IntentAlternative(Record):
     """A lower-ranked reading of the same sentence."""
 
     action: str

@@ -32,6 +32,25 @@ TOPICS: dict[str, type] = {
     "sim/state": SimState,
 }
 
+# The largest payload each key may carry (bytes), checked before decoding. A two-hand frame is
+# ~3.3 kB, a 20-object scene ~6 kB; the margins allow many hands, objects and tree nodes, while a
+# payload that could only be an attack is refused without being read.
+MAX_PAYLOAD_BYTES: dict[str, int] = {
+    "hand/frame": 64 << 10,
+    "gesture/static": 16 << 10,
+    "gesture/dynamic": 16 << 10,
+    "scene/objects": 256 << 10,
+    "deixis": 64 << 10,
+    "sentence": 64 << 10,
+    "intent": 64 << 10,
+    "feedback": 16 << 10,
+    "bt/status": 256 << 10,
+    "robot/cmd": 16 << 10,
+    "robot/state": 16 << 10,
+    "robot/teleop": 4 << 10,
+    "sim/state": 256 << 10,
+}
+
 _NAMESPACE_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
 
 

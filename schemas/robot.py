@@ -13,10 +13,10 @@ from typing import Literal, Optional, Union
 
 import msgspec
 
-from .base import Finite, Message, Pose, Quat, Vec3
+from .base import Finite, Message, Pose, Quat, Record, Vec3
 
 
-class MoveTo(msgspec.Struct, tag="move_to", kw_only=True):
+class MoveTo(Record, tag="move_to", kw_only=True):
     """Cartesian move of the end effector to ``position`` with ``orientation`` (None keeps the
     current one) at up to ``speed`` m/s, along a straight line."""
 
@@ -25,33 +25,33 @@ class MoveTo(msgspec.Struct, tag="move_to", kw_only=True):
     speed: Finite = 0.3
 
 
-class MoveJoints(msgspec.Struct, tag="move_joints", kw_only=True):
+class MoveJoints(Record, tag="move_joints", kw_only=True):
     """Joint-space move to 7 joint angles (rad) at up to ``speed_scale`` of the velocity limits."""
 
     q: list[Finite]
     speed_scale: Finite = 0.5
 
 
-class SetGripper(msgspec.Struct, tag="gripper", kw_only=True):
+class SetGripper(Record, tag="gripper", kw_only=True):
     """Move the fingers to an opening ``width`` (m, 0..0.08)."""
 
     width: Finite
 
 
-class Grasp(msgspec.Struct, tag="grasp", kw_only=True):
+class Grasp(Record, tag="grasp", kw_only=True):
     """Close on an object until both pads touch; fails with a reason if nothing is held."""
 
     object_id: Optional[str] = None
     force: Finite = 50.0
 
 
-class Release(msgspec.Struct, tag="release", kw_only=True):
+class Release(Record, tag="release", kw_only=True):
     """Open to ``width`` (m) and let go of whatever is held."""
 
     width: Finite = 0.08
 
 
-class Tilt(msgspec.Struct, tag="tilt", kw_only=True):
+class Tilt(Record, tag="tilt", kw_only=True):
     """Pour: rotate the held object about the horizontal axis ``axis`` (world) by ``angle`` rad,
     keeping the grasp point in place, at ``speed`` rad/s."""
 
@@ -60,14 +60,14 @@ class Tilt(msgspec.Struct, tag="tilt", kw_only=True):
     speed: Finite = 1.0
 
 
-class RotateWrist(msgspec.Struct, tag="rotate_wrist", kw_only=True):
+class RotateWrist(Record, tag="rotate_wrist", kw_only=True):
     """Rotate the last joint by ``angle`` rad (relative) or to ``angle`` (absolute)."""
 
     angle: Finite
     relative: bool = True
 
 
-class Push(msgspec.Struct, tag="push", kw_only=True):
+class Push(Record, tag="push", kw_only=True):
     """Move the closed gripper horizontally by ``distance`` m along ``direction`` (world, unit)."""
 
     direction: Vec3
@@ -75,11 +75,11 @@ class Push(msgspec.Struct, tag="push", kw_only=True):
     speed: Finite = 0.1
 
 
-class Stop(msgspec.Struct, tag="stop", kw_only=True):
+class Stop(Record, tag="stop", kw_only=True):
     """Halt all motion now and hold position."""
 
 
-class Home(msgspec.Struct, tag="home", kw_only=True):
+class Home(Record, tag="home", kw_only=True):
     """Return to the ready pose."""
 
 
@@ -94,7 +94,7 @@ class RobotCommand(Message, kw_only=True):
     intent_id: Optional[str] = None
 
 
-class CommandStatus(msgspec.Struct, kw_only=True):
+class CommandStatus(Record):
     """Life of one command; ``progress`` 0..1; ``reason`` says why it failed or was rejected."""
 
     id: str

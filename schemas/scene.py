@@ -5,10 +5,10 @@ from typing import Optional
 
 import msgspec
 
-from .base import Finite, Message, Pose, Vec3
+from .base import Finite, Message, Pose, Record, Vec3
 
 
-class BodyState(msgspec.Struct, kw_only=True):
+class BodyState(Record):
     """A body of the simulated world: name, kind (e.g. soup_can, bowl, drawer), pose, size (m,
     axis-aligned extents in the body frame), velocity (m/s); ``open_fraction`` 0 closed .. 1 open
     for articulated bodies (drawers), None otherwise."""
@@ -32,7 +32,7 @@ class SimState(Message, kw_only=True):
     seed: int = 0
 
 
-class ObjectState(msgspec.Struct, kw_only=True):
+class ObjectState(Record):
     """Semantic state of an object. Fields that do not apply keep their defaults.
 
     ``open_fraction``: 0 closed .. 1 open (drawers); ``contains``: ids inside this container;
@@ -50,7 +50,7 @@ class ObjectState(msgspec.Struct, kw_only=True):
     held: bool = False
 
 
-class SceneObject(msgspec.Struct, kw_only=True):
+class SceneObject(Record):
     """One perceived object: id, kind, pose and size (m, world frame), semantic state, detection
     confidence (0..1)."""
 

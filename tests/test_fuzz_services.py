@@ -1,7 +1,8 @@
 """Fuzzing per service (issue 7 item 1): every input of every dispatch service, in-process through
 runtime.node.Dispatcher (the code path the Zenoh adapter runs), gets random bytes, valid msgpack of
-wrong shapes, NaN and infinities in every real field, payloads over max_payload_bytes, truncated
-messages, and *valid* messages with adversarial content (stamps going backwards, duplicated and
+wrong shapes, NaN and infinities in every real field, payloads over the size caps, truncated
+messages, hostile payloads (pipelines/hostile.py: nesting up to 100,000 deep, declared lengths of
+4 billion, extension types, unknown versions, boundary numbers), and *valid* messages with adversarial content (stamps going backwards, duplicated and
 out-of-order ids and seqs, 1e6 m positions, zero-length vectors and quaternions, empty lists,
 unknown object ids, commands for objects that do not exist, random field mutations that still
 decode). Asserted per service: every invalid payload is counted in ``dispatcher.rejected`` with
@@ -27,11 +28,12 @@ import pytest
 
 import schemas
 from pipelines.catalog import load_service, make_node, service_names
+from pipelines.hostile import hostile
 from runtime.codec import decode, encode
 from runtime.node import Dispatcher
-from schemas.keys import TOPICS
+from schemas.examples import SAMPLES
+from schemas.keys import MAX_PAYLOAD_BYTES, TOPICS
 from tests.fuser_kit import frame, hand_pointing, of, perform, scene
-from tests.test_schemas import SAMPLES
 
 pytestmark = pytest.mark.reliability
 
@@ -225,16 +227,18 @@ def invalid_payloads(topic, valid, rng: random.Random, limit: int) -> list[tuple
     out += [("wrong shape", pack(v)) for v in (1, -5, "frame", None, True, 3.5, [1, 2], [], {"stamp": "now"},
                                                  {"stamp": [1.0]}, {"v": "1"}, [msgspec.to_builtins(valid[0])])]
     out.append(("oversized", pack({**msgspec.to_builtins(valid[0]), "padding": "x" * (limit + 1)})))
+    out += [(kind.split()[0], payload) for kind, payload, refuse in hostile(topic, valid[0], rng, 400) if refuse]
     keep = []
     for kind, payload in out:
-        if len(payload) > limit:
+        if len(payload) > min(limit, MAX_PAYLOAD_BYTES[topic]):
             keep.append((kind, payload))
             continue
         try:
             decode(payload, cls)
         except (msgspec.DecodeError, msgspec.ValidationError):
             keep.append((kind, payload))   # (a rare random byte string that decodes is dropped)
-    assert {k for k, _ in keep} >= {"random bytes", "truncated", "wrong shape", "oversized"}
+    assert {k for k, _ in keep} >= {"random bytes", "truncated", "wrong shape", "oversized", "deep", "huge", "ext",
+                                    "version"}
     return keep
 
 
@@ -249,11 +253,12 @@ def adversarial(topic, valid, rng: random.Random, n_mutations: int):
         out += [("sequence", pack(r)) for r in sequences(raw)]
         out += [("mutation", pack(mutate(raw, rng))) for _ in range(n_mutations // len(valid))]
     out += [("specific", encode(m)) for m in specific(topic)]
+    out += [(kind, payload) for kind, payload, refuse in hostile(topic, valid[0], rng, 100) if not refuse]
     return out
 
 
 def is_valid(topic, payload, limit):
-    if len(payload) > limit:
+    if len(payload) > min(limit, MAX_PAYLOAD_BYTES[topic]):
         return False
     try:
         decode(payload, TOPICS[topic])

@@ -1,4 +1,5 @@
-"""The message contract: round trips, evolution in both directions, refusal of bad values."""
+"""The message contract: round trips, evolution (new readers read old writers; old readers refuse
+newer ones by version), refusal of bad values and unknown fields."""
 from __future__ import annotations
 
 import math
@@ -7,43 +8,10 @@ import msgspec
 import pytest
 
 import schemas
-from runtime.codec import decode, encode
+from runtime.codec import Rejected, decode, encode
+from schemas.examples import SAMPLES
 from schemas.export import find_type, json_schema
-from schemas.keys import TOPICS, health_key, key, topic_of
-
-
-def bone(a, b):
-    return schemas.Bone(prev_joint=a, next_joint=b)
-
-
-def sample_hand(side="right") -> schemas.Hand:
-    fingers = [schemas.Finger(bones=[bone((i, j, 0.0), (i, j + 1, 0.0)) for j in range(4)]) for i in range(5)]
-    return schemas.Hand(side=side, palm_position=(0.0, 0.2, 0.0), palm_normal=(0.0, -1.0, 0.0),
-                        direction=(0.0, 0.0, -1.0), wrist=(0.0, 0.2, 0.08), fingers=fingers)
-
-
-SAMPLES = {
-    "hand/frame": schemas.HandFrame(seq=3, stamp=1.5, hands=[sample_hand("left"), sample_hand()]),
-    "gesture/static": schemas.StaticGesture(frame_seq=3, hands=[schemas.HandGesture(
-        side="right", label="point", confidence=0.9, probabilities={"point": 0.9, "none": 0.1})]),
-    "gesture/dynamic": schemas.DynamicGesture(side="right", label="swipe_left", confidence=0.8,
-                                              scores={"swipe_left": 0.8}, window_start=0.5),
-    "scene/objects": schemas.SceneObjects(objects=[schemas.SceneObject(
-        id="bowl", kind="bowl", pose=schemas.Pose(position=(0.5, 0.1, 0.0)), size=(0.16, 0.16, 0.06),
-        state=schemas.ObjectState(contains=["cube1"], occupied=True))]),
-    "deixis": schemas.Deixis(episode_id=1, side="right", ray_origin=(1, 0, 0.2), ray_direction=(-1, 0, 0),
-                             candidates=[schemas.DeixisCandidate(object_id="mug", likelihood=0.7, angle_deg=3.0)]),
-    "sentence": schemas.Sentence(episode_id=1, state="building", action="pick",
-                                 slots=[schemas.Slot(name="object", kind="object")], missing=["object"]),
-    "intent": schemas.Intent(id="ep1", action="put", objects=["can", "bowl"], params={"angle": 1.0}),
-    "feedback": schemas.Feedback(text="point at the target", missing=["target"]),
-    "bt/status": schemas.BtStatus(intent_id="ep1", state="running", plan=["pick can", "put can bowl"]),
-    "robot/cmd": schemas.RobotCommand(id="c1", op=schemas.MoveTo(position=(0.5, 0.0, 0.3))),
-    "robot/state": schemas.RobotState(q=[0.0] * 7, command=schemas.CommandStatus(id="c1", state="running")),
-    "robot/teleop": schemas.RobotTeleop(seq=1, ee_target=(0.5, 0.0, 0.3), yaw=0.2),
-    "sim/state": schemas.SimState(step=10, bodies=[schemas.BodyState(
-        name="can", kind="soup_can", pose=schemas.Pose(), size=(0.07, 0.07, 0.1))], joints={"drawer": 0.1}),
-}
+from schemas.keys import MAX_PAYLOAD_BYTES, TOPICS, health_key, key, topic_of
 
 
 def test_every_topic_has_a_sample():
@@ -58,14 +26,35 @@ def test_round_trip_msgpack_and_json(topic):
 
 
 @pytest.mark.parametrize("topic", list(TOPICS))
-def test_old_reader_reads_newer_writer(topic):
-    """A writer one version ahead adds a field (with a default, per the rules); old readers ignore it."""
+def test_old_reader_refuses_newer_writer_naming_its_version(topic):
+    """A writer one version ahead adds a field: an old reader refuses it and says which version."""
     newer = msgspec.to_builtins(SAMPLES[topic])
     newer["v"] = 2
     newer["field_added_in_v2"] = {"nested": [1, 2, 3]}
-    got = decode(msgspec.msgpack.encode(newer), TOPICS[topic])
-    assert got.v == 2
-    assert msgspec.structs.replace(got, v=1) == SAMPLES[topic]
+    with pytest.raises(Rejected, match=r"unknown schema version 2 of \w+ \(this reader knows 1\.\.1\)"):
+        decode(msgspec.msgpack.encode(newer), TOPICS[topic])
+
+
+@pytest.mark.parametrize("v", [0, -5, 99])
+def test_versions_outside_the_known_range_are_refused(v):
+    raw = msgspec.to_builtins(SAMPLES["robot/cmd"])
+    raw["v"] = v
+    with pytest.raises(Rejected, match=f"unknown schema version {v} of RobotCommand"):
+        decode(msgspec.msgpack.encode(raw), schemas.RobotCommand)
+
+
+@pytest.mark.parametrize("topic", list(TOPICS))
+def test_unknown_fields_are_refused_at_any_depth(topic):
+    raw = msgspec.to_builtins(SAMPLES[topic])
+    raw["smuggled"] = 1
+    with pytest.raises(Rejected, match="unknown field `smuggled`"):
+        decode(msgspec.msgpack.encode(raw), TOPICS[topic])
+
+
+def test_every_topic_has_a_payload_cap_that_admits_its_sample():
+    assert set(MAX_PAYLOAD_BYTES) == set(TOPICS)
+    for topic, msg in SAMPLES.items():
+        assert len(encode(msg)) * 4 < MAX_PAYLOAD_BYTES[topic]
 
 
 def test_newer_reader_reads_older_writer():

@@ -54,8 +54,18 @@ def run(args) -> int:
     if not rows:
         print("no live services")
         return 0
-    print(f"{'SERVICE':20s} {'RECEIVED':>10s} {'SENT':>10s} {'REJECTED':>9s} {'ERRORS':>7s}")
-    for name, s in rows:
-        total = lambda k: sum((s.get(k) or {}).values())  # noqa: E731
-        print(f"{name:20s} {total('received'):10d} {total('sent'):10d} {total('rejected'):9d} {total('errors'):7d}")
+    print(f"{'SERVICE':20s} {'RECEIVED':>10s} {'SENT':>10s} {'REJECTED':>9s} {'ERRORS':>7s}  LAST PROBLEM")
+    for name, stats in rows:
+        problem = stats.get("last_error") or stats.get("last_rejection") or ""
+        print(f"{name:20s} {total(stats, 'received'):10d} {total(stats, 'sent'):10d} "
+              f"{total(stats, 'rejected'):9d} {total(stats, 'errors'):7d}  {problem[:80]}")
     return 0
+
+
+def total(stats: dict, field: str) -> int:
+    """A counter's total: services count per key (a mapping), the recorder and router in one
+    number; anything else a stats answer holds counts as 0."""
+    value = stats.get(field)
+    if isinstance(value, dict):
+        return sum(v for v in value.values() if isinstance(v, int))
+    return value if isinstance(value, int) else 0

@@ -6,10 +6,12 @@ keys outside the registry are kept too, without a schema. Chunks are zstd-compre
 at least every ``flush_s`` seconds (default 0.25 s), then flushed to the OS, so a recorder killed
 mid-write leaves a file whose every closed chunk reads back with a non-seeking reader. A metadata
 record ``gesturebot`` holds the version, git commit, compose file, recorder and bus config.
+Each key is capped in payload size and rate (caps.py); what is dropped is counted, logged, in
+the stats, and listed in a ``gesturebot.drops`` metadata record when the file closes.
 
 The Zenoh callbacks only enqueue ``(receive time, key, bytes)``; one writer thread owns the MCAP
-writer, so a slow disk delays writing but drops nothing (the queue is unbounded; its depth is in
-the stats).
+writer, so a slow disk delays writing but drops nothing within the caps (the queue is unbounded; its depth
+is in the stats).
 """
 from __future__ import annotations
 
@@ -33,6 +35,8 @@ from runtime.node import Node
 from schemas.export import json_schema_bytes
 from schemas.keys import TOPICS, topic_of
 
+from .caps import Admission, RecorderCaps, drop_metadata
+
 log = logging.getLogger("gesturebot.recorder")
 
 MESSAGE_ENCODING = "msgpack"
@@ -52,6 +56,7 @@ class RecorderConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     chunk_bytes: int = 1 << 20
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     compose_file: Optional[str] = None  # default: $GB_COMPOSE_FILE (set by the runner)
+    caps: RecorderCaps = msgspec.field(default_factory=RecorderCaps)
 
     def __post_init__(self) -> None:
         if not 0 < self.flush_s <= 0.5:
@@ -143,7 +148,8 @@ class McapSink:
     """An MCAP file fed from any thread; one writer thread, chunks closed every ``flush_s``."""
 
     def __init__(self, path: str | Path, namespace: str, metadata: dict[str, str],
-                 flush_s: float = 0.25, chunk_bytes: int = 1 << 20, compression: str = "zstd") -> None:
+                 flush_s: float = 0.25, chunk_bytes: int = 1 << 20, compression: str = "zstd",
+                 caps: Optional[RecorderCaps] = None) -> None:
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
@@ -161,6 +167,7 @@ class McapSink:
         self._seq: dict[int, int] = {}
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._stop = threading.Event()
+        self.admission = Admission(caps, namespace) if caps is not None else None
         self.received = 0
         self.written = 0
         self.chunks = 0
@@ -171,7 +178,9 @@ class McapSink:
     # called from Zenoh threads
     def put(self, key: str, payload: bytes, log_time_ns: Optional[int] = None) -> None:
         self.received += 1
-        self._queue.put((log_time_ns or time.time_ns(), key, payload))
+        t = log_time_ns or time.time_ns()
+        if self.admission is None or self.admission.admit(key, len(payload), t):
+            self._queue.put((t, key, payload))
 
     def backlog(self) -> int:
         return self._queue.qsize()
@@ -225,13 +234,18 @@ class McapSink:
                 next_flush = time.monotonic() + self.flush_s
 
     def stats(self) -> dict:
+        dropped = self.admission.report() if self.admission is not None else {}
         return {"path": str(self.path), "received": self.received, "written": self.written,
-                "backlog": self.backlog(), "chunks": self.chunks, "channels": len(self._channels)}
+                "dropped": dropped, "backlog": self.backlog(), "chunks": self.chunks,
+                "channels": len(self._channels)}
 
     def close(self) -> dict:
         """Write everything queued, finish the file (summary, indexes) and close it."""
         self._stop.set()
         self._thread.join()
+        drops = drop_metadata(self.admission.report()) if self.admission is not None else None
+        if drops:
+            self._writer.add_metadata(METADATA_NAME + ".drops", drops)
         self._writer.finish()
         self._file.close()
         return self.stats()
@@ -258,7 +272,7 @@ class Recorder(Node):
         path = unique_path(self.config.path)
         sink = McapSink(path, bus_cfg.namespace, run_metadata(self.config, bus_cfg, keys),
                         flush_s=self.config.flush_s, chunk_bytes=self.config.chunk_bytes,
-                        compression=self.config.compression)
+                        compression=self.config.compression, caps=self.config.caps)
         try:
             with Bus(bus_cfg) as bus:
                 for k in keys:
