@@ -409,3 +409,12 @@ def test_service_survives_fuzzing(name, caplog):
     assert d.errors == {}
     print(f"FIGURE fuzz_{name} topics={len(d.inputs)} invalid_rejected={counts['invalid']} "
           f"valid_adversarial={counts['valid']} errors=0 kinds={kinds}")
+
+
+def test_hostile_bench_runs_and_finds_no_exit(capsys):
+    """The long run (`gesturebot bench hostile`) on a few payloads: its accounting holds."""
+    from pipelines.bench import hostile as bench
+
+    assert bench.main(["--per-key", "60", "--tools-per-key", "15"]) == 0
+    out = capsys.readouterr().out
+    assert "0 exits" in out and "exported" in out

@@ -167,3 +167,30 @@ def test_echo_prints_decoded_live_messages(bus_config):
     assert [m["message"]["seq"] for m in lines] == [0, 1]
     assert lines[0]["key"] == f"{bus_config.namespace}/hand/frame"
     assert lines[0]["message"]["hands"][0]["side"] == "left"
+
+
+def test_caps_drop_oversized_and_flooding_keys_and_say_so(tmp_path, caplog):
+    """A flood on one key is cut to the rate cap without touching the others; a payload over its
+    key's size cap is dropped; the drops are in the stats, the log and the file's metadata."""
+    from services.recorder.caps import RecorderCaps
+    from services.recorder.node import McapSink
+
+    caplog.set_level("WARNING", logger="gesturebot.recorder")
+    path = tmp_path / "capped.mcap"
+    sink = McapSink(path, "gb", {"version": "test"}, caps=RecorderCaps(max_rate_hz=100.0, burst_s=0.5))
+    second = 1_000_000_000
+    for i in range(1000):  # 1,000 frames in one second of log time: 50 burst + 100 refilled pass
+        sink.put("gb/hand/frame", encode(hand_frame(i, i * 1e-3)), log_time_ns=second + i * 1_000_000)
+    for i in range(20):   # a well-behaved key at 20 Hz, over the same second
+        sink.put("gb/intent", encode(Intent(stamp=i * 0.05, id=f"i{i}", action="pick")),
+                 log_time_ns=second + i * 50_000_000)
+    sink.put("gb/robot/teleop", b"\xc4" + b"x" * (5 << 10), log_time_ns=2 * second)  # over the 4 kB cap
+    stats = sink.close()
+    kept = [m.key for m in read(path)]
+    assert kept.count("gb/intent") == 20
+    assert 140 <= kept.count("gb/hand/frame") <= 160 and "gb/robot/teleop" not in kept
+    assert stats["dropped"]["gb/hand/frame"]["rate"] == 1000 - kept.count("gb/hand/frame")
+    assert stats["dropped"]["gb/robot/teleop"] == {"size": 1, "rate": 0}
+    drops = read_metadata(path)["gesturebot.drops"]
+    assert drops["gb/robot/teleop"] == "size=1 rate=0" and drops["gb/hand/frame"].startswith("size=0 rate=")
+    assert any("dropped 1 message(s) on gb/hand/frame" in r.getMessage() for r in caplog.records)
