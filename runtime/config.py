@@ -18,19 +18,41 @@ import yaml
 from schemas.keys import DEFAULT_NAMESPACE, check_namespace
 
 T = TypeVar("T")
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
 
 
 class ConfigError(ValueError):
     """A configuration file or value that cannot be used; the message names the field."""
 
 
+def resolve_path(path: str) -> Path:
+    """``path`` as given when it exists (absolute, or relative to the current folder), else
+    relative to the project root (so ``data/secure/...`` works from anywhere)."""
+    p = Path(path)
+    if p.is_absolute() or p.exists():
+        return p
+    alt = PROJECT_ROOT / p
+    return alt if alt.exists() else p
+
+
 class TlsConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    """TLS material (PEM paths). ``mutual`` makes the other side present a certificate too."""
+    """TLS material (PEM paths, see ``resolve_path``). ``mutual`` makes the other side present a
+    certificate too. Every file must exist when the config is loaded, so a service without its
+    certificates refuses to start and says which file is missing."""
 
     root_ca_certificate: str
     certificate: Optional[str] = None
     private_key: Optional[str] = None
     mutual: bool = False
+
+    def __post_init__(self) -> None:
+        if (self.certificate is None) != (self.private_key is None):
+            raise ValueError("tls: certificate and private_key go together")
+        for field in ("root_ca_certificate", "certificate", "private_key"):
+            path = getattr(self, field)
+            if path is not None and not resolve_path(path).is_file():
+                raise ValueError(f"tls.{field}: {path}: no such file (the secure profile's certificates are "
+                                 "made by `gesturebot certs`)")
 
 
 class BusConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -123,11 +145,11 @@ def zenoh_config(cfg: BusConfig):
         put("transport/auth/usrpwd/password", cfg.password)
     if cfg.tls is not None:
         tls = cfg.tls
-        put("transport/link/tls/root_ca_certificate", tls.root_ca_certificate)
+        put("transport/link/tls/root_ca_certificate", str(resolve_path(tls.root_ca_certificate)))
         if tls.certificate:
             side = "listen" if cfg.mode == "router" else "connect"
-            put(f"transport/link/tls/{side}_certificate", tls.certificate)
-            put(f"transport/link/tls/{side}_private_key", tls.private_key)
+            put(f"transport/link/tls/{side}_certificate", str(resolve_path(tls.certificate)))
+            put(f"transport/link/tls/{side}_private_key", str(resolve_path(tls.private_key)))
         put("transport/link/tls/enable_mtls", tls.mutual)
     for key_path, value in cfg.zenoh.items():
         put(key_path, value)

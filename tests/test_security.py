@@ -7,6 +7,7 @@ loopback port; clients authenticated with the shipped demo credentials. Figures 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -38,13 +39,21 @@ def figure(name: str, value) -> None:
     print(f"FIGURE {name}={value}")
 
 
-def client_config(user: str | None, port: int, namespace: str, password: str | None = None) -> BusConfig:
-    """The shipped bus config of ``user`` pointed at the test's router (or no credentials)."""
-    if user is None:
-        return load_bus_config(mode="client", namespace=namespace, connect=[f"tcp/127.0.0.1:{port}"])
-    over = {"password": password} if password is not None else {}
-    return load_bus_config(str(SECURE / "bus" / f"{user}.yaml"), namespace=namespace,
-                           connect=[f"tcp/127.0.0.1:{port}"], **over)
+OUTSIDER_TLS = {"root_ca_certificate": "data/secure/tls/ca.pem", "certificate": "data/secure/tls/outsider.pem",
+                "private_key": "data/secure/tls/outsider.key", "mutual": True}
+
+
+def client_config(user: str | None, port: int, namespace: str, password: str | None = None, **over) -> BusConfig:
+    """The shipped bus config of ``user`` (password and certificate) pointed at the test's router.
+    Anyone else (``user`` None or not shipped) holds the ``outsider`` certificate: signed by the CA
+    but in no policy, so that what is tested is the password and ACL layer behind TLS."""
+    endpoint = [f"tls/localhost:{port}"]
+    if password is not None:
+        over["password"] = password
+    if user is not None and (SECURE / "bus" / f"{user}.yaml").exists():
+        return load_bus_config(str(SECURE / "bus" / f"{user}.yaml"), namespace=namespace, connect=endpoint, **over)
+    who = {"user": user} if user is not None else {}
+    return load_bus_config(namespace=namespace, connect=endpoint, tls=OUTSIDER_TLS, **{"mode": "client", **who, **over})
 
 
 def wait_for(pred, timeout: float, step: float = 0.02) -> bool:
@@ -56,8 +65,19 @@ def wait_for(pred, timeout: float, step: float = 0.02) -> bool:
     return pred()
 
 
+@pytest.fixture(scope="module")
+def shipped_certs():
+    """The secure profile's TLS material, made by `gesturebot certs` when this checkout has none."""
+    if shutil.which("openssl") is None:
+        pytest.skip("needs the openssl command (gesturebot certs)")
+    from pipelines.commands.certs import make_all, principals
+
+    make_all(SECURE / "tls", principals(str(SECURE / "policy.yaml")) + ["outsider"])
+    return SECURE / "tls"
+
+
 @pytest.fixture
-def router(bus_config, tmp_path):
+def router(bus_config, tmp_path, shipped_certs):
     """The shipped secure router on the test's port and namespace; the dictionary also holds an
     ``intruder`` that authenticates but is not in the policy."""
     users_file = tmp_path / "users.txt"
@@ -106,7 +126,7 @@ def load_cfg_router() -> RouterConfig:
                         policy_file=str(SECURE / "policy.yaml"))
 
 
-def test_shipped_policy_grants_each_topic_to_one_publisher_only():
+def test_shipped_policy_grants_each_topic_to_one_publisher_only(shipped_certs):
     policy = load_policy(load_cfg_router())
     owners: dict[str, list[str]] = {}
     for who, grant in policy.principals.items():
@@ -127,7 +147,8 @@ def test_shipped_policy_grants_each_topic_to_one_publisher_only():
         cfg = load_bus_config(str(SECURE / "bus" / f"{who}.yaml"))
         assert (cfg.user, cfg.password) == (who, known[who])
         assert cfg.mode == ("peer" if who == "runner" else "client")
-        assert cfg.listen == [] and all(e.startswith("tcp/127.0.0.1:") for e in cfg.connect)
+        assert cfg.listen == [] and all(e.startswith("tls/localhost:") for e in cfg.connect)
+        assert cfg.tls.mutual and cfg.tls.certificate == f"data/secure/tls/{who}.pem"
 
 
 def test_policy_refuses_unknown_topics_and_auth_less_acl():
@@ -160,8 +181,7 @@ def test_rogue_publishers_never_reach_the_robot(router, bus_config):
             Bus(client_config("bt_executor", port, ns)) as executor, \
             Bus(client_config("hand_source", port, ns)) as hand, \
             Bus(client_config("viewer", port, ns)) as viewer, \
-            Bus(load_bus_config(mode="client", namespace=ns, connect=[f"tcp/127.0.0.1:{port}"],
-                                user="intruder", password="intruder-pw")) as intruder:
+            Bus(client_config("intruder", port, ns, password="intruder-pw")) as intruder:
         robot.subscribe_topic("robot/cmd", keep("robot/cmd"))
         classifier.subscribe_topic("hand/frame", keep("hand/frame"))
         assert executor.wait_matched(["robot/cmd"], 5.0)
@@ -197,8 +217,7 @@ def test_clients_without_valid_credentials_cannot_connect(router, bus_config):
     attempts = {
         "no credentials": client_config(None, port, ns),
         "wrong password": client_config("bt_executor", port, ns, password="guess"),
-        "unknown user": load_bus_config(mode="client", namespace=ns, connect=[f"tcp/127.0.0.1:{port}"],
-                                        user="mallory", password="x"),
+        "unknown user": client_config("mallory", port, ns, password="x"),
     }
     refused = 0
     for what, cfg in attempts.items():
@@ -207,7 +226,7 @@ def test_clients_without_valid_credentials_cannot_connect(router, bus_config):
             pytest.fail(f"{what}: the session opened")
         refused += 1
     # a peer does not fail to open (it retries in the background), but it never gets a link
-    peer = load_bus_config(mode="peer", namespace=ns, connect=[f"tcp/127.0.0.1:{port}"], listen=[])
+    peer = client_config(None, port, ns, mode="peer", listen=[])
     got = []
     with Bus(peer) as p, Bus(client_config("bt_executor", port, ns)) as executor:
         p.subscribe(f"{ns}/**", lambda k, payload: got.append(k))
@@ -231,7 +250,7 @@ def test_router_stops_on_sigterm(router):
 # ----------------------------------------------------------------------------- the secure compose file
 
 
-def test_secure_compose_file_puts_every_service_behind_the_router():
+def test_secure_compose_file_puts_every_service_behind_the_router(shipped_certs):
     from pipelines.compose import load, service_invocation
 
     compose = load(ROOT / "compose.secure.yaml")
@@ -253,12 +272,13 @@ def test_secure_compose_file_puts_every_service_behind_the_router():
             assert load_bus_config(str(SECURE / "bus" / f"{name}.yaml")).mode == "client"
 
 
-def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_config, tmp_path):
+def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_config, tmp_path, shipped_certs):
     """`gesturebot up -f compose.secure.yaml` with the runner's bus config: the router first, then a
-    client service (bt_executor's credentials) once the router is healthy; both healthy."""
+    client service (bt_executor's credentials and certificate) once the router is healthy, over
+    mutual TLS; both healthy."""
     port, ns = bus_config.port, bus_config.namespace
     for who in ("runner", "bt_executor"):
-        text = (SECURE / "bus" / f"{who}.yaml").read_text().replace("127.0.0.1:7447", f"127.0.0.1:{port}")
+        text = (SECURE / "bus" / f"{who}.yaml").read_text().replace(":7447", f":{port}")
         (tmp_path / f"{who}.yaml").write_text(text)
     router = yaml.safe_load((ROOT / "compose.secure.yaml").read_text())["services"]["router"]
     service = ("import signal, sys, time; from runtime.bus import Bus; from runtime.config import load_bus_config; "
@@ -297,28 +317,18 @@ def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_con
 
 def make_pki(d: Path, names: list[str]) -> None:
     """A throwaway CA (ca.pem) with one certificate per name (CN=name), and a forged one
-    (forged.pem, CN=bt_executor) from another CA."""
-    def run(*argv):
-        subprocess.run(["openssl", *argv], check=True, capture_output=True, cwd=d, timeout=30)
-
-    def cert(cn: str, out: str, ca: str) -> None:
-        run("req", "-newkey", "rsa:2048", "-nodes", "-keyout", f"{out}.key", "-out", f"{out}.csr", "-subj", f"/CN={cn}")
-        (d / f"{out}.ext").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
-        run("x509", "-req", "-in", f"{out}.csr", "-CA", f"{ca}.pem", "-CAkey", f"{ca}.key", "-CAcreateserial",
-            "-out", f"{out}.pem", "-days", "1", "-extfile", f"{out}.ext")
+    (forged.pem, CN=bt_executor) from another CA, by `gesturebot certs`' own functions."""
+    from pipelines.commands.certs import make_ca, make_cert
 
     for ca in ("ca", "evil"):
-        run("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", f"{ca}.key", "-out", f"{ca}.pem",
-            "-days", "1", "-subj", f"/CN=gesturebot-test-{ca}")
+        make_ca(d, ca, days=1)
     for n in names:
-        cert(n, n, "ca")
-    cert("bt_executor", "forged", "evil")
+        make_cert(d, n, days=1)
+    make_cert(d, "bt_executor", out="forged", ca="evil", days=1)
 
 
 def test_mutual_tls_identities_and_acl(bus_config, tmp_path):
     """Mutual TLS instead of passwords: the ACL subject is the client certificate's common name."""
-    import shutil
-
     from runtime.config import TlsConfig
     from services.router.node import Grant, Router
 

@@ -3,7 +3,8 @@
 Not a dispatch node (no handlers): ``Router.serve`` opens a Zenoh session in ``mode: "router"``
 (see runtime.service.main, which calls a node's ``serve(bus_cfg)``), with
 
-* ``listen`` endpoints (default ``tcp/127.0.0.1:<bus port>``: loopback only unless told otherwise),
+* ``listen`` endpoints (default ``tcp/127.0.0.1:<bus port>``, ``tls/...`` with TLS material: loopback
+  only unless told otherwise),
 * ``connect`` endpoints to other routers (from the bus config),
 * user/password authentication against a dictionary file (``user:password`` per line),
 * TLS (optionally mutual) from the bus config's ``tls`` block, and
@@ -25,18 +26,15 @@ import logging
 import signal
 import threading
 import time
-from pathlib import Path
 from typing import Any, Literal, Optional
 
 import msgspec
 
-from runtime.config import BusConfig, ConfigError, load_struct, read_yaml, zenoh_config
+from runtime.config import BusConfig, ConfigError, load_struct, read_yaml, resolve_path, zenoh_config
 from runtime.node import Node
 from schemas.keys import TOPICS, health_key
 
 log = logging.getLogger("gesturebot.router")
-
-ROOT = Path(__file__).resolve().parent.parent.parent
 
 # What a principal needs to observe the bus: declare interest and get the data back.
 OBSERVE_IN = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query"]
@@ -76,21 +74,18 @@ class RouterConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Paths are relative to the current folder, else to the project root."""
 
     name: str = "router"                    # health token @<ns>/health/<name>
-    listen: list[str] = []                  # default tcp/127.0.0.1:<bus port>
+    listen: list[str] = []                  # default tcp (tls) /127.0.0.1:<bus port>
     users_file: Optional[str] = None        # usrpwd dictionary: "user:password" per line
     policy_file: Optional[str] = None       # YAML AclPolicy
     policy: Optional[AclPolicy] = None      # ... or inline (policy_file wins when both are set)
     require_auth: bool = True               # refuse to start with a policy but no authentication
 
 
-def resolve_path(path: str) -> Path:
-    """``path`` as given when it exists (absolute, or relative to the current folder), else
-    relative to the project root (so ``data/secure/...`` works from anywhere)."""
-    p = Path(path)
-    if p.is_absolute() or p.exists():
-        return p
-    alt = ROOT / p
-    return alt if alt.exists() else p
+def listen_endpoints(config: RouterConfig, bus_cfg: BusConfig) -> list[str]:
+    """Where the router listens: as configured, else loopback on the bus port (TLS when the bus
+    config has TLS material)."""
+    scheme = "tls" if bus_cfg.tls is not None else "tcp"
+    return config.listen or bus_cfg.listen or [f"{scheme}/127.0.0.1:{bus_cfg.port}"]
 
 
 def load_policy(config: RouterConfig) -> Optional[AclPolicy]:
@@ -143,7 +138,7 @@ def acl_config(policy: AclPolicy, namespace: str) -> dict[str, Any]:
 def router_zenoh_config(config: RouterConfig, bus_cfg: BusConfig):
     """The zenoh.Config of the router: the bus config in router mode plus auth and ACL."""
     policy = load_policy(config)
-    listen = config.listen or bus_cfg.listen or [f"tcp/127.0.0.1:{bus_cfg.port}"]
+    listen = listen_endpoints(config, bus_cfg)
     cfg = msgspec.structs.replace(bus_cfg, mode="router", listen=listen)
     if policy is not None and config.require_auth and config.users_file is None \
             and not (policy.identity == "cert_common_name" and cfg.tls is not None and cfg.tls.mutual):
@@ -185,7 +180,7 @@ class Router(Node):
         try:
             token = session.liveliness().declare_token(health_key(self.config.name, bus_cfg.namespace))
             log.info("router up: listen %s, auth %s, acl %s, namespace %s",
-                     self.config.listen or bus_cfg.listen or [f"tcp/127.0.0.1:{bus_cfg.port}"],
+                     listen_endpoints(self.config, bus_cfg),
                      "usrpwd" if self.config.users_file else ("tls" if bus_cfg.tls else "none"),
                      "on" if (self.config.policy_file or self.config.policy) else "off",
                      bus_cfg.namespace)

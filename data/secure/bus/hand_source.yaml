@@ -1,6 +1,11 @@
 # hand_source in the secure profile: a client of the router, so every message passes its ACL.
 # DEMO credentials (data/secure/README.md); never use them outside a test or demo.
 mode: client
-connect: ["tcp/127.0.0.1:7447"]
+connect: ["tls/localhost:7447"]
 user: hand_source
 password: demo-hand-source-7f3a
+tls:                 # mutual TLS: made by `gesturebot certs` (data/secure/tls, not in git)
+  root_ca_certificate: data/secure/tls/ca.pem
+  certificate: data/secure/tls/hand_source.pem
+  private_key: data/secure/tls/hand_source.key
+  mutual: true

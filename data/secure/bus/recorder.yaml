@@ -1,6 +1,11 @@
 # recorder in the secure profile: a client of the router, so every message passes its ACL.
 # DEMO credentials (data/secure/README.md); never use them outside a test or demo.
 mode: client
-connect: ["tcp/127.0.0.1:7447"]
+connect: ["tls/localhost:7447"]
 user: recorder
 password: demo-recorder-63b8
+tls:                 # mutual TLS: made by `gesturebot certs` (data/secure/tls, not in git)
+  root_ca_certificate: data/secure/tls/ca.pem
+  certificate: data/secure/tls/recorder.pem
+  private_key: data/secure/tls/recorder.key
+  mutual: true

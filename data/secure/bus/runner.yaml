@@ -2,7 +2,12 @@
 # A peer that only connects, retrying until the router it starts is up; it listens on nothing.
 # DEMO credentials (data/secure/README.md).
 mode: peer
-connect: ["tcp/127.0.0.1:7447"]
+connect: ["tls/localhost:7447"]
 listen: []
 user: runner
 password: demo-runner-8f40
+tls:                 # mutual TLS: made by `gesturebot certs` (data/secure/tls, not in git)
+  root_ca_certificate: data/secure/tls/ca.pem
+  certificate: data/secure/tls/runner.pem
+  private_key: data/secure/tls/runner.key
+  mutual: true
