@@ -6,7 +6,7 @@ from .hand import BONE_NAMES, FINGER_NAMES, Bone, Finger, Hand, HandFrame
 from .intent import ACTIONS, Deixis, DeixisCandidate, Feedback, Intent, IntentAlternative, Sentence, Slot
 from .keys import DEFAULT_NAMESPACE, TOPICS, health_key, key, topic_of
 from .robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release, RobotCommand,
-                    RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+                    RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest, Tilt)
 from .scene import BodyState, ObjectState, SceneObject, SceneObjects, SimState
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -34,6 +34,7 @@ SAMPLES = {
     "robot/cmd": schemas.RobotCommand(id="c1", op=schemas.MoveTo(position=(0.5, 0.0, 0.3))),
     "robot/state": schemas.RobotState(q=[0.0] * 7, command=schemas.CommandStatus(id="c1", state="running")),
     "robot/teleop": schemas.RobotTeleop(seq=1, ee_target=(0.5, 0.0, 0.3), yaw=0.2),
+    "robot/stop": schemas.StopRequest(station="viewer", reason="stop button"),
     "sim/state": schemas.SimState(step=10, bodies=[schemas.BodyState(
         name="can", kind="soup_can", pose=schemas.Pose(), size=(0.07, 0.07, 0.1))], joints={"drawer": 0.1}),
 }

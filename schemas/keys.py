@@ -11,7 +11,7 @@ from .bt import BtStatus
 from .gesture import DynamicGesture, StaticGesture
 from .hand import HandFrame
 from .intent import Deixis, Feedback, Intent, Sentence
-from .robot import RobotCommand, RobotState, RobotTeleop
+from .robot import RobotCommand, RobotState, RobotTeleop, StopRequest
 from .scene import SceneObjects, SimState
 
 DEFAULT_NAMESPACE = "gb"
@@ -29,6 +29,7 @@ TOPICS: dict[str, type] = {
     "robot/cmd": RobotCommand,
     "robot/state": RobotState,
     "robot/teleop": RobotTeleop,
+    "robot/stop": StopRequest,
     "sim/state": SimState,
 }
 
@@ -48,6 +49,7 @@ MAX_PAYLOAD_BYTES: dict[str, int] = {
     "robot/cmd": 16 << 10,
     "robot/state": 16 << 10,
     "robot/teleop": 4 << 10,
+    "robot/stop": 4 << 10,
     "sim/state": 256 << 10,
 }
 

@@ -126,3 +126,12 @@ class RobotTeleop(Message, kw_only=True):
     ee_target: Vec3 = (0.5, 0.0, 0.3)
     yaw: Finite = 0.0
     gripper: Optional[Finite] = None
+
+
+class StopRequest(Message, kw_only=True):
+    """Halt the arm now (``robot/stop``), from any station the deployment authorises: the operator's
+    stop key, the viewer, the executor. Not a command: it has no id that could be refused as reused,
+    it waits in no queue, and it preempts whatever runs or is queued; every one is a stop."""
+
+    station: str = ""  # who asked (the stop key, viewer, bt_executor...), for the log
+    reason: str = ""

@@ -134,12 +134,13 @@ def test_shipped_policy_grants_each_topic_to_one_publisher_only(shipped_certs):
             owners.setdefault(topic, []).append(who)
     assert owners["robot/cmd"] == ["bt_executor"]
     assert owners["hand/frame"] == ["hand_source"]
+    assert sorted(owners.pop("robot/stop")) == ["bt_executor", "operator", "viewer"]  # the stations
     assert all(len(v) == 1 for v in owners.values()), owners
-    assert set(owners) == set(TOPICS)
+    assert set(owners) | {"robot/stop"} == set(TOPICS)
     acl = acl_config(policy, "gb")
     assert acl["default_permission"] == "deny"
     puts = [r for r in acl["rules"] if "put" in r["messages"] and r["flows"] == ["ingress"]]
-    assert any(r["key_exprs"] == ["gb/robot/cmd", "gb/bt/status"] for r in puts)
+    assert any(r["key_exprs"] == ["gb/robot/cmd", "gb/bt/status", "gb/robot/stop"] for r in puts)
     # every principal has credentials and a client bus config with those credentials
     known = users()
     for who in policy.principals:

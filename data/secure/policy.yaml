@@ -2,7 +2,9 @@
 # Deny by default. Every principal listed here may observe `read` (subscribe, query, receive) and
 # declare its own health token @<ns>/health/<name> and stats queryable @<ns>/stats/<name>;
 # it may put/delete ONLY its `publish` topics. An authenticated user not listed may do nothing.
-# Topics are relative to the namespace (gb/robot/cmd is `robot/cmd`).
+# Topics are relative to the namespace (gb/robot/cmd is `robot/cmd`). Every topic has one publisher,
+# except robot/stop: any station that must be able to halt the arm (the operator's stop key, the
+# viewer, the executor) may put it, and nothing but a stop travels on it.
 identity: username          # or cert_common_name (mutual TLS: the client certificate's CN)
 default_permission: deny
 read: ["**"]
@@ -11,9 +13,10 @@ principals:
   static_classifier: {publish: [gesture/static]}
   dtw_classifier:    {publish: [gesture/dynamic]}
   intent_fuser:      {publish: [deixis, sentence, intent, feedback, robot/teleop]}
-  bt_executor:       {publish: [robot/cmd, bt/status]}  # the only one that may command the robot
+  bt_executor:       {publish: [robot/cmd, bt/status, robot/stop]}  # the only one that may command the robot
   sim_robot:         {publish: [robot/state, sim/state]}
   pose_source:       {publish: [scene/objects]}
   recorder:          {}                                # read-only
-  viewer:            {}                                # read-only (also for echo / ps by hand)
+  viewer:            {publish: [robot/stop]}           # otherwise read-only (also for echo / ps by hand)
+  operator:          {publish: [robot/stop]}           # the operator station's stop key (`gesturebot stop`)
   runner:            {services: []}                    # the supervisor's health watcher: read-only
