@@ -12,7 +12,7 @@ from py_trees.common import Status
 from schemas import Grasp, Operation, Release, RobotCommand, Stop
 
 from .motions import Step, Wait
-from .world import World
+from .world import ObjectGone, World
 
 
 class Run:
@@ -114,7 +114,7 @@ class Motion(py_trees.behaviour.Behaviour):
         while self.index < len(self.steps):
             try:
                 op = self.steps[self.index](world)
-            except (AttributeError, TypeError) as exc:  # an object vanished mid-plan
+            except ObjectGone as exc:
                 return self._failed(f"cannot plan step {self.index + 1}: {exc}")
             if isinstance(op, Wait):
                 self.waiting_until = world.stamp + op.seconds

@@ -109,7 +109,7 @@ class Recipes:
         plan: dict = {}
 
         def aim(world: World):
-            obj = world.get(oid)
+            obj = world.require(oid)
             if side:
                 p = np.asarray(obj.pose.position, dtype=float)
                 plan["grasp"] = np.array([p[0], p[1], p[2] + cfg.side_grasp_lift])
@@ -203,7 +203,7 @@ class Recipes:
 
     def place_on(self, oid: str, base: str) -> list[Step]:
         def target(world: World):
-            b = world.get(base)
+            b = world.require(base)
             return (b.pose.position[0], b.pose.position[1], top(b))
         return self.lower_onto(oid, target)
 
@@ -212,7 +212,7 @@ class Recipes:
         plan: dict = {}
 
         def target(world: World):
-            c, obj = world.get(container), world.get(oid)
+            c, obj = world.require(container), world.require(oid)
             if "xy" not in plan:
                 plan["xy"] = world.spot_in(container, 0.5 * max(obj.size[:2]), self.cfg.drawer_travel)
             return (plan["xy"][0], plan["xy"][1], bottom(c) + 0.008)
@@ -227,7 +227,7 @@ class Recipes:
         yaw = math.pi / 2
 
         def aim(world: World):
-            d = world.get(did)
+            d = world.require(did)
             p = np.asarray(d.pose.position, dtype=float)
             plan["handle"] = p + np.array([-d.size[0] / 2 - cfg.handle_standoff, 0.0, d.size[2] / 2])
             plan["shift"] = -cfg.drawer_travel * (fraction - (d.state.open_fraction or 0.0))
@@ -255,7 +255,7 @@ class Recipes:
         cfg = self.cfg
 
         def over(world: World):
-            c = world.get(container)
+            c = world.require(container)
             return move((c.pose.position[0] + cfg.pour_offset, c.pose.position[1], cfg.pour_height), speed=cfg.slow)
 
         return [
@@ -275,7 +275,7 @@ class Recipes:
         plan: dict = {}
 
         def behind(world: World):
-            obj = world.get(oid)
+            obj = world.require(oid)
             p = np.asarray(obj.pose.position, dtype=float)
             reach = 0.5 * max(obj.size[:2]) + cfg.push_gap + 0.01
             start = p - d * reach

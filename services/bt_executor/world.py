@@ -25,6 +25,14 @@ class Track(msgspec.Struct, kw_only=True):
     last_seen: float
 
 
+class ObjectGone(LookupError):
+    """An object a plan step aims at is no longer seen (it vanished or was taken away mid-plan)."""
+
+    def __init__(self, oid: str) -> None:
+        super().__init__(f"object {oid!r} is no longer seen")
+        self.oid = oid
+
+
 class WorldConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     confirm_s: float = 0.15
     forget_s: float = 1.0
@@ -80,8 +88,15 @@ class World:
         track = self.tracks.get(oid)
         return track.obj if track is not None and self.believed(track) else None
 
+    def require(self, oid: str) -> SceneObject:
+        """The believed object ``oid``, or ObjectGone: a plan step needs it to aim."""
+        obj = self.get(oid)
+        if obj is None:
+            raise ObjectGone(oid)
+        return obj
+
     def position(self, oid: str) -> np.ndarray:
-        return np.asarray(self.get(oid).pose.position)
+        return np.asarray(self.require(oid).pose.position)
 
     def held(self) -> Optional[str]:
         """What the gripper carries; a drawer handle in the hand is not a load."""
