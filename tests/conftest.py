@@ -1,16 +1,13 @@
-"""Shared fixtures: the real-hand datasets beside the project, and an isolated bus per test."""
+"""Shared fixtures: the real-hand datasets beside the project, and an isolated bus per test
+(its own namespace, and a port the operating system gave)."""
 from __future__ import annotations
 
-import itertools
-import os
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED_DATA = ROOT.parent / "shared" / "data"
-
-_ports = itertools.count(20000 + (os.getpid() % 2000) * 10)
 
 
 @pytest.fixture
@@ -25,6 +22,7 @@ def shared_data() -> Path:
 def bus_config(request):
     """A loopback bus config with its own namespace and port, so tests never hear each other."""
     from runtime.config import load_bus_config
+    from tests.waits import free_port
 
     name = "t" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:40]
-    return load_bus_config(namespace=name, port=next(_ports))
+    return load_bus_config(namespace=name, port=free_port())

@@ -41,7 +41,7 @@ from pipelines.scenarios import evaluate
 from runtime.bus import Bus
 from runtime.codec import decode
 from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, Sentence, SimState, StaticGesture
-from tests.test_security import wait_for
+from tests.waits import wait_for
 
 pytestmark = pytest.mark.reliability
 

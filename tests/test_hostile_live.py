@@ -22,7 +22,7 @@ from pipelines.hostile import deep, ext_values, huge_headers, spliced
 from pipelines.recording import Recording
 from schemas.examples import SAMPLES
 from schemas.keys import TOPICS
-from tests.test_security import wait_for
+from tests.waits import wait_for
 from tests.test_crash import crash_compose, ended, live_pipeline
 
 pytestmark = pytest.mark.reliability

@@ -253,7 +253,7 @@ def live_main(argv: list[str]) -> int:
     from runtime.config import BusConfig
     from schemas import HandFrame, RobotState, SceneObjects, SimState
     from tests.test_crash import live_pipeline
-    from tests.test_security import wait_for
+    from tests.waits import wait_for
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--tag", required=True)

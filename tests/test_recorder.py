@@ -21,6 +21,7 @@ from runtime.codec import decode, encode
 from schemas import Intent
 from schemas.export import json_schema, json_schema_bytes
 from services.recorder.node import NODE, RecorderConfig, absolute_key, channel_spec
+from tests.waits import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -54,7 +55,7 @@ def test_records_wire_bytes_schemas_and_metadata(tmp_path, bus_config):
         bus.put("intent", encode(Intent(id="x", action="pick")))
         sent.append(("intent", encode(Intent(id="x", action="pick"))))
         bus.session.put(f"{bus_config.namespace}/custom/thing", b"\x01\x02")
-        time.sleep(0.5)
+        assert wait_for(lambda: (bus.query_stats("recorder", timeout=0.5) or {}).get("received", 0) > len(sent), 10)
     stop.set()
     t.join(10)
     got = read(out)

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from tests.waits import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -32,16 +33,6 @@ def up(tmp_path: Path, compose: str, bus_config, *extra: str) -> subprocess.Pope
     return subprocess.Popen([sys.executable, "-m", "pipelines.cli", "up", "-f", str(tmp_path / "compose.yaml"),
                              "--no-color", *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, env=env, cwd=ROOT, start_new_session=True)
-
-
-def wait_for(cond, timeout: float, step: float = 0.005):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(step)
-    return None
 
 
 def pids(path: Path) -> list[int]:

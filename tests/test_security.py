@@ -24,6 +24,7 @@ from runtime.bus import Bus  # noqa: E402
 from runtime.config import BusConfig, load_bus_config, zenoh_config  # noqa: E402
 from schemas.keys import TOPICS  # noqa: E402
 from services.router.node import AclPolicy, RouterConfig, acl_config, load_policy  # noqa: E402
+from tests.waits import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.reliability
 
@@ -54,15 +55,6 @@ def client_config(user: str | None, port: int, namespace: str, password: str | N
         return load_bus_config(str(SECURE / "bus" / f"{user}.yaml"), namespace=namespace, connect=endpoint, **over)
     who = {"user": user} if user is not None else {}
     return load_bus_config(namespace=namespace, connect=endpoint, tls=OUTSIDER_TLS, **{"mode": "client", **who, **over})
-
-
-def wait_for(pred, timeout: float, step: float = 0.02) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(step)
-    return pred()
 
 
 @pytest.fixture(scope="module")
