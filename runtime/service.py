@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import yaml
 
@@ -65,7 +65,7 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
             except queue.Empty:
                 batch = []
             if batch and coalesce:
-                batch = newest_only(batch + drain(inbox), coalesce, dispatcher.coalesced)
+                batch = newest_only(batch + drain(inbox), coalesce, dispatcher.coalesce)
             outputs = []
             for topic, payload in batch:
                 outputs += dispatcher.deliver(topic, payload)
@@ -88,14 +88,14 @@ def drain(inbox: queue.SimpleQueue) -> list:
             return out
 
 
-def newest_only(batch: list, coalesce: frozenset, dropped) -> list:
+def newest_only(batch: list, coalesce: frozenset, drop: Callable[[str], None]) -> list:
     """``batch`` in order, less every message of a ``coalesce`` topic that a newer one of the same
-    topic follows (counted in ``dropped``): a node that fell behind catches up at once."""
+    topic follows (each passed to ``drop``): a node that fell behind catches up at once."""
     last = {topic: i for i, (topic, _) in enumerate(batch) if topic in coalesce}
     kept = []
     for i, (topic, payload) in enumerate(batch):
         if topic in last and last[topic] != i:
-            dropped[topic] += 1
+            drop(topic)
         else:
             kept.append((topic, payload))
     return kept

@@ -7,12 +7,12 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from .base import Finite, Message
+from .base import Finite, Message, Record
 
 Point2 = tuple[Finite, Finite]
 
 
-class ImageHand(msgspec.Struct, kw_only=True):
+class ImageHand(Record):
     """One detected hand: its 21 landmarks (MediaPipe order: wrist, thumb CMC..tip, index MCP..tip,
     middle, ring, pinky) in pixels of the image carried by the message."""
 

@@ -407,7 +407,7 @@ def test_a_backlog_is_drawn_from_its_newest_frames_and_every_event():
     backlog = [("hand/frame", b"1"), ("intent", b"a"), ("hand/frame", b"2"), ("sentence", b"s"),
                ("robot/state", b"r1"), ("hand/frame", b"3"), ("intent", b"b"), ("robot/state", b"r2")]
     dropped: Counter = Counter()
-    kept = newest_only(backlog, v.coalesce_topics, dropped)
+    kept = newest_only(backlog, v.coalesce_topics, lambda topic: dropped.update([topic]))
     assert kept == [("intent", b"a"), ("sentence", b"s"), ("hand/frame", b"3"), ("intent", b"b"),
                     ("robot/state", b"r2")]
     assert dropped == {"hand/frame": 2, "robot/state": 1}
