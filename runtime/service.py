@@ -1,14 +1,13 @@
 """The thin Zenoh adapter around a pure node, and the command line every service shares.
 
-One thread runs the node: Zenoh callbacks only enqueue wire bytes, so node state needs no locks.
-SIGTERM and SIGINT stop the loop; the session is closed before exit.
+One thread runs the node: Zenoh callbacks only enqueue wire bytes (runtime/inbox.py: arrival order,
+urgent messages such as the robot's Stop first), so node state needs no locks. SIGTERM and SIGINT stop the loop; the session is closed before exit.
 """
 from __future__ import annotations
 
 import argparse
 import logging
 import os
-import queue
 import signal
 import sys
 import threading
@@ -19,7 +18,9 @@ from typing import Optional, Sequence
 import yaml
 
 from .bus import Bus
+from .codec import encode
 from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
+from .inbox import Inbox, Item
 from .node import Dispatcher, Node
 
 log = logging.getLogger("gesturebot")
@@ -40,14 +41,16 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: stop.set())
-    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    inbox = Inbox(node)
+    if hasattr(node, "urgent_waiting"):
+        node.urgent_waiting = inbox.urgent_waiting
     dispatcher = Dispatcher(node, clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes,
                             namespace=bus_cfg.namespace)
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
         for topic in dispatcher.inputs:
-            bus.subscribe_topic(topic, lambda t, payload: inbox.put((t, payload)))
+            bus.subscribe_topic(topic, inbox.put)
         bus.serve_stats(node.name, dispatcher.stats)
         bus.declare_health(node.name)
         log.info("%s up: in %s, out %s, clock %s, namespace %s", node.name,
@@ -59,11 +62,8 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         wall_ticks = clock == "wall" and node.ticks
         while not stop.is_set():
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
-            try:
-                topic, payload = inbox.get(timeout=min(timeout, 0.1))
-                outputs = dispatcher.deliver(topic, payload)
-            except queue.Empty:
-                outputs = []
+            item = inbox.get(timeout=min(timeout, 0.1))
+            outputs = [] if item is None else deliver(dispatcher, item)
             if wall_ticks and time.monotonic() >= next_tick:
                 next_tick += period
                 outputs += dispatcher.tick(time.time())
@@ -72,6 +72,23 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         node.close()
         log.info("%s down: %s", node.name, dispatcher.stats())
     return dispatcher
+
+
+def deliver(dispatcher: Dispatcher, item: Item) -> list[tuple[str, bytes]]:
+    """Hand one inbox item to the node: a message to its handler, a refused one to its ``refuse``;
+    a node with ``refuse`` also answers a message the dispatcher could not decode (the robot
+    reports the command id of a command with NaN in it as rejected)."""
+    topic, payload, refusal = item
+    refuse = getattr(dispatcher.node, "refuse", None)
+    if refusal is None:
+        before = dispatcher.rejected[topic]
+        outputs = dispatcher.deliver(topic, payload)
+        if refuse is None or dispatcher.rejected[topic] == before:
+            return outputs
+        refusal = dispatcher.last_rejection or "undecodable"
+    if refuse is None:
+        return []
+    return [(t, encode(m)) for t, m in dispatcher._call("refuse", lambda: refuse(topic, payload, refusal))]
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:

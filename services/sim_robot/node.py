@@ -5,8 +5,16 @@ sim/state (SimState, also the run's clock: its stamp is sim time).
 
 The node is its own clock. ``tick(now)`` advances the physics by the time elapsed since the last
 tick times ``speed`` (``speed: max`` advances a fixed ``max_chunk_s`` per tick, as fast as the
-caller ticks). Every output is stamped with sim time. Commands are planned on arrival (IK over the
-whole path) and executed by a 100 Hz controller; a new command preempts the running one.
+caller ticks). Every output is stamped with sim time. A command is checked on arrival (values,
+target in the workspace; refused at once with a reason, NaN included) and accepted; the 100 Hz
+controller starts the latest accepted one at its next cycle: only then is it planned (IK over the
+whole path, the path checked against the workspace box and joint limits), so a burst of commands
+that preempt one another costs no planning. A new command preempts the running one. Stop is never
+queued: it halts the arm in its handler and preempts whatever is running or accepted, whatever its
+id (a repeated stop is still a stop); under the Zenoh adapter it overtakes the inbox
+(``urgent``, runtime/inbox.py) and planning gives way to it. While a motion runs the controller
+watches the measured arm and stops it, failed, if the EE leaves the workspace box or a joint nears
+its limit. Checks and limits: protocol.py.
 In tests drive it in-process: ``node.handle("robot/cmd", cmd)``, ``node.advance(seconds)``, or
 ``node.execute(op)`` which sends one command and steps until it ends.
 
@@ -39,6 +47,7 @@ from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Opera
 from schemas.scene import BodyState, SimState
 
 from . import panda, primitives as prim
+from .protocol import Limits, check_op, peek
 from .ik import axis_angle, mat_to_quat, quat_to_mat
 from .scene_builder import DRAWER_TRAVEL, KINDS, build
 
@@ -61,9 +70,14 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     max_ee_speed: float = 1.0  # m/s: faster Cartesian moves and pushes are refused
     max_tilt_speed: float = 3.0  # rad/s
     teleop_yaw_rate: float = 3.0  # rad/s
-    teleop_timeout_s: float = 0.5  # no teleop message for this long: hold position
+    teleop_timeout_s: float = 0.5  # no teleop message for this long: hold position (dead man)
     workspace_min: tuple[float, float, float] = (0.15, -0.55, 0.012)  # EE box (m), world frame
     workspace_max: tuple[float, float, float] = (0.90, 0.55, 0.60)
+    path_joint_margin: float = 0.01  # rad: a planned path keeps this far inside every joint's range
+    path_box_tolerance: float = 0.01  # m: a planned (joint-space: curved) path may graze the box by this much
+    watch_box_margin: float = 0.02  # m: the measured EE this far outside the box stops the motion
+    watch_joint_margin: float = 0.004  # rad: a measured joint this near its limit stops the motion
+    command_queue: int = 32  # robot/cmd messages waiting in the adapter's inbox; one more is refused at once
     video: str = ""  # record the run to this .mp4 / .gif (offscreen rendering)
     video_camera: str = "front"
     video_fps: float = 25.0
@@ -76,6 +90,13 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
             raise ValueError(f"speed must be > 0 or 'max', got {self.speed}")
         if self.control_hz <= 0 or self.robot_state_hz <= 0 or self.sim_state_hz <= 0:
             raise ValueError("rates must be > 0")
+        if any(a >= b for a, b in zip(self.workspace_min, self.workspace_max)):
+            raise ValueError(f"workspace_min {self.workspace_min} must be below workspace_max {self.workspace_max}")
+        if not 0 <= self.watch_joint_margin < self.path_joint_margin or not 0 <= self.path_box_tolerance < self.watch_box_margin:
+            raise ValueError("the watch's margins must exceed the path's (watch_joint_margin < path_joint_margin, "
+                             "path_box_tolerance < watch_box_margin): a planned path must not trip the watch")
+        if self.command_queue < 1:
+            raise ValueError(f"command_queue must be >= 1, got {self.command_queue}")
 
 
 class SimRobotNode(Node):
@@ -96,12 +117,17 @@ class SimRobotNode(Node):
         self.arm = prim.Arm(m, d, graspable, vel_scale=cfg.vel_scale)
         self.arm.set_gripper(panda.MAX_WIDTH, cfg.grip_force)
         self.arm.set_arm(self.arm.q())
+        self.limits = Limits(cfg.workspace_min, cfg.workspace_max, self.arm.ik.fk, cfg.path_joint_margin,
+                             cfg.path_box_tolerance, cfg.watch_box_margin, cfg.watch_joint_margin)
+        self.arm.path_check = self.limits.path_reason
+        self.arm.interrupted = lambda: self.urgent_waiting()
+        self.inbox_bounds = {"robot/cmd": cfg.command_queue}
         self._bodies = [(o.id, o.kind, m.body(o.id).id, tuple(o.size)) for o in self.scene.objects]
         self._drawers = {n: (m.jnt_qposadr[m.joint(n).id], float(m.jnt_range[m.joint(n).id, 1]))
                          for n in self.scene.drawers}
         # command state
         self.motion: Optional[prim.Motion] = None
-        self.cmd: Optional[RobotCommand] = None
+        self.pending: Optional[RobotCommand] = None  # accepted, started (planned) at the next control cycle
         self.status: Optional[CommandStatus] = None
         self.mode: str = "idle"
         self.seen_ids: set[str] = set()
@@ -110,6 +136,7 @@ class SimRobotNode(Node):
         self.teleop_t = -1.0
         self.teleop_goal: Optional[np.ndarray] = None
         self.teleop_yaw = 0.0
+        self.teleop_blocked = ""  # why teleop messages are ignored until released (after a stop)
         # clock
         self.step_count = 0
         self._last_now: Optional[float] = None
@@ -232,74 +259,81 @@ class SimRobotNode(Node):
     # --- commands ------------------------------------------------------------------------------
     @on("robot/cmd")
     def on_cmd(self, cmd: RobotCommand) -> list:
-        out = []
+        if isinstance(cmd.op, Stop):
+            return self.stop(cmd.id)
         reason = self._validate(cmd)
         if reason:
-            return [("robot/state", self.robot_state(CommandStatus(id=cmd.id, state="rejected", reason=reason)))]
+            return [self._refusal(cmd.id, reason)]
         self.seen_ids.add(cmd.id)
-        if self.motion is not None and self.status is not None:
-            self.status = CommandStatus(id=self.status.id, state="preempted", progress=self.status.progress,
-                                        reason=f"preempted by {cmd.id}")
-            out.append(("robot/state", self.robot_state()))
-        self.motion, self.cmd = None, cmd
+        out = self._end_current("preempted", f"preempted by {cmd.id}")
+        self.teleop = None
+        self.pending = cmd
+        self.status = CommandStatus(id=cmd.id, state="accepted")
+        self.mode = "busy"
+        return out + [("robot/state", self.robot_state())]
+
+    def stop(self, cmd_id: str) -> list:
+        """Halt now and hold: whatever runs or was accepted is preempted; teleoperation stays off
+        until it is released (``active=False``) or paused for ``teleop_timeout_s``."""
+        out = self._end_current("preempted", f"preempted by stop {cmd_id}")
+        self.seen_ids.add(cmd_id)
         if self.teleop is not None:
             self.teleop = None
-        op = cmd.op
-        if isinstance(op, Stop):
-            self.arm.hold()
-            self.arm.set_gripper(self.arm.width() if self.arm.held is None else self.arm.grip_target)
-            self.mode = "stopped"
-            self.status = CommandStatus(id=cmd.id, state="succeeded", progress=1.0)
-            return out + [("robot/state", self.robot_state())]
-        motion = self._motion_for(op)
-        self.status = CommandStatus(id=cmd.id, state="accepted")
-        out.append(("robot/state", self.robot_state()))
-        try:
-            motion.start(self.arm, self.time)
-        except prim.PlanError as exc:
-            self.status = CommandStatus(id=cmd.id, state="failed", reason=str(exc))
-            self.mode = "idle"
-            return out + [("robot/state", self.robot_state())]
-        self.motion = motion
-        self.mode = "busy"
-        return out
+            self.teleop_blocked = f"stopped by {cmd_id}"
+        self.motion = self.pending = None
+        self.arm.hold()
+        self.arm.set_gripper(self.arm.width() if self.arm.held is None else self.arm.grip_target)
+        self.mode = "stopped"
+        self.status = CommandStatus(id=cmd_id, state="succeeded", progress=1.0)
+        return out + [("robot/state", self.robot_state())]
+
+    def _end_current(self, state: str, reason: str) -> list:
+        """End the accepted or running command (if any) with ``state``; its RobotState."""
+        st = self.status
+        if st is None or st.state not in ("accepted", "running"):
+            return []
+        self.status = CommandStatus(id=st.id, state=state, progress=st.progress, reason=reason)
+        self.motion = self.pending = None
+        return [("robot/state", self.robot_state())]
+
+    def _refusal(self, cmd_id: str, reason: str):
+        return "robot/state", self.robot_state(CommandStatus(id=cmd_id, state="rejected", reason=reason))
 
     def _validate(self, cmd: RobotCommand) -> str:
-        op = cmd.op
+        op, cfg = cmd.op, self.cfg
         if cmd.id in self.seen_ids:
             return f"duplicate command id {cmd.id!r}"
-        if self._teleop_live() and not isinstance(op, Stop):
+        if self._teleop_live():
             return "teleoperation is active (send RobotTeleop active=false first)"
-        lo, hi = np.array(self.cfg.workspace_min), np.array(self.cfg.workspace_max)
+        reason = check_op(op, cfg.max_ee_speed, cfg.max_tilt_speed)
+        if reason:
+            return reason
         if isinstance(op, MoveTo):
-            p = np.asarray(op.position)
-            if np.any(p < lo) or np.any(p > hi):
-                return f"target {np.round(p, 3).tolist()} outside the workspace box {lo.tolist()}..{hi.tolist()}"
-            if not 0 < op.speed <= self.cfg.max_ee_speed:
-                return f"speed {op.speed} m/s outside (0, {self.cfg.max_ee_speed}] m/s"
-            if op.orientation is not None and abs(np.linalg.norm(op.orientation) - 1) > 1e-3:
-                return "orientation must be a unit quaternion (x, y, z, w)"
-        elif isinstance(op, MoveJoints):
-            if len(op.q) != 7:
-                return f"MoveJoints needs 7 joint angles, got {len(op.q)}"
-            if not 0 < op.speed_scale <= 1:
-                return "speed_scale must be in (0, 1]"
-            outside = [i + 1 for i, q in enumerate(op.q) if not panda.Q_MIN[i] <= q <= panda.Q_MAX[i]]
-            if outside:
-                return f"joint(s) {outside} outside their limits {np.round(panda.Q_MIN, 3).tolist()}..{np.round(panda.Q_MAX, 3).tolist()}"
-        elif isinstance(op, (SetGripper, Release)):
-            if not 0 <= op.width <= panda.MAX_WIDTH + 1e-9:
-                return f"width {op.width} outside 0..{panda.MAX_WIDTH} m"
-        elif isinstance(op, Grasp):
-            if op.force <= 0 or op.force > 140:
-                return "force must be in (0, 140] N"
-        elif isinstance(op, Tilt):
-            if not 0 < op.speed <= self.cfg.max_tilt_speed or np.linalg.norm(op.axis) < 1e-6:
-                return f"tilt needs a non-zero axis and a speed in (0, {self.cfg.max_tilt_speed}] rad/s"
-        elif isinstance(op, Push):
-            if op.distance <= 0 or not 0 < op.speed <= self.cfg.max_ee_speed or np.linalg.norm(np.asarray(op.direction)[:2]) < 1e-6:
-                return f"push needs a horizontal direction, distance > 0 and a speed in (0, {self.cfg.max_ee_speed}] m/s"
+            return self.limits.target_reason(op.position)
+        if isinstance(op, Push):  # where it ends is known now: refuse at once, not after closing the gripper
+            d = np.array([op.direction[0], op.direction[1], 0.0])
+            end = self.arm.ik.fk(self.arm.q_des)[0] + d / np.linalg.norm(d) * op.distance
+            return self.limits.target_reason(end)
         return ""
+
+    # --- the adapter's view (runtime/inbox.py) ----------------------------------------------------
+    urgent_waiting: Callable[[], bool] = staticmethod(lambda: False)  # set by the adapter
+
+    @staticmethod
+    def urgent(topic: str, payload: bytes) -> bool:
+        """A stop goes ahead of everything queued (called on the bus's thread: no node state)."""
+        if topic != "robot/cmd":
+            return False
+        seen = peek(payload)
+        return seen is not None and seen.op.type == "stop"
+
+    def refuse(self, topic: str, payload: bytes, reason: str) -> list:
+        """Answer a command the adapter refused (queue full, overtaken by a stop) or could not decode
+        (NaN, a bad field): rejected with its id, when the id can be read."""
+        seen = peek(payload) if topic == "robot/cmd" else None
+        if seen is None or not seen.id:
+            return []
+        return [self._refusal(seen.id, reason)]
 
     def _motion_for(self, op: Operation) -> prim.Motion:
         if isinstance(op, MoveTo):
@@ -323,26 +357,51 @@ class SimRobotNode(Node):
             return prim.push(op.direction, op.distance, op.speed, close=self.arm.held is None)
         raise ValueError(f"unsupported operation {type(op).__name__}")
 
+    def _start_pending(self, t: float) -> None:
+        cmd, self.pending = self.pending, None
+        motion = self._motion_for(cmd.op)
+        try:
+            motion.start(self.arm, t)
+        except prim.Interrupted:
+            self.arm.hold()  # the waiting stop ends this command next
+            return
+        except prim.PlanError as exc:
+            self._finish("rejected" if isinstance(exc, prim.Refused) else "failed", str(exc), 0.0)
+            return
+        self.limits.started(self.arm.ee()[0], self.arm.q())
+        self.motion = motion
+
+    def _finish(self, state: str, reason: str, progress: float) -> None:
+        self.status = CommandStatus(id=self.status.id, state=state, progress=progress, reason=reason)
+        self.motion = None
+        self.mode = "idle"
+
     def _control(self) -> None:
         t = self.time
         if self.teleop is not None:
             self._teleop_step(t)
             return
+        if self.pending is not None:
+            self._start_pending(t)
         if self.motion is None:
             return
         try:
             res = self.motion.step(self.arm, t)
-        except prim.PlanError as exc:
-            res = ("failed", str(exc))
-        st = self.status
-        if res is None:
-            self.status = CommandStatus(id=st.id, state="running", progress=round(self.motion.progress, 4))
+        except prim.Interrupted:
+            self.arm.hold()
             return
+        except prim.PlanError as exc:  # a Sequence plans its next part mid-way (Push after closing)
+            res = ("rejected" if isinstance(exc, prim.Refused) else "failed", str(exc))
+        if res is None:
+            why = self.limits.watch_reason(self.arm.ee()[0], self.arm.q())
+            if not why:
+                self.status = CommandStatus(id=self.status.id, state="running",
+                                            progress=round(self.motion.progress, 4))
+                return
+            self.arm.hold()
+            res = ("failed", f"stopped: {why}")
         state, reason = res
-        self.status = CommandStatus(id=st.id, state=state, progress=1.0 if state == "succeeded" else
-                                    round(self.motion.progress, 4), reason=reason)
-        self.motion = None
-        self.mode = "idle"
+        self._finish(state, reason, 1.0 if state == "succeeded" else round(self.motion.progress, 4))
 
     # --- teleoperation -------------------------------------------------------------------------
     def _teleop_live(self) -> bool:
@@ -350,30 +409,48 @@ class SimRobotNode(Node):
 
     @on("robot/teleop")
     def on_teleop(self, msg: RobotTeleop) -> list:
-        if not msg.active:
+        paused = self.time - self.teleop_t > self.cfg.teleop_timeout_s
+        if not msg.active or (self.teleop_blocked and paused):
+            self.teleop_blocked = ""  # released: the next active message takes the arm again
+            self.faults = []
             if self.teleop is not None:
                 self.teleop = None
                 self.arm.hold()
                 self.mode = "idle"
+            if not msg.active:
+                return []
+        if self.teleop_blocked:
+            self.teleop_t = self.time
+            self.faults = [f"teleop ignored: {self.teleop_blocked}; release it (active=false) or pause "
+                           f"{self.cfg.teleop_timeout_s} s to take the arm again"]
             return []
         out = []
         if self.teleop is None:
-            if self.motion is not None and self.status is not None:
-                self.status = CommandStatus(id=self.status.id, state="preempted", progress=self.status.progress,
-                                            reason="preempted by teleoperation")
-                self.motion = None
-                out.append(("robot/state", self.robot_state()))
+            out = self._end_current("preempted", "preempted by teleoperation")
             pos, R = self.arm.ik.fk(self.arm.q_des)
             self.teleop_goal = pos
             self.teleop_yaw = math.atan2(R[1, 0], R[0, 0])
+            self.limits.started(self.arm.ee()[0], self.arm.q())
         self.teleop, self.teleop_t = msg, self.time
         self.mode = "teleop"
         return out
 
     def _teleop_step(self, t: float) -> None:
         cfg, arm, msg = self.cfg, self.arm, self.teleop
-        if t - self.teleop_t > cfg.teleop_timeout_s:
-            return  # stale: hold the last target
+        if t - self.teleop_t > cfg.teleop_timeout_s:  # dead man: no target for too long, halt as a stop does
+            self.teleop = None
+            arm.hold()
+            self.mode = "idle"
+            self.faults = [f"teleop timed out: no RobotTeleop for {cfg.teleop_timeout_s} s"]
+            return
+        why = self.limits.watch_reason(arm.ee()[0], arm.q())
+        if why:
+            self.teleop = None
+            arm.hold()
+            self.mode = "stopped"
+            self.teleop_blocked = f"stopped: {why}"
+            self.faults = [self.teleop_blocked]
+            return
         target = np.clip(np.asarray(msg.ee_target, float), cfg.workspace_min, cfg.workspace_max)
         base = arm.ik.fk(arm.q_des)[0]  # from where the arm is commanded, so lag never turns into speed
         step = target - base

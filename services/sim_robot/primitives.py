@@ -1,9 +1,10 @@
 """The arm controller and the motion primitives (small state machines run every control cycle).
 
 ``Arm`` wraps the MuJoCo model/data: joint servo targets (with velocity feed-forward), the gripper
-servo, pad contacts and the grasp weld. A ``Motion`` is planned when its command arrives (IK over
-the whole path, so an unreachable target fails before the arm moves) and then stepped each control
-cycle until it returns a terminal (state, reason).
+servo, pad contacts and the grasp weld. A ``Motion`` is planned when it starts (IK over the whole
+path, so an unreachable target fails before the arm moves; the planned path then goes through the
+arm's ``path_check``, the workspace and joint limits) and then stepped each control cycle until it
+returns a terminal (state, reason). Planning gives way to a waiting stop (``arm.interrupted``).
 
 Trajectories: Cartesian moves sample the straight line (5 mm / 3 deg per sample), solve IK along
 it warm-started, then time the joint path with a minimum-jerk profile whose duration makes the peak
@@ -33,6 +34,22 @@ class PlanError(Exception):
     """A command that cannot be executed (the reason goes into CommandStatus.reason)."""
 
 
+class Refused(PlanError):
+    """A planned path outside the limits: the command is refused before the arm moves."""
+
+
+class Interrupted(Exception):
+    """Planning abandoned because a stop is waiting (the stop preempts the command anyway)."""
+
+
+def _never() -> bool:
+    return False
+
+
+def _any_path(qs: np.ndarray, joint_space: bool) -> str:
+    return ""
+
+
 class Arm:
     """Low-level access to the simulated arm, gripper and grasp weld."""
 
@@ -58,6 +75,8 @@ class Arm:
         self.q_des = self.q().copy()
         self.dq_des = np.zeros(7)
         self.grip_target = self.width()
+        self.interrupted: Callable[[], bool] = _never  # true while a stop waits: planning gives way
+        self.path_check: Callable[[np.ndarray, bool], str] = _any_path  # why a planned path may not run
 
     # --- state -------------------------------------------------------------------------------
     def q(self) -> np.ndarray:
@@ -136,6 +155,8 @@ class Arm:
         n = max(2, int(math.ceil(max(length / 0.005, angle / 0.05))))
         qs = [self.q_des.copy()]
         for i in range(1, n + 1):
+            if self.interrupted():
+                raise Interrupted()
             p, R = pose_fn(i / n)
             q, ok, ep, er = self.ik.solve(p, R, qs[-1], iters=40)
             if not ok and (ep > 1e-3 or er > 1e-2):
@@ -158,7 +179,7 @@ class Arm:
             bad = [i + 1 for i in range(7) if not panda.Q_MIN[i] <= q_goal[i] <= panda.Q_MAX[i]]
             raise PlanError(f"joint limit: joint(s) {bad} outside their range")
         qs = np.array([self.q_des.copy(), q_goal])
-        return Trajectory(qs, self._time_for(qs, 0.05, speed_scale))
+        return Trajectory(qs, self._time_for(qs, 0.05, speed_scale), joint_space=True)
 
     def _time_for(self, qs: np.ndarray, T: float, scale: Optional[float] = None) -> float:
         """Stretch T so no joint's peak speed exceeds scale x its velocity limit."""
@@ -176,8 +197,9 @@ def _at_limit(q: np.ndarray) -> bool:
 class Trajectory:
     """A joint path sampled uniformly in path parameter s, timed by minimum jerk over ``duration``."""
 
-    def __init__(self, qs: np.ndarray, duration: float) -> None:
+    def __init__(self, qs: np.ndarray, duration: float, joint_space: bool = False) -> None:
         self.qs, self.duration = qs, duration
+        self.joint_space = joint_space  # straight in joint space between its two samples
         self.n = len(qs) - 1
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +238,9 @@ class FollowTrajectory(Motion):
     def start(self, arm: Arm, t: float) -> None:
         super().start(arm, t)
         self.traj = self.plan(arm)  # may raise PlanError
+        reason = arm.path_check(self.traj.qs, self.traj.joint_space)
+        if reason:
+            raise Refused(reason)
         self.goal = self.traj.qs[-1]
         self.goal_pos, _ = arm.ik.fk(self.goal)
         self.blocked_since: Optional[float] = None
