@@ -30,22 +30,21 @@ class Inbox:
         self._is_urgent = getattr(node, "urgent", None)
         self._bounds: dict[str, int] = dict(getattr(node, "inbox_bounds", None) or {})
         self._ready = threading.Condition()
-        self._first: deque[Item] = deque()  # urgent messages and refusals, before anything queued
+        self._urgent_lane: deque[Item] = deque()  # stops, before anything else
+        self._refusals: deque[Item] = deque()  # answered at once, before anything queued
         self._queue: deque[Item] = deque()
         self._waiting: Counter[str] = Counter()  # queued per topic
-        self._urgent = 0  # urgent messages in _first
         self.counts: Counter[str] = Counter()  # urgent / overtaken / overflow, for stats and benchmarks
 
     def put(self, topic: str, payload: bytes) -> None:
         urgent = self._urgent_message(topic, payload)
         with self._ready:
             if urgent:
-                self._first.append((topic, payload, None))  # the stop first, then what it overtook
+                self._urgent_lane.append((topic, payload, None))
                 self._overtake(topic)
-                self._urgent += 1
                 self.counts["urgent"] += 1
             elif topic in self._bounds and self._waiting[topic] >= self._bounds[topic]:
-                self._first.append((topic, payload, f"queue full: {self._waiting[topic]} messages on {topic} "
+                self._refusals.append((topic, payload, f"queue full: {self._waiting[topic]} messages on {topic} "
                                                      f"are waiting (at most {self._bounds[topic]})"))
                 self.counts["overflow"] += 1
             else:
@@ -54,15 +53,14 @@ class Inbox:
             self._ready.notify()
 
     def get(self, timeout: float) -> Optional[Item]:
-        """The next message (urgent ones and refusals first), or None after ``timeout`` seconds."""
+        """The next message (urgent ones first, then refusals), or None after ``timeout`` seconds."""
         with self._ready:
-            if not (self._first or self._queue):
+            if not (self._urgent_lane or self._refusals or self._queue):
                 self._ready.wait(timeout)
-            if self._first:
-                item = self._first.popleft()
-                if item[2] is None:
-                    self._urgent -= 1
-                return item
+            if self._urgent_lane:
+                return self._urgent_lane.popleft()
+            if self._refusals:
+                return self._refusals.popleft()
             if self._queue:
                 item = self._queue.popleft()
                 self._waiting[item[0]] -= 1
@@ -70,7 +68,7 @@ class Inbox:
             return None
 
     def urgent_waiting(self) -> bool:
-        return self._urgent > 0
+        return bool(self._urgent_lane)
 
     def _urgent_message(self, topic: str, payload: bytes) -> bool:
         if self._is_urgent is None:
@@ -85,7 +83,7 @@ class Inbox:
         kept: deque[Item] = deque()
         for item in self._queue:
             if item[0] == topic:
-                self._first.append((topic, item[1], OVERTAKEN))
+                self._refusals.append((topic, item[1], OVERTAKEN))
                 self.counts["overtaken"] += 1
             else:
                 kept.append(item)

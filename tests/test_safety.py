@@ -1,5 +1,6 @@
 """Safety limits on the robot side: unsafe commands are refused with a reason, teleoperation is
-clamped, and a stop (gesture intent or the stop key) halts within one control cycle."""
+clamped, and a stop (gesture intent or the stop key) starts braking in its handler and the arm is still
+within 0.2 s."""
 from __future__ import annotations
 
 import os
@@ -55,17 +56,19 @@ def test_teleoperation_is_clamped_to_the_workspace_and_speed(sim):
     assert speeds.max() <= sim.cfg.teleop_speed * 1.2
 
 
-def test_stop_halts_within_one_control_cycle(sim):
-    _, _ = sim.send(MoveTo(position=(0.5, 0.25, 0.2), speed=0.5))
+def test_stop_brakes_at_once_and_the_arm_is_still_within_200_ms(sim):
+    sim.send(MoveTo(position=(0.5, 0.25, 0.2), speed=0.5))
     sim.advance(0.5)
-    moving = np.array(sim.arm.q_des)
-    sim.advance(sim.control_dt)
-    assert np.linalg.norm(np.array(sim.arm.q_des) - moving) > 1e-4  # it was moving
-    sim.send(Stop())
-    held = np.array(sim.arm.q_des)
-    sim.advance(sim.control_dt)  # one control cycle
-    assert np.linalg.norm(np.array(sim.arm.q_des) - held) < 1e-9
-    assert sim.robot_state().mode == "stopped"
+    moving = float(np.abs(sim.arm.dq()).max())
+    assert moving > 0.1  # it was moving
+    _, out = sim.send(Stop())
+    assert out[-1][1].command.state == "succeeded" and out[-1][1].mode == "stopped"  # acknowledged in its handler
+    sim.advance(2 * sim.control_dt)  # the first cycle continues at the measured speed, then it brakes
+    assert float(np.abs(sim.arm.dq_des).max()) < moving
+    assert sim.run_until(lambda: float(np.abs(sim.arm.dq()).max()) < 0.01, timeout=0.2)
+    held = sim.arm.q()
+    sim.advance(0.5)
+    assert np.abs(sim.arm.q() - held).max() < 1e-3 and sim.robot_state().mode == "stopped"
 
 
 def test_the_stop_key_halts_the_robot_over_the_bus(bus_config):

@@ -90,10 +90,10 @@ def test_preemption_and_stop_within_one_cycle():
     n.advance(0.3)
     _, out = n.send(Stop(), "halt")
     assert states(out)[-1].command.state == "succeeded" and n.mode == "stopped"
-    n.advance(0.01)  # one control cycle: targets frozen
+    n.advance(0.2)  # braked to a halt
     q_hold = n.arm.q_des.copy()
     n.advance(0.5)
-    assert np.abs(n.arm.q_des - q_hold).max() == 0 and np.abs(n.arm.dq()).max() < 0.05
+    assert np.abs(n.arm.q_des - q_hold).max() == 0 and np.abs(n.arm.dq()).max() < 0.01
 
 
 @pytest.mark.parametrize("op,words", [

@@ -7,8 +7,8 @@ The node is its own clock. ``tick(now)`` advances the physics by the time elapse
 tick times ``speed`` (``speed: max`` advances a fixed ``max_chunk_s`` per tick, as fast as the
 caller ticks). Every output is stamped with sim time. A command is checked on arrival (values,
 target in the workspace; refused at once with a reason, NaN included) and accepted; the 100 Hz
-controller starts the latest accepted one at its next cycle: only then is it planned (IK over the
-whole path, the path checked against the workspace box and joint limits), so a burst of commands
+controller plans it at its first cycle (IK over the whole path, the path checked against the
+workspace box and joint limits; refused before moving if it leaves them), so a burst of commands
 that preempt one another costs no planning. A new command preempts the running one. Stop is never
 queued: it halts the arm in its handler and preempts whatever is running or accepted, whatever its
 id (a repeated stop is still a stop); under the Zenoh adapter it overtakes the inbox
@@ -77,6 +77,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     path_box_tolerance: float = 0.01  # m: a planned (joint-space: curved) path may graze the box by this much
     watch_box_margin: float = 0.02  # m: the measured EE this far outside the box stops the motion
     watch_joint_margin: float = 0.004  # rad: a measured joint this near its limit stops the motion
+    stop_decel_scale: float = 2.0  # a stop brakes at this x the Panda's joint accelerations (still in < 0.2 s)
     command_queue: int = 32  # robot/cmd messages waiting in the adapter's inbox; one more is refused at once
     video: str = ""  # record the run to this .mp4 / .gif (offscreen rendering)
     video_camera: str = "front"
@@ -95,6 +96,8 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
         if not 0 <= self.watch_joint_margin < self.path_joint_margin or not 0 <= self.path_box_tolerance < self.watch_box_margin:
             raise ValueError("the watch's margins must exceed the path's (watch_joint_margin < path_joint_margin, "
                              "path_box_tolerance < watch_box_margin): a planned path must not trip the watch")
+        if not self.stop_decel_scale > 0:
+            raise ValueError(f"stop_decel_scale must be > 0, got {self.stop_decel_scale}")
         if self.command_queue < 1:
             raise ValueError(f"command_queue must be >= 1, got {self.command_queue}")
 
@@ -127,7 +130,6 @@ class SimRobotNode(Node):
                          for n in self.scene.drawers}
         # command state
         self.motion: Optional[prim.Motion] = None
-        self.pending: Optional[RobotCommand] = None  # accepted, started (planned) at the next control cycle
         self.status: Optional[CommandStatus] = None
         self.mode: str = "idle"
         self.seen_ids: set[str] = set()
@@ -137,6 +139,7 @@ class SimRobotNode(Node):
         self.teleop_goal: Optional[np.ndarray] = None
         self.teleop_yaw = 0.0
         self.teleop_blocked = ""  # why teleop messages are ignored until released (after a stop)
+        self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
         # clock
         self.step_count = 0
         self._last_now: Optional[float] = None
@@ -267,9 +270,12 @@ class SimRobotNode(Node):
         self.seen_ids.add(cmd.id)
         out = self._end_current("preempted", f"preempted by {cmd.id}")
         self.teleop = None
-        self.pending = cmd
+        self.braking = None
         self.status = CommandStatus(id=cmd.id, state="accepted")
         self.mode = "busy"
+        self.motion = self._motion_for(cmd.op)
+        self.motion.start(self.arm, self.time)  # cheap: a trajectory is planned at its first control cycle
+        self.limits.started(self.arm.ee()[0], self.arm.q())
         return out + [("robot/state", self.robot_state())]
 
     def stop(self, cmd_id: str) -> list:
@@ -280,12 +286,16 @@ class SimRobotNode(Node):
         if self.teleop is not None:
             self.teleop = None
             self.teleop_blocked = f"stopped by {cmd_id}"
-        self.motion = self.pending = None
-        self.arm.hold()
+        self.motion = None
+        self._brake()
         self.arm.set_gripper(self.arm.width() if self.arm.held is None else self.arm.grip_target)
         self.mode = "stopped"
         self.status = CommandStatus(id=cmd_id, state="succeeded", progress=1.0)
         return out + [("robot/state", self.robot_state())]
+
+    def _brake(self) -> None:
+        self.braking = prim.Brake(self.cfg.stop_decel_scale)
+        self.braking.start(self.arm, self.time)
 
     def _end_current(self, state: str, reason: str) -> list:
         """End the accepted or running command (if any) with ``state``; its RobotState."""
@@ -293,7 +303,7 @@ class SimRobotNode(Node):
         if st is None or st.state not in ("accepted", "running"):
             return []
         self.status = CommandStatus(id=st.id, state=state, progress=st.progress, reason=reason)
-        self.motion = self.pending = None
+        self.motion = self.braking = None
         return [("robot/state", self.robot_state())]
 
     def _refusal(self, cmd_id: str, reason: str):
@@ -357,20 +367,6 @@ class SimRobotNode(Node):
             return prim.push(op.direction, op.distance, op.speed, close=self.arm.held is None)
         raise ValueError(f"unsupported operation {type(op).__name__}")
 
-    def _start_pending(self, t: float) -> None:
-        cmd, self.pending = self.pending, None
-        motion = self._motion_for(cmd.op)
-        try:
-            motion.start(self.arm, t)
-        except prim.Interrupted:
-            self.arm.hold()  # the waiting stop ends this command next
-            return
-        except prim.PlanError as exc:
-            self._finish("rejected" if isinstance(exc, prim.Refused) else "failed", str(exc), 0.0)
-            return
-        self.limits.started(self.arm.ee()[0], self.arm.q())
-        self.motion = motion
-
     def _finish(self, state: str, reason: str, progress: float) -> None:
         self.status = CommandStatus(id=self.status.id, state=state, progress=progress, reason=reason)
         self.motion = None
@@ -378,11 +374,11 @@ class SimRobotNode(Node):
 
     def _control(self) -> None:
         t = self.time
+        if self.braking is not None and self.braking.step(self.arm, t) is not None:
+            self.braking = None
         if self.teleop is not None:
             self._teleop_step(t)
             return
-        if self.pending is not None:
-            self._start_pending(t)
         if self.motion is None:
             return
         try:
@@ -390,7 +386,7 @@ class SimRobotNode(Node):
         except prim.Interrupted:
             self.arm.hold()
             return
-        except prim.PlanError as exc:  # a Sequence plans its next part mid-way (Push after closing)
+        except prim.PlanError as exc:  # planned at the first step (a Push's line after closing the gripper)
             res = ("rejected" if isinstance(exc, prim.Refused) else "failed", str(exc))
         if res is None:
             why = self.limits.watch_reason(self.arm.ee()[0], self.arm.q())
@@ -431,6 +427,7 @@ class SimRobotNode(Node):
             self.teleop_goal = pos
             self.teleop_yaw = math.atan2(R[1, 0], R[0, 0])
             self.limits.started(self.arm.ee()[0], self.arm.q())
+            self.braking = None
         self.teleop, self.teleop_t = msg, self.time
         self.mode = "teleop"
         return out
@@ -439,7 +436,7 @@ class SimRobotNode(Node):
         cfg, arm, msg = self.cfg, self.arm, self.teleop
         if t - self.teleop_t > cfg.teleop_timeout_s:  # dead man: no target for too long, halt as a stop does
             self.teleop = None
-            arm.hold()
+            self._brake()
             self.mode = "idle"
             self.faults = [f"teleop timed out: no RobotTeleop for {cfg.teleop_timeout_s} s"]
             return

@@ -1,10 +1,13 @@
 """The arm controller and the motion primitives (small state machines run every control cycle).
 
 ``Arm`` wraps the MuJoCo model/data: joint servo targets (with velocity feed-forward), the gripper
-servo, pad contacts and the grasp weld. A ``Motion`` is planned when it starts (IK over the whole
+servo, pad contacts and the grasp weld. A ``Motion`` is planned before it moves (IK over the whole
 path, so an unreachable target fails before the arm moves; the planned path then goes through the
 arm's ``path_check``, the workspace and joint limits) and then stepped each control cycle until it
-returns a terminal (state, reason). Planning gives way to a waiting stop (``arm.interrupted``).
+returns a terminal (state, reason). ``start`` is cheap (it runs when the command arrives: the
+gripper acts at once); a trajectory is planned at its first step, so a command preempted before
+its first control cycle is never planned, and planning gives way to a waiting stop
+(``arm.interrupted``).
 
 Trajectories: Cartesian moves sample the straight line (5 mm / 3 deg per sample), solve IK along
 it warm-started, then time the joint path with a minimum-jerk profile whose duration makes the peak
@@ -237,15 +240,21 @@ class FollowTrajectory(Motion):
 
     def start(self, arm: Arm, t: float) -> None:
         super().start(arm, t)
-        self.traj = self.plan(arm)  # may raise PlanError
-        reason = arm.path_check(self.traj.qs, self.traj.joint_space)
-        if reason:
-            raise Refused(reason)
-        self.goal = self.traj.qs[-1]
-        self.goal_pos, _ = arm.ik.fk(self.goal)
+        self.traj = None  # planned at the first step: a command preempted before it costs nothing
         self.blocked_since: Optional[float] = None
 
+    def _plan(self, arm: Arm) -> Trajectory:
+        traj = self.plan(arm)  # may raise PlanError or Interrupted
+        reason = arm.path_check(traj.qs, traj.joint_space)
+        if reason:
+            raise Refused(reason)
+        self.goal = traj.qs[-1]
+        self.goal_pos, _ = arm.ik.fk(self.goal)
+        return traj
+
     def step(self, arm: Arm, t: float) -> Result:
+        if self.traj is None:
+            self.traj = self._plan(arm)
         traj = self.traj
         el = t - self.t0
         q_des, dq_des = traj.at(el)
@@ -316,6 +325,34 @@ def rotate_wrist(angle: float, relative: bool, speed_scale: float = 0.8) -> Foll
         return arm.plan_joints(q, speed_scale)
 
     return FollowTrajectory(plan, block_tol=0.2)
+
+
+class Brake(Motion):
+    """Stop: bring the commanded joint velocity to 0 at up to ``decel_scale`` x the Panda's
+    published joint accelerations (a controlled stop; freezing the targets instead makes the servos
+    overshoot and creep back for ~0.3 s),
+    then hold there. Starts from the measured pose and velocity: a stop never pushes on toward a
+    target the arm did not reach (a blocked arm just holds where it is)."""
+
+    A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # rad/s^2, the Panda's limits
+
+    def __init__(self, decel_scale: float = 2.0) -> None:
+        self.a_max = self.A_MAX * decel_scale
+
+    def start(self, arm: Arm, t: float) -> None:
+        super().start(arm, t)
+        self.q0, self.v0 = arm.q(), arm.dq()
+        self.T = max(float(np.max(np.abs(self.v0) / self.a_max)), 1e-6)
+
+    def step(self, arm: Arm, t: float) -> Result:
+        el = min(t - self.t0, self.T)
+        frac = el / self.T
+        q = self.q0 + self.v0 * (el - el * frac / 2)
+        if el >= self.T:
+            arm.hold()  # where it is: the servo's lag would otherwise creep on for ~0.1 s
+            return "succeeded", ""
+        arm.set_arm(q, self.v0 * (1 - frac))
+        return None
 
 
 class GripperMove(Motion):
@@ -408,7 +445,7 @@ class Sequence(Motion):
         if state != "succeeded" or self.i == len(self.motions) - 1:
             return res
         self.i += 1
-        self.motions[self.i].start(arm, t)  # may raise PlanError
+        self.motions[self.i].start(arm, t)
         return None
 
 

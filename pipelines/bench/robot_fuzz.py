@@ -1,0 +1,356 @@
+"""``gesturebot bench robot_fuzz [--sequences N] [--seed S] [--json] [--bus]``: the robot's
+command-stream fuzzer and its stop figures.
+
+Each sequence drives sim_robot in-process in sim time through the adapter's own code path (the
+inbox of runtime/inbox.py and runtime/service.deliver over the Dispatcher; only Zenoh is left
+out): a few random commands, valid and invalid (NaN / inf on the wire, huge values, targets outside
+the workspace, joints past their limits, reused ids, pushes, tilts, teleop streams), then one case:
+
+- ``normal``: a valid MoveTo, stopped at a random time while it runs;
+- ``push``: down to the table, then a Push, stopped while it pushes;
+- ``teleop``: a 30 Hz teleop stream (targets in and out of the box), stopped mid-stream, the stream
+  going on after the stop (the arm must stay still);
+- ``reused_id``: a motion stopped by a Stop whose id was used before;
+- ``flood``: 5,000 valid MoveTo put into the inbox at once, then a Stop.
+
+Measured per stop: ack latency (wall time from the stop entering the inbox to its ``succeeded``
+RobotState leaving the node; in sim time it is 0, as the stop is handled before the clock moves),
+time to still (sim time until every joint is below 0.01 rad/s) and whether the arm stays still for
+0.2 s after. Always: the EE's distance outside the workspace box every control cycle, where each
+motion ends, and that every command got a status with its id. With ``--bus`` also the flood case
+over the real Zenoh bus on loopback (the sim_robot service in a thread, wall clock).
+Every sequence is seeded (seed, index): the same arguments give the same sim-time figures.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import threading
+import time
+from collections import defaultdict
+from typing import Optional
+
+import numpy as np
+
+from pipelines.bench._report import emit, table
+from runtime.codec import decode, encode
+from runtime.inbox import Inbox
+from runtime.node import Dispatcher
+from runtime.service import deliver
+from schemas.robot import (Grasp, Home, MoveJoints, MoveTo, Push, Release, RobotCommand, RobotState,
+                           RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+
+CASES = ("normal", "push", "teleop", "reused_id", "flood")
+STILL = 0.01  # rad/s: every joint slower than this is still
+FLOOD = 5000
+TERMINAL = ("succeeded", "failed", "rejected", "preempted")
+MOTIONS = (MoveTo, MoveJoints, Push, Tilt, RotateWrist, Home)
+
+
+class Harness:
+    """One sim_robot node behind the adapter's inbox and dispatcher, stepped in sim time."""
+
+    def __init__(self, scene: str = "stack", seed: int = 0) -> None:
+        from services.sim_robot.node import SimRobotConfig, SimRobotNode
+
+        self.node = SimRobotNode(SimRobotConfig(scene=scene, seed=seed, snapshot=""))
+        self.inbox = Inbox(self.node)
+        self.node.urgent_waiting = self.inbox.urgent_waiting
+        self.dispatcher = Dispatcher(self.node, clock="wall")
+        self.limits = self.node.limits
+        self.statuses: dict[str, str] = {}  # command id -> last state seen on robot/state
+        self.sent: list[str] = []
+        self.seq = 0
+        self.max_excess = 0.0  # m outside the box, over every control cycle
+        self.motion_ends: list[float] = []  # box excess where each motion command ended
+        self._ends_seen: set[tuple[str, str]] = set()
+        self._ops: dict[str, type] = {}
+
+    @property
+    def time(self) -> float:
+        return self.node.time
+
+    def command(self, op, cmd_id: str) -> None:
+        self.sent.append(cmd_id)
+        self._ops[cmd_id] = type(op)
+        self.inbox.put("robot/cmd", encode(RobotCommand(stamp=self.time, id=cmd_id, op=op)))
+
+    def teleop(self, target, active: bool = True) -> None:
+        self.seq += 1
+        self.inbox.put("robot/teleop", encode(RobotTeleop(stamp=self.time, seq=self.seq, active=active,
+                                                          ee_target=tuple(target), yaw=0.3)))
+
+    def pump(self, until: Optional[str] = None) -> Optional[float]:
+        """Deliver everything waiting; the wall seconds until ``until``'s stop ack left (if given)."""
+        t0, acked = time.perf_counter(), None
+        while (item := self.inbox.get(0.0)) is not None:
+            for topic, wire in deliver(self.dispatcher, item):
+                st = decode(wire, RobotState).command
+                if st is not None:
+                    self.statuses[st.id] = st.state
+                    if acked is None and st.id == until and st.state == "succeeded":
+                        acked = time.perf_counter() - t0
+        return acked
+
+    def step(self, seconds: float) -> None:
+        end = self.time + seconds
+        node = self.node
+        while self.time + 0.5 * node.control_dt <= end:
+            self.pump()
+            for _, msg in node.advance(node.control_dt):
+                if isinstance(msg, RobotState) and msg.command is not None:
+                    self.statuses[msg.command.id] = msg.command.state
+            excess = self.limits.box_excess(node.arm.ee()[0])
+            self.max_excess = max(self.max_excess, excess)
+            st = node.status
+            if st is not None and st.state in TERMINAL and (st.id, st.state) not in self._ends_seen:
+                self._ends_seen.add((st.id, st.state))
+                if self._ops.get(st.id) in MOTIONS:
+                    self.motion_ends.append(excess)
+
+    def speed(self) -> float:
+        return float(np.abs(self.node.arm.dq()).max())
+
+    def stop(self, cmd_id: str, stream=None) -> dict:
+        """Inject a Stop; its ack latency, time to still and whether it stayed still."""
+        self.command(Stop(), cmd_id)
+        ack_s = self.pump(until=cmd_id)
+        t0 = self.time
+        while self.speed() >= STILL and self.time - t0 < 1.0:
+            if stream:
+                stream()
+            self.step(self.node.control_dt)
+        still_s = self.time - t0 if self.speed() < STILL else math.inf
+        q0, stayed = self.node.arm.q(), True
+        for _ in range(20):  # 0.2 s more, the stream (if any) going on
+            if stream:
+                stream()
+            self.step(self.node.control_dt)
+            stayed &= self.speed() < 5 * STILL
+        stayed &= float(np.abs(self.node.arm.q() - q0).max()) < 0.01
+        return {"ack_ms": None if ack_s is None else ack_s * 1000, "still_ms": still_s * 1000,
+                "stayed": stayed, "acked": self.statuses.get(cmd_id) == "succeeded"}
+
+    def unanswered(self) -> list[str]:
+        return [c for c in self.sent if c not in self.statuses]
+
+
+# --- random commands ---------------------------------------------------------------------------
+BAD = (math.nan, math.inf, -math.inf, 1e9, -1e9)
+
+
+def _maybe_bad(rng, values: list[float], p: float = 0.15) -> list[float]:
+    values = list(values)
+    if rng.random() < p:
+        values[rng.integers(len(values))] = float(rng.choice(BAD))
+    return values
+
+
+def random_op(rng, h: Harness):
+    """One random command: about half valid, the rest out of range, non-finite or huge."""
+    from services.sim_robot import panda
+
+    lo, hi = h.limits.lo, h.limits.hi
+    kind = rng.choice(["move_to", "move_to", "move_joints", "push", "tilt", "rotate", "home", "gripper",
+                       "grasp", "release"])
+    if kind == "move_to":
+        p = rng.uniform(lo - 0.3, hi + 0.3) if rng.random() < 0.4 else rng.uniform((0.3, -0.35, 0.05), (0.7, 0.35, 0.45))
+        return MoveTo(position=tuple(_maybe_bad(rng, p.tolist())), speed=float(rng.choice([0.3, 0.6, 0.0, 5.0])))
+    if kind == "move_joints":
+        q = panda.READY + rng.normal(0, 0.3, 7) if rng.random() < 0.6 else rng.uniform(panda.Q_MIN - 0.3, panda.Q_MAX + 0.3)
+        if rng.random() < 0.2:
+            q[0] = 2.5  # the probe: the arm turned to behind its base
+        return MoveJoints(q=_maybe_bad(rng, q.tolist()), speed_scale=float(rng.choice([0.5, 1.0, 0.0])))
+    if kind == "push":
+        a = rng.uniform(-math.pi, math.pi)
+        return Push(direction=tuple(_maybe_bad(rng, [math.cos(a), math.sin(a), 0.0])),
+                    distance=float(rng.choice([0.05, 0.2, 0.6, -0.1, 1e6])), speed=0.1)
+    if kind == "tilt":
+        return Tilt(angle=float(_maybe_bad(rng, [rng.uniform(-2.5, 2.5)])[0]), axis=(0.0, 1.0, 0.0),
+                    speed=float(rng.choice([1.0, 50.0])))
+    if kind == "rotate":
+        return RotateWrist(angle=float(_maybe_bad(rng, [rng.uniform(-4, 4)])[0]), relative=bool(rng.random() < 0.7))
+    if kind == "home":
+        return Home()
+    if kind == "gripper":
+        return SetGripper(width=float(_maybe_bad(rng, [rng.uniform(-0.02, 0.1)])[0]))
+    if kind == "grasp":
+        return Grasp(force=float(rng.choice([50.0, -1.0, 1e9])))
+    return Release()
+
+
+class Sequence:
+    """One random sequence on a harness: random commands, then a case, then the stop."""
+
+    def __init__(self, h: Harness, rng, name: str) -> None:
+        self.h, self.rng, self.name, self.n = h, rng, name, 0
+
+    def cid(self) -> str:
+        self.n += 1
+        return f"{self.name}/{self.n}"
+
+    def some_commands(self) -> None:
+        h, rng = self.h, self.rng
+        for _ in range(int(rng.integers(1, 4))):
+            reuse = h.sent and rng.random() < 0.1
+            h.command(random_op(rng, h), h.sent[int(rng.integers(len(h.sent)))] if reuse else self.cid())
+            h.step(float(rng.uniform(0.0, 0.3)))
+
+    def run(self, case: str) -> dict:
+        h, rng = self.h, self.rng
+        self.some_commands()
+        stream = None
+        target = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4)).tolist()
+        if case in ("normal", "reused_id"):
+            h.command(Home() if rng.random() < 0.2 else MoveTo(position=tuple(target), speed=0.5), self.cid())
+        elif case == "push":
+            h.command(MoveTo(position=(float(target[0]), float(target[1]), 0.04), speed=0.5), self.cid())
+            h.step(2.0)
+            a = rng.uniform(-math.pi, math.pi)
+            h.command(Push(direction=(math.cos(a), math.sin(a), 0.0), distance=0.15, speed=0.1), self.cid())
+            h.step(0.3)  # the gripper closes first
+        elif case == "teleop":
+            far = rng.uniform(h.limits.lo - 0.3, h.limits.hi + 0.3)
+
+            def stream() -> None:
+                if round(h.time / h.node.control_dt) % 3 == 0:  # ~30 Hz
+                    h.teleop(far.tolist())
+            for _ in range(int(rng.integers(10, 60))):
+                stream()
+                h.step(h.node.control_dt)
+        elif case == "flood":
+            for _ in range(FLOOD):
+                p = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4))
+                h.command(MoveTo(position=tuple(p.tolist()), speed=0.5), self.cid())
+        if case != "flood" and case != "teleop":
+            h.step(float(rng.uniform(0.0, 0.5)))
+        stop_id = h.sent[int(rng.integers(len(h.sent)))] if case == "reused_id" else self.cid()
+        out = h.stop(stop_id, stream)
+        if stream is not None:
+            h.teleop(far.tolist(), active=False)
+        h.step(0.05)
+        return out
+
+
+def run(sequences: int, seed: int = 0, per_node: int = 50, cases=CASES, weights=None) -> dict:
+    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures."""
+    weights = weights or {"normal": 0.3, "push": 0.2, "teleop": 0.25, "reused_id": 0.23, "flood": 0.02}
+    names = list(cases)
+    p = np.array([weights[c] for c in names], float)
+    p /= p.sum()
+    per_case: dict[str, list[dict]] = defaultdict(list)
+    failures: list[str] = []
+    outside, ends, max_excess, unanswered = 0, 0, 0.0, 0
+    h: Optional[Harness] = None
+    for i in range(sequences):
+        rng = np.random.default_rng([seed, i])
+        if i % per_node == 0:
+            h = Harness(seed=seed + i // per_node)
+        case = names[int(rng.choice(len(names), p=p))] if i >= len(names) else names[i]
+        n_ends = len(h.motion_ends)
+        res = Sequence(h, rng, f"s{i}").run(case)
+        per_case[case].append(res)
+        if not (res["acked"] and math.isfinite(res["still_ms"]) and res["stayed"]):
+            failures.append(f"sequence {i} ({case}): {res}")
+        new_ends = h.motion_ends[n_ends:]
+        ends += len(new_ends)
+        outside += sum(e > 0.001 for e in new_ends)
+        if i % per_node == per_node - 1 or i == sequences - 1:
+            max_excess = max(max_excess, h.max_excess)
+            missing = h.unanswered()
+            unanswered += len(missing)
+            if missing:
+                failures.append(f"no status for {len(missing)} command(s), e.g. {missing[:3]}")
+    return {"sequences": sequences, "seed": seed, "motion_ends": ends, "motions_ending_outside": outside,
+            "max_outside_mm": round(max_excess * 1000, 2), "unanswered": unanswered,
+            "failures": failures, "cases": {c: summary(v) for c, v in per_case.items()}}
+
+
+def pct(values: list[float]) -> dict:
+    if not values:
+        return {"p50": None, "p99": None, "max": None}
+    a = np.asarray(values, float)
+    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
+            "max": round(float(a.max()), 3)}
+
+
+def summary(results: list[dict]) -> dict:
+    return {"n": len(results), "acked": sum(r["acked"] for r in results),
+            "stayed_still": sum(r["stayed"] for r in results),
+            "ack_wall_ms": pct([r["ack_ms"] for r in results if r["ack_ms"] is not None]),
+            "still_sim_ms": pct([r["still_ms"] for r in results])}
+
+
+def bus_flood(n: int = FLOOD) -> dict:
+    """5,000 MoveTo published back to back over Zenoh (loopback), then a Stop: wall time from the
+    stop's put to its ``succeeded`` robot/state, and to the first robot/state with the arm still."""
+    from runtime.bus import Bus
+    from runtime.config import BusConfig
+    from runtime.service import run as serve
+    from services.sim_robot.node import SimRobotConfig, SimRobotNode
+
+    import random
+
+    bus_cfg = BusConfig(namespace=f"gbfuzz{random.randrange(1 << 30)}")
+    node = SimRobotNode(SimRobotConfig(scene="stack", snapshot=""))
+    done, ready = threading.Event(), threading.Event()
+    thread = threading.Thread(target=serve, args=(node, bus_cfg), kwargs=dict(clock="wall", stop=done, ready=ready))
+    thread.start()
+    got: dict = {}
+    try:
+        ready.wait(30)
+        with Bus(bus_cfg) as bus:
+            def on_state(_, payload: bytes) -> None:
+                st = decode(payload, RobotState)
+                now = time.perf_counter()
+                if st.command is not None and st.command.id == "bus-stop" and st.command.state == "succeeded":
+                    got.setdefault("ack", now)
+                    if max(abs(v) for v in st.dq) < STILL:
+                        got.setdefault("still", now)
+            bus.subscribe_topic("robot/state", on_state)
+            bus.put("robot/cmd", encode(RobotCommand(id="warm", op=MoveTo(position=(0.5, 0.0, 0.3)))))
+            time.sleep(1.0)  # moving
+            rng = np.random.default_rng(0)
+            for i in range(n):
+                p = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4))
+                bus.put("robot/cmd", encode(RobotCommand(id=f"flood{i}", op=MoveTo(position=tuple(p.tolist())))))
+            t0 = time.perf_counter()
+            bus.put("robot/cmd", encode(RobotCommand(id="bus-stop", op=Stop())))
+            deadline = t0 + 30
+            while "still" not in got and time.perf_counter() < deadline:
+                time.sleep(0.001)
+    finally:
+        done.set()
+        thread.join(30)
+    ms = {k: round((v - t0) * 1000, 2) for k, v in got.items()}
+    return {"commands": n, "ack_ms": ms.get("ack"), "still_ms": ms.get("still")}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="gesturebot bench robot_fuzz")
+    ap.add_argument("--sequences", type=int, default=10_000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--bus", action="store_true", help="also the flood case over Zenoh on loopback")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    w0 = time.perf_counter()
+    result = run(args.sequences, args.seed)
+    result["wall_s"] = round(time.perf_counter() - w0, 1)
+    if args.bus:
+        result["bus_flood"] = bus_flood()
+    rows = [[c, s["n"], s["acked"], s["stayed_still"], s["ack_wall_ms"]["p50"], s["ack_wall_ms"]["p99"],
+             s["ack_wall_ms"]["max"], s["still_sim_ms"]["p50"], s["still_sim_ms"]["p99"], s["still_sim_ms"]["max"]]
+            for c, s in sorted(result["cases"].items())]
+    text = "\n\n".join([
+        f"{result['sequences']} sequences (seed {result['seed']}, {result['wall_s']} s wall): "
+        f"{result['motions_ending_outside']} of {result['motion_ends']} motions ended outside the workspace "
+        f"(max {result['max_outside_mm']} mm outside over every control cycle); "
+        f"{result['unanswered']} commands without a status; {len(result['failures'])} failures",
+        table(["case", "stops", "acked", "still after", "ack p50 ms", "p99", "max", "to still p50 ms", "p99", "max"],
+              rows, "stop: ack latency (wall, through inbox + dispatcher + node) and time to still (sim)"),
+        *(["over Zenoh (loopback, wall clock): %s" % result["bus_flood"]] if args.bus else []),
+        *result["failures"][:20],
+    ])
+    emit(result, args.json, text)
+    ok = not result["failures"] and result["motions_ending_outside"] == 0
+    return 0 if ok else 1
