@@ -24,6 +24,7 @@ from .inbox import Inbox, Item
 from .node import Dispatcher, Node
 
 log = logging.getLogger("gesturebot")
+URGENT_SWITCH_S = 0.0005  # thread switch interval of a service with urgent messages
 
 
 def setup_logging(level: str | None = None) -> None:
@@ -44,6 +45,19 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
     inbox = Inbox(node)
     if hasattr(node, "urgent_waiting"):
         node.urgent_waiting = inbox.urgent_waiting
+    switch_s = sys.getswitchinterval()
+    if hasattr(node, "urgent"):
+        # urgent messages are sorted on the bus's callback thread: it must not wait Python's default
+        # 5 ms for the node's thread at every message of a flood before it reaches the stop
+        sys.setswitchinterval(URGENT_SWITCH_S)
+    try:
+        return _serve(node, bus_cfg, inbox, clock, tick_hz, stop, ready)
+    finally:
+        sys.setswitchinterval(switch_s)
+
+
+def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, clock: str, tick_hz: float,
+           stop: threading.Event, ready: Optional[threading.Event]) -> Dispatcher:
     dispatcher = Dispatcher(node, clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes,
                             namespace=bus_cfg.namespace)
     with Bus(bus_cfg) as bus:

@@ -1,4 +1,4 @@
-"""``gesturebot bench robot_fuzz [--sequences N] [--seed S] [--json] [--bus]``: the robot's
+"""``gesturebot bench robot_fuzz [--sequences N] [--seed S] [--workers W] [--json] [--bus]``: the robot's
 command-stream fuzzer and its stop figures.
 
 Each sequence drives sim_robot in-process in sim time through the adapter's own code path (the
@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import threading
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
 from typing import Optional
 
+import msgspec
 import numpy as np
 
 from pipelines.bench._report import emit, table
@@ -37,13 +37,13 @@ from runtime.codec import decode, encode
 from runtime.inbox import Inbox
 from runtime.node import Dispatcher
 from runtime.service import deliver
-from schemas.robot import (Grasp, Home, MoveJoints, MoveTo, Push, Release, RobotCommand, RobotState,
+from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Push, Release, RobotCommand, RobotState,
                            RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
 
 CASES = ("normal", "push", "teleop", "reused_id", "flood")
 STILL = 0.01  # rad/s: every joint slower than this is still
 FLOOD = 5000
-TERMINAL = ("succeeded", "failed", "rejected", "preempted")
+ENDS = ("succeeded", "failed", "preempted")  # how a motion that was under way ends (a rejected one never moved)
 MOTIONS = (MoveTo, MoveJoints, Push, Tilt, RotateWrist, Home)
 
 
@@ -63,7 +63,7 @@ class Harness:
         self.seq = 0
         self.max_excess = 0.0  # m outside the box, over every control cycle
         self.motion_ends: list[float] = []  # box excess where each motion command ended
-        self._ends_seen: set[tuple[str, str]] = set()
+        self._ended: set[str] = set()
         self._ops: dict[str, type] = {}
 
     @property
@@ -87,7 +87,7 @@ class Harness:
             for topic, wire in deliver(self.dispatcher, item):
                 st = decode(wire, RobotState).command
                 if st is not None:
-                    self.statuses[st.id] = st.state
+                    self._saw(st)
                     if acked is None and st.id == until and st.state == "succeeded":
                         acked = time.perf_counter() - t0
         return acked
@@ -99,20 +99,22 @@ class Harness:
             self.pump()
             for _, msg in node.advance(node.control_dt):
                 if isinstance(msg, RobotState) and msg.command is not None:
-                    self.statuses[msg.command.id] = msg.command.state
-            excess = self.limits.box_excess(node.arm.ee()[0])
-            self.max_excess = max(self.max_excess, excess)
-            st = node.status
-            if st is not None and st.state in TERMINAL and (st.id, st.state) not in self._ends_seen:
-                self._ends_seen.add((st.id, st.state))
-                if self._ops.get(st.id) in MOTIONS:
-                    self.motion_ends.append(excess)
+                    self._saw(msg.command)
+            self.max_excess = max(self.max_excess, self.limits.box_excess(node.arm.ee()[0]))
+
+    def _saw(self, st: CommandStatus) -> None:
+        """A status on robot/state; where the EE is when a motion command ends (once per command)."""
+        self.statuses[st.id] = st.state
+        if st.state in ENDS and st.id not in self._ended and self._ops.get(st.id) in MOTIONS:
+            self._ended.add(st.id)
+            self.motion_ends.append(self.limits.box_excess(self.node.arm.ee()[0]))
 
     def speed(self) -> float:
         return float(np.abs(self.node.arm.dq()).max())
 
     def stop(self, cmd_id: str, stream=None) -> dict:
         """Inject a Stop; its ack latency, time to still and whether it stayed still."""
+        moving = self.speed()
         self.command(Stop(), cmd_id)
         ack_s = self.pump(until=cmd_id)
         t0 = self.time
@@ -129,7 +131,7 @@ class Harness:
             stayed &= self.speed() < 5 * STILL
         stayed &= float(np.abs(self.node.arm.q() - q0).max()) < 0.01
         return {"ack_ms": None if ack_s is None else ack_s * 1000, "still_ms": still_s * 1000,
-                "stayed": stayed, "acked": self.statuses.get(cmd_id) == "succeeded"}
+                "stayed": stayed, "acked": self.statuses.get(cmd_id) == "succeeded", "moving": moving}
 
     def unanswered(self) -> list[str]:
         return [c for c in self.sent if c not in self.statuses]
@@ -201,7 +203,7 @@ class Sequence:
         self.some_commands()
         stream = None
         target = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4)).tolist()
-        if case in ("normal", "reused_id"):
+        if case in ("normal", "reused_id", "flood"):
             h.command(Home() if rng.random() < 0.2 else MoveTo(position=tuple(target), speed=0.5), self.cid())
         elif case == "push":
             h.command(MoveTo(position=(float(target[0]), float(target[1]), 0.04), speed=0.5), self.cid())
@@ -218,11 +220,12 @@ class Sequence:
             for _ in range(int(rng.integers(10, 60))):
                 stream()
                 h.step(h.node.control_dt)
-        elif case == "flood":
+        if case == "flood":
+            h.step(float(rng.uniform(0.1, 0.5)))  # moving
             for _ in range(FLOOD):
                 p = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4))
                 h.command(MoveTo(position=tuple(p.tolist()), speed=0.5), self.cid())
-        if case != "flood" and case != "teleop":
+        if case in ("normal", "reused_id", "push"):
             h.step(float(rng.uniform(0.0, 0.5)))
         stop_id = h.sent[int(rng.integers(len(h.sent)))] if case == "reused_id" else self.cid()
         out = h.stop(stop_id, stream)
@@ -232,38 +235,59 @@ class Sequence:
         return out
 
 
-def run(sequences: int, seed: int = 0, per_node: int = 50, cases=CASES, weights=None) -> dict:
-    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures."""
-    weights = weights or {"normal": 0.3, "push": 0.2, "teleop": 0.25, "reused_id": 0.23, "flood": 0.02}
+WEIGHTS = {"normal": 0.3, "push": 0.2, "teleop": 0.25, "reused_id": 0.23, "flood": 0.02}
+
+
+def run_block(seed: int, first: int, count: int, cases=CASES) -> dict:
+    """Sequences ``first`` .. ``first + count - 1`` on one fresh node (seeded by ``first``), so the
+    figures do not depend on how the blocks are spread over workers."""
     names = list(cases)
-    p = np.array([weights[c] for c in names], float)
+    p = np.array([WEIGHTS[c] for c in names], float)
     p /= p.sum()
-    per_case: dict[str, list[dict]] = defaultdict(list)
-    failures: list[str] = []
-    outside, ends, max_excess, unanswered = 0, 0, 0.0, 0
-    h: Optional[Harness] = None
-    for i in range(sequences):
+    h = Harness(seed=seed + first)
+    out = {"results": defaultdict(list), "failures": [], "ends": 0, "outside": 0}
+    for i in range(first, first + count):
         rng = np.random.default_rng([seed, i])
-        if i % per_node == 0:
-            h = Harness(seed=seed + i // per_node)
-        case = names[int(rng.choice(len(names), p=p))] if i >= len(names) else names[i]
+        case = names[i] if i < len(names) else names[int(rng.choice(len(names), p=p))]
         n_ends = len(h.motion_ends)
         res = Sequence(h, rng, f"s{i}").run(case)
-        per_case[case].append(res)
+        out["results"][case].append(res)
         if not (res["acked"] and math.isfinite(res["still_ms"]) and res["stayed"]):
-            failures.append(f"sequence {i} ({case}): {res}")
+            out["failures"].append(f"sequence {i} ({case}): {res}")
         new_ends = h.motion_ends[n_ends:]
-        ends += len(new_ends)
-        outside += sum(e > 0.001 for e in new_ends)
-        if i % per_node == per_node - 1 or i == sequences - 1:
-            max_excess = max(max_excess, h.max_excess)
-            missing = h.unanswered()
-            unanswered += len(missing)
-            if missing:
-                failures.append(f"no status for {len(missing)} command(s), e.g. {missing[:3]}")
-    return {"sequences": sequences, "seed": seed, "motion_ends": ends, "motions_ending_outside": outside,
-            "max_outside_mm": round(max_excess * 1000, 2), "unanswered": unanswered,
-            "failures": failures, "cases": {c: summary(v) for c, v in per_case.items()}}
+        out["ends"] += len(new_ends)
+        out["outside"] += sum(e > 0.001 for e in new_ends)
+    missing = h.unanswered()
+    if missing:
+        out["failures"].append(f"no status for {len(missing)} command(s), e.g. {missing[:3]}")
+    out.update(max_excess=h.max_excess, unanswered=len(missing), results=dict(out["results"]))
+    return out
+
+
+def _block(args: tuple) -> dict:
+    return run_block(*args)
+
+
+def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cases=CASES) -> dict:
+    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures."""
+    jobs = [(seed, first, min(per_node, sequences - first), cases) for first in range(0, sequences, per_node)]
+    if workers > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            blocks = pool.map(_block, jobs)
+    else:
+        blocks = [_block(j) for j in jobs]
+    per_case: dict[str, list[dict]] = defaultdict(list)
+    for b in blocks:
+        for case, results in b["results"].items():
+            per_case[case] += results
+    return {"sequences": sequences, "seed": seed, "motion_ends": sum(b["ends"] for b in blocks),
+            "motions_ending_outside": sum(b["outside"] for b in blocks),
+            "max_outside_mm": round(max(b["max_excess"] for b in blocks) * 1000, 2),
+            "unanswered": sum(b["unanswered"] for b in blocks),
+            "failures": [f for b in blocks for f in b["failures"]],
+            "cases": {c: summary(v) for c, v in per_case.items()}}
 
 
 def pct(values: list[float]) -> dict:
@@ -277,68 +301,99 @@ def pct(values: list[float]) -> dict:
 def summary(results: list[dict]) -> dict:
     return {"n": len(results), "acked": sum(r["acked"] for r in results),
             "stayed_still": sum(r["stayed"] for r in results),
+            "moving_at_stop": sum(r["moving"] >= STILL for r in results),
             "ack_wall_ms": pct([r["ack_ms"] for r in results if r["ack_ms"] is not None]),
             "still_sim_ms": pct([r["still_ms"] for r in results])}
 
 
-def bus_flood(n: int = FLOOD) -> dict:
-    """5,000 MoveTo published back to back over Zenoh (loopback), then a Stop: wall time from the
-    stop's put to its ``succeeded`` robot/state, and to the first robot/state with the arm still."""
-    from runtime.bus import Bus
-    from runtime.config import BusConfig
-    from runtime.service import run as serve
-    from services.sim_robot.node import SimRobotConfig, SimRobotNode
+class _StatePeek(msgspec.Struct):
+    dq: list[float] = []
+    command: Optional[CommandStatus] = None
 
+
+_state_peek = msgspec.msgpack.Decoder(_StatePeek)
+
+
+def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
+    """The sim_robot service in its own process (``python -m services.sim_robot``, wall clock),
+    this process a client on loopback: once the arm moves, ``n`` MoveTo published back to back,
+    then a Stop; wall time from the stop's put to its ``succeeded`` robot/state, and to the first
+    robot/state after it with every joint below 0.01 rad/s."""
+    import os
     import random
+    import subprocess
+    import sys
 
-    bus_cfg = BusConfig(namespace=f"gbfuzz{random.randrange(1 << 30)}")
-    node = SimRobotNode(SimRobotConfig(scene="stack", snapshot=""))
-    done, ready = threading.Event(), threading.Event()
-    thread = threading.Thread(target=serve, args=(node, bus_cfg), kwargs=dict(clock="wall", stop=done, ready=ready))
-    thread.start()
-    got: dict = {}
+    from runtime.bus import Bus
+    from runtime.config import load_bus_config
+
+    bus_cfg = load_bus_config(namespace=f"gbfuzz{random.randrange(1 << 30)}", port=port)
+    env = dict(os.environ, GB_NAMESPACE=bus_cfg.namespace, GB_PORT=str(bus_cfg.port))
+    service = subprocess.Popen([sys.executable, "-m", "services.sim_robot", "--set", "scene=stack",
+                                "--set", "snapshot=''"], env=env, stderr=subprocess.DEVNULL)
+    got: dict = {"states": Counter()}
     try:
-        ready.wait(30)
         with Bus(bus_cfg) as bus:
             def on_state(_, payload: bytes) -> None:
-                st = decode(payload, RobotState)
-                now = time.perf_counter()
-                if st.command is not None and st.command.id == "bus-stop" and st.command.state == "succeeded":
+                st = _state_peek.decode(payload)  # the client must keep up with ~5,000 refusals
+                now, cmd = time.perf_counter(), st.command
+                speed = max(abs(v) for v in st.dq)
+                if "t0" not in got:
+                    got["speed"] = speed  # the arm's speed just before the stop
+                if cmd is None:
+                    return
+                if cmd.id.startswith("flood"):
+                    got["states"][(cmd.id, cmd.state)] += 1
+                if cmd.id == "bus-stop" and cmd.state == "succeeded":
                     got.setdefault("ack", now)
-                    if max(abs(v) for v in st.dq) < STILL:
+                    if speed < STILL:
                         got.setdefault("still", now)
             bus.subscribe_topic("robot/state", on_state)
-            bus.put("robot/cmd", encode(RobotCommand(id="warm", op=MoveTo(position=(0.5, 0.0, 0.3)))))
-            time.sleep(1.0)  # moving
+            deadline = time.perf_counter() + 60
+            while "sim_robot" not in bus.alive(timeout=0.5) and time.perf_counter() < deadline:
+                pass
+            time.sleep(0.5)
+            bus.put("robot/cmd", encode(RobotCommand(id="warm", op=MoveTo(position=(0.6, -0.3, 0.15)))))
+            deadline = time.perf_counter() + 20
+            while got.get("speed", 0.0) < 0.2 and time.perf_counter() < deadline:
+                time.sleep(0.001)  # until it moves
             rng = np.random.default_rng(0)
             for i in range(n):
                 p = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4))
                 bus.put("robot/cmd", encode(RobotCommand(id=f"flood{i}", op=MoveTo(position=tuple(p.tolist())))))
-            t0 = time.perf_counter()
+            got["t0"] = t0 = time.perf_counter()
             bus.put("robot/cmd", encode(RobotCommand(id="bus-stop", op=Stop())))
             deadline = t0 + 30
             while "still" not in got and time.perf_counter() < deadline:
                 time.sleep(0.001)
+            time.sleep(2.0)  # the refusals of what the stop overtook
     finally:
-        done.set()
-        thread.join(30)
-    ms = {k: round((v - t0) * 1000, 2) for k, v in got.items()}
-    return {"commands": n, "ack_ms": ms.get("ack"), "still_ms": ms.get("still")}
+        service.terminate()
+        service.wait(30)
+    by_state = Counter(state for (_, state), _n in got["states"].items())
+    ms = {k: round((got[k] - t0) * 1000, 2) for k in ("ack", "still") if k in got}
+    return {"commands": n, "speed_at_stop": round(got.get("speed", 0.0), 3), "ack_ms": ms.get("ack"),
+            "still_ms": ms.get("still"), "flood_statuses": dict(by_state)}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="gesturebot bench robot_fuzz")
     ap.add_argument("--sequences", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--bus", action="store_true", help="also the flood case over Zenoh on loopback")
+    ap.add_argument("--workers", type=int, default=1, help="processes (blocks of 50 sequences each)")
+    ap.add_argument("--bus", type=int, default=0, metavar="RUNS",
+                    help="also the flood case over Zenoh on loopback, this many times")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     w0 = time.perf_counter()
-    result = run(args.sequences, args.seed)
+    result = run(args.sequences, args.seed, workers=args.workers)
     result["wall_s"] = round(time.perf_counter() - w0, 1)
     if args.bus:
-        result["bus_flood"] = bus_flood()
-    rows = [[c, s["n"], s["acked"], s["stayed_still"], s["ack_wall_ms"]["p50"], s["ack_wall_ms"]["p99"],
+        runs = [bus_flood() for _ in range(args.bus)]
+        acks = [r["ack_ms"] for r in runs if r["ack_ms"] is not None]
+        result["bus_flood"] = {"runs": runs, "acked": len(acks), "ack_ms": pct(acks),
+                               "still_ms": pct([r["still_ms"] for r in runs if r["still_ms"] is not None])}
+    rows = [[c, s["n"], s["moving_at_stop"], s["acked"], s["stayed_still"], s["ack_wall_ms"]["p50"], s["ack_wall_ms"]["p99"],
              s["ack_wall_ms"]["max"], s["still_sim_ms"]["p50"], s["still_sim_ms"]["p99"], s["still_sim_ms"]["max"]]
             for c, s in sorted(result["cases"].items())]
     text = "\n\n".join([
@@ -346,9 +401,11 @@ def main(argv=None) -> int:
         f"{result['motions_ending_outside']} of {result['motion_ends']} motions ended outside the workspace "
         f"(max {result['max_outside_mm']} mm outside over every control cycle); "
         f"{result['unanswered']} commands without a status; {len(result['failures'])} failures",
-        table(["case", "stops", "acked", "still after", "ack p50 ms", "p99", "max", "to still p50 ms", "p99", "max"],
+        table(["case", "stops", "moving", "acked", "still after", "ack p50 ms", "p99", "max", "to still p50 ms", "p99", "max"],
               rows, "stop: ack latency (wall, through inbox + dispatcher + node) and time to still (sim)"),
-        *(["over Zenoh (loopback, wall clock): %s" % result["bus_flood"]] if args.bus else []),
+        *([f"flood over Zenoh (sim_robot's own process, loopback, wall clock), {args.bus} runs: stop acked "
+           f"{result['bus_flood']['acked']}/{args.bus}, ack ms {result['bus_flood']['ack_ms']}, "
+           f"still ms {result['bus_flood']['still_ms']}"] if args.bus else []),
         *result["failures"][:20],
     ])
     emit(result, args.json, text)
