@@ -59,6 +59,8 @@ class Harness:
         self.dispatcher = Dispatcher(self.node, clock="wall")
         self.limits = self.node.limits
         self.statuses: dict[str, str] = {}  # command id -> last state seen on robot/state
+        self.order: list[tuple[str, str]] = []  # every (id, state) seen, in order
+        self.reasons: dict[str, str] = {}  # command id -> the reason of its last status
         self.sent: list[str] = []
         self.seq = 0
         self.max_excess = 0.0  # m outside the box, over every control cycle
@@ -105,6 +107,8 @@ class Harness:
     def _saw(self, st: CommandStatus) -> None:
         """A status on robot/state; where the EE is when a motion command ends (once per command)."""
         self.statuses[st.id] = st.state
+        self.order.append((st.id, st.state))
+        self.reasons[st.id] = st.reason
         if st.state in ENDS and st.id not in self._ended and self._ops.get(st.id) in MOTIONS:
             self._ended.add(st.id)
             self.motion_ends.append(self.limits.box_excess(self.node.arm.ee()[0]))

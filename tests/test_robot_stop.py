@@ -1,0 +1,183 @@
+"""The robot's stop path and limits (issue 11): a stop that nothing delays, limits on every
+command, every refusal reported with its id; and a bounded run of the command-stream fuzzer
+(pipelines/bench/robot_fuzz.py; the long run is ``gesturebot bench robot_fuzz``).
+
+Driven in-process in sim time through the adapter's code path (runtime/inbox.py, runtime/service.deliver,
+the Dispatcher), so every figure is deterministic."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipelines.bench.robot_fuzz import CASES, FLOOD, STILL, Harness, run
+from schemas.robot import Home, MoveJoints, MoveTo, Push, RobotCommand, Stop, Tilt
+from services.sim_robot import panda
+from services.sim_robot.protocol import Limits
+
+pytestmark = pytest.mark.reliability
+
+
+@pytest.fixture
+def h():
+    return Harness()
+
+
+def moving(h: Harness, cmd_id: str = "m", target=(0.55, 0.25, 0.2)) -> None:
+    h.command(MoveTo(position=target, speed=0.5), cmd_id)
+    h.step(0.5)
+    assert h.speed() > 0.1 and h.statuses[cmd_id] == "running"
+
+
+def still_within(h: Harness, seconds: float) -> bool:
+    t0 = h.time
+    while h.speed() >= STILL:
+        if h.time - t0 > seconds:
+            return False
+        h.step(h.node.control_dt)
+    return True
+
+
+def test_a_stop_overtakes_a_flood_and_what_it_overtook_never_runs(h):
+    moving(h)
+    for i in range(FLOOD):
+        h.command(MoveTo(position=(0.4, -0.2 + 0.4 * i / FLOOD, 0.3)), f"f{i}")
+    h.command(Stop(), "halt")
+    seen = len(h.order)
+    assert h.pump(until="halt") is not None
+    assert h.order[seen:seen + 2] == [("m", "preempted"), ("halt", "succeeded")]  # before any refusal
+    assert h.statuses["halt"] == "succeeded" and h.statuses["m"] == "preempted"
+    queued = h.node.cfg.command_queue
+    overtaken = [f"f{i}" for i in range(queued)]
+    assert all(h.statuses[c] == "rejected" for c in overtaken)  # they arrived before the stop
+    assert all(h.statuses[f"f{i}"] == "rejected" for i in range(queued, FLOOD))  # refused at once: queue full
+    assert h.inbox.counts["overtaken"] == queued and h.inbox.counts["overflow"] == FLOOD - queued
+    assert still_within(h, 0.2)
+    q = h.node.arm.q()
+    h.step(0.5)
+    assert np.abs(h.node.arm.q() - q).max() < 1e-3 and not h.unanswered()
+
+
+def test_a_stop_with_a_reused_id_is_still_a_stop(h):
+    h.command(Home(), "same")
+    h.step(0.2)
+    moving(h, "m2")
+    h.command(Stop(), "same")
+    h.pump()
+    assert h.node.status.id == "same" and h.node.status.state == "succeeded" and h.node.mode == "stopped"
+    assert h.statuses["m2"] == "preempted"
+    assert still_within(h, 0.2)
+    h.command(Stop(), "same")  # and again
+    h.pump()
+    assert h.node.mode == "stopped" and h.node.status.state == "succeeded"
+
+
+def test_planning_gives_way_to_a_waiting_stop(h):
+    h.command(MoveTo(position=(0.7, -0.3, 0.1), speed=0.5), "long")
+    h.pump()
+    h.command(Stop(), "halt")  # waiting in the inbox while the controller would plan "long"
+    h.node.advance(h.node.control_dt)
+    assert h.node.motion.traj is None  # planning abandoned at its first sample
+    h.pump()
+    assert h.statuses["long"] == "preempted" and h.statuses["halt"] == "succeeded"
+
+
+def test_stop_during_teleoperation_holds_until_released(h):
+    for k in range(60):
+        if k % 3 == 0:
+            h.teleop((0.7, 0.3, 0.2))
+        h.step(h.node.control_dt)
+    assert h.node.robot_state().mode == "teleop" and h.speed() > 0.05
+    h.command(Stop(), "halt")
+    h.pump()
+
+    def stream():
+        if round(h.time / h.node.control_dt) % 3 == 0:
+            h.teleop((0.4, -0.3, 0.4))
+    t0 = h.time
+    while h.speed() >= STILL:
+        assert h.time - t0 <= 0.2
+        stream()
+        h.step(h.node.control_dt)
+    q = h.node.arm.q()
+    for _ in range(50):  # the stream goes on: the arm stays where it stopped
+        stream()
+        h.step(h.node.control_dt)
+    assert np.abs(h.node.arm.q() - q).max() < 1e-3 and "teleop ignored" in h.node.faults[0]
+    h.teleop((0.4, -0.3, 0.4), active=False)
+    h.pump()
+    for _ in range(30):
+        stream()
+        h.step(h.node.control_dt)
+    assert h.node.robot_state().mode == "teleop" and np.abs(h.node.arm.q() - q).max() > 0.01  # re-armed
+
+
+def test_the_teleop_dead_man_brakes_the_arm(h):
+    for k in range(45):
+        if k % 3 == 0:
+            h.teleop((0.7, 0.3, 0.2))
+        h.step(h.node.control_dt)
+    assert h.speed() > 0.05
+    h.step(h.node.cfg.teleop_timeout_s)  # no more teleop messages
+    assert still_within(h, 0.2)
+    assert "teleop timed out" in h.node.faults[0] and h.node.robot_state().mode == "idle"
+
+
+def test_non_finite_commands_are_refused_with_their_id(h):
+    h.command(MoveTo(position=(math.nan, 0.0, 0.3)), "nan")  # the decoder refuses it: the node still answers
+    h.command(Tilt(angle=math.inf), "inf")
+    h.pump()
+    assert h.statuses == {"nan": "rejected", "inf": "rejected"}
+    assert "$.op.position[0]" in h.reasons["nan"] and "$.op.angle" in h.reasons["inf"]  # naming the field
+    st = h.node.handle("robot/cmd", RobotCommand(id="x", op=MoveTo(position=(0.5, math.nan, 0.3))))
+    assert st[-1][1].command.state == "rejected" and "finite" in st[-1][1].command.reason  # in-process too
+
+
+@pytest.mark.parametrize("first, op, words", [
+    (None, MoveJoints(q=[2.5, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]), "leaves the workspace box"),
+    (MoveTo(position=(0.35, 0.0, 0.05)), Push(direction=(-1.0, 0.0, 0.0), distance=0.4), "outside the workspace box"),
+    (None, Push(direction=(1.0, 0.0, 0.0), distance=1e6), "distance"),
+    (None, Tilt(angle=1e6), "beyond one turn"),
+])
+def test_a_command_that_would_leave_the_workspace_is_refused(h, first, op, words):
+    if first is not None:
+        h.command(first, "first")
+        h.step(3.0)
+        assert h.statuses["first"] == "succeeded"
+    q0 = h.node.arm.q()
+    h.command(op, "probe")
+    h.step(0.3)
+    assert h.statuses["probe"] == "rejected" and words in h.reasons["probe"]
+    assert np.abs(h.node.arm.q() - q0).max() < 0.01  # nothing moved
+
+
+def test_the_controller_stops_a_motion_that_leaves_the_box(h):
+    h.command(MoveTo(position=(0.6, 0.0, 0.2), speed=0.5), "m")
+    h.step(0.3)
+    cfg = h.node.cfg
+    ee = h.node.arm.ee()[0]  # the box shrinks under the running motion: now it is heading out
+    h.node.limits = Limits(cfg.workspace_min, (ee[0] + 0.01, 0.55, 0.6), h.node.arm.ik.fk, cfg.path_joint_margin,
+                           cfg.path_box_tolerance, cfg.watch_box_margin, cfg.watch_joint_margin)
+    h.step(1.0)
+    st = h.node.status
+    assert st.id == "m" and st.state == "failed" and "left the workspace" in st.reason
+    assert still_within(h, 0.3)
+
+
+def test_joint_targets_near_a_limit_are_refused_before_moving(h):
+    q = panda.READY.copy()
+    q[6] = panda.Q_MAX[6] - 0.001
+    h.command(MoveJoints(q=q.tolist()), "edge")
+    h.step(0.1)
+    assert h.statuses["edge"] == "rejected" and "joint 7" in h.reasons["edge"]
+
+
+def test_command_stream_fuzz_bounded_run():
+    """A few seconds of the fuzzer: every case at least once; every stop acknowledged, the arm
+    still and staying still after it, no motion ending outside the box, every command answered."""
+    result = run(12, seed=1, per_node=6)
+    assert not result["failures"], result["failures"][:3]
+    assert set(result["cases"]) == set(CASES)
+    assert result["motions_ending_outside"] == 0 and result["unanswered"] == 0
+    assert result["max_outside_mm"] <= 20  # the watch's margin: never further out at any cycle
