@@ -121,7 +121,10 @@ def test_the_teleop_dead_man_brakes_the_arm(h):
     assert h.speed() > 0.05
     h.step(h.node.cfg.teleop_timeout_s)  # no more teleop messages
     assert still_within(h, 0.2)
-    assert "teleop timed out" in h.node.faults[0] and h.node.robot_state().mode == "idle"
+    assert "teleop timed out" in h.node.faults[0]
+    h.command(Home(), "after")  # commands are taken again
+    h.step(0.05)
+    assert h.statuses["after"] in ("accepted", "running")
 
 
 def test_non_finite_commands_are_refused_with_their_id(h):

@@ -140,6 +140,7 @@ class SimRobotNode(Node):
         self.teleop_yaw = 0.0
         self.teleop_blocked = ""  # why teleop messages are ignored until released (after a stop)
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
+        self.dead_man = False  # teleop went silent for teleop_timeout_s: braked, waiting for the next message
         # clock
         self.step_count = 0
         self._last_now: Optional[float] = None
@@ -427,18 +428,18 @@ class SimRobotNode(Node):
             self.teleop_goal = pos
             self.teleop_yaw = math.atan2(R[1, 0], R[0, 0])
             self.limits.started(self.arm.ee()[0], self.arm.q())
-            self.braking = None
+        self.braking, self.dead_man = None, False  # a message again after the dead man braked: on from here
         self.teleop, self.teleop_t = msg, self.time
         self.mode = "teleop"
         return out
 
     def _teleop_step(self, t: float) -> None:
         cfg, arm, msg = self.cfg, self.arm, self.teleop
-        if t - self.teleop_t > cfg.teleop_timeout_s:  # dead man: no target for too long, halt as a stop does
-            self.teleop = None
-            self._brake()
-            self.mode = "idle"
-            self.faults = [f"teleop timed out: no RobotTeleop for {cfg.teleop_timeout_s} s"]
+        if t - self.teleop_t > cfg.teleop_timeout_s:  # dead man: no target for too long, brake as a stop does
+            if not self.dead_man:
+                self.dead_man = True
+                self._brake()
+                self.faults = [f"teleop timed out: no RobotTeleop for {cfg.teleop_timeout_s} s"]
             return
         why = self.limits.watch_reason(arm.ee()[0], arm.q())
         if why:
