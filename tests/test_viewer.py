@@ -401,13 +401,17 @@ def test_live_viewer_service_draws_the_bus_and_serves_the_offline_page(tmp_path,
 def test_a_backlog_is_drawn_from_its_newest_frames_and_every_event():
     from collections import Counter
 
-    from runtime.service import newest_only
+    from runtime.inbox import Inbox
 
-    v = Viewer()
-    backlog = [("hand/frame", b"1"), ("intent", b"a"), ("hand/frame", b"2"), ("sentence", b"s"),
-               ("robot/state", b"r1"), ("hand/frame", b"3"), ("intent", b"b"), ("robot/state", b"r2")]
+    inbox = Inbox(Viewer())
     dropped: Counter = Counter()
-    kept = newest_only(backlog, v.coalesce_topics, lambda topic: dropped.update([topic]))
+    inbox.on_coalesce = lambda topic: dropped.update([topic])
+    for item in [("hand/frame", b"1"), ("intent", b"a"), ("hand/frame", b"2"), ("sentence", b"s"),
+                 ("robot/state", b"r1"), ("hand/frame", b"3"), ("intent", b"b"), ("robot/state", b"r2")]:
+        inbox.put(*item)
+    kept = []
+    while (item := inbox.get(timeout=0.0)) is not None:
+        kept.append(item[:2])
     assert kept == [("intent", b"a"), ("sentence", b"s"), ("hand/frame", b"3"), ("intent", b"b"),
                     ("robot/state", b"r2")]
     assert dropped == {"hand/frame": 2, "robot/state": 1}
