@@ -7,6 +7,8 @@ A node opts in with any of (all optional; a node without them gets a plain FIFO)
   delivered before everything queued, and the messages of its topic it overtook are handed back
   refused: a stop preempts whatever was queued before it, so they must not run after it. Called on
   the putting thread, so it must be cheap and touch no node state.
+- ``urgent_overtakes``: the topics whose queued messages an urgent one overtakes (default: its own
+  topic); the robot's ``robot/stop`` overtakes queued ``robot/cmd`` as a Stop command does.
 - ``inbox_bounds``: ``{topic: n}``: at most n messages of ``topic`` wait; one more is refused at once
   (ahead of the queue), never queued behind the backlog.
 - ``refuse(topic, payload, reason) -> outputs``: how the node answers a refused message (the robot
@@ -29,6 +31,7 @@ class Inbox:
     def __init__(self, node: object) -> None:
         self._is_urgent = getattr(node, "urgent", None)
         self._bounds: dict[str, int] = dict(getattr(node, "inbox_bounds", None) or {})
+        self._overtakes: tuple[str, ...] = tuple(getattr(node, "urgent_overtakes", None) or ())
         self._ready = threading.Condition()
         self._urgent_lane: deque[Item] = deque()  # stops, before anything else
         self._refusals: deque[Item] = deque()  # answered at once, before anything queued
@@ -41,7 +44,8 @@ class Inbox:
         with self._ready:
             if urgent:
                 self._urgent_lane.append((topic, payload, None))
-                self._overtake(topic)
+                for overtaken in self._overtakes or (topic,):
+                    self._overtake(overtaken)
                 self.counts["urgent"] += 1
             elif topic in self._bounds and self._waiting[topic] >= self._bounds[topic]:
                 self._refusals.append((topic, payload, f"queue full: {self._waiting[topic]} messages on {topic} "

@@ -102,7 +102,8 @@ def deliver(dispatcher: Dispatcher, item: Item) -> list[tuple[str, bytes]]:
         refusal = dispatcher.last_rejection or "undecodable"
     if refuse is None:
         return []
-    return [(t, encode(m)) for t, m in dispatcher._call("refuse", lambda: refuse(topic, payload, refusal))]
+    return [(t, encode(m)) for t, m in dispatcher._call("refuse", (topic, refusal),
+                                                                lambda: refuse(topic, payload, refusal))]
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:

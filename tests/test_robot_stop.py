@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from pipelines.bench.robot_fuzz import CASES, FLOOD, STILL, Harness, run
-from schemas.robot import Home, MoveJoints, MoveTo, Push, RobotCommand, Stop, Tilt
+from runtime.codec import encode
+from schemas.robot import Home, MoveJoints, MoveTo, Push, RobotCommand, Stop, StopRequest, Tilt
 from services.sim_robot import panda
 from services.sim_robot.protocol import Limits
 
@@ -57,6 +58,19 @@ def test_a_stop_overtakes_a_flood_and_what_it_overtook_never_runs(h):
     q = h.node.arm.q()
     h.step(0.5)
     assert np.abs(h.node.arm.q() - q).max() < 1e-3 and not h.unanswered()
+
+
+def test_a_stop_from_any_station_overtakes_queued_commands(h):
+    """robot/stop (the stop key, the viewer) halts like a Stop command and preempts what is queued."""
+    moving(h)
+    for i in range(5):
+        h.command(MoveTo(position=(0.4, 0.1 * i - 0.2, 0.3)), f"q{i}")
+    h.inbox.put("robot/stop", encode(StopRequest(stamp=h.time, station="viewer")))
+    h.pump()
+    assert h.node.mode == "stopped" and h.node.status.id.startswith("stop:viewer@")
+    assert h.statuses["m"] == "preempted" and all(h.statuses[f"q{i}"] == "rejected" for i in range(5))
+    assert all("overtaken by a stop" in h.reasons[f"q{i}"] for i in range(5))
+    assert still_within(h, 0.2)
 
 
 def test_a_stop_with_a_reused_id_is_still_a_stop(h):

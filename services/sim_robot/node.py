@@ -1,6 +1,7 @@
 """sim_robot: the MuJoCo table-top world behind the robot command protocol.
 
-In: robot/cmd (RobotCommand), robot/teleop (RobotTeleop). Out: robot/state (RobotState),
+In: robot/cmd (RobotCommand), robot/teleop (RobotTeleop), robot/stop (StopRequest, from any
+authorised station). Out: robot/state (RobotState),
 sim/state (SimState, also the run's clock: its stamp is sim time).
 
 The node is its own clock. ``tick(now)`` advances the physics by the time elapsed since the last
@@ -43,7 +44,8 @@ from runtime.node import Node, on
 from runtime.run_state import run_state_path
 from schemas.base import Pose
 from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release,
-                           RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+                           RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest,
+                           Tilt)
 from schemas.scene import BodyState, SimState
 
 from . import panda, primitives as prim
@@ -279,6 +281,12 @@ class SimRobotNode(Node):
         self.limits.started(self.arm.ee()[0], self.arm.q())
         return out + [("robot/state", self.robot_state())]
 
+    @on("robot/stop")
+    def on_stop_request(self, req: StopRequest) -> list:
+        """A stop from any station the deployment authorises: the same halt as a Stop command,
+        reported under an id naming the station."""
+        return self.stop(f"stop:{req.station or 'unnamed station'}@{req.stamp:.3f}")
+
     def stop(self, cmd_id: str) -> list:
         """Halt now and hold: whatever runs or was accepted is preempted; teleoperation stays off
         until it is released (``active=False``) or paused for ``teleop_timeout_s``."""
@@ -330,9 +338,13 @@ class SimRobotNode(Node):
     # --- the adapter's view (runtime/inbox.py) ----------------------------------------------------
     urgent_waiting: Callable[[], bool] = staticmethod(lambda: False)  # set by the adapter
 
+    urgent_overtakes = ("robot/cmd",)  # a stop from any station preempts the queued commands
+
     @staticmethod
     def urgent(topic: str, payload: bytes) -> bool:
         """A stop goes ahead of everything queued (called on the bus's thread: no node state)."""
+        if topic == "robot/stop":
+            return True
         if topic != "robot/cmd":
             return False
         seen = peek(payload)
