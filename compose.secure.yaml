@@ -93,7 +93,7 @@ services:
     healthcheck: {test: [LIVELINESS, hand_source], interval: 500ms, retries: 3, start_period: 30s}
     depends_on:
       <<: *hand_consumers
-      viewer: {condition: service_healthy}
+      viewer: {condition: service_healthy, required: false}   # a camera without a view still commands
 
   viewer:
     <<: *service
