@@ -68,8 +68,9 @@ class Node:
         """Called with the run's clock; sources emit what is due up to ``now``."""
         return []
 
-    def status(self) -> dict:
-        """The node's own state for the service's stats (``gesturebot ps``); empty: nothing to say."""
+    def service_status(self) -> dict:
+        """The node's own state for the service's stats (``gesturebot ps``); empty: nothing to say.
+        (Not ``status``: nodes keep their own state under that name.)"""
         return {}
 
     def close(self) -> None:
@@ -173,5 +174,5 @@ class Dispatcher:
             "last_rejection": self.last_rejection,
             "last_error": self.last_error,
             **({"coalesced": dict(self.coalesced)} if self.coalesced else {}),
-            **({"status": status} if (status := self.node.status()) else {}),
+            **({"status": status} if (status := self.node.service_status()) else {}),
         }

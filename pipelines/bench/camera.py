@@ -91,7 +91,7 @@ def endless(seconds: float) -> dict:
                 with_hands += bool(msg.hands)
                 latencies.append(now - msg.stamp)          # wall clock: stamps are capture times
             time.sleep(0.002)
-        status = src.status()
+        status = src.service_status()
         s0 = time.time()
         src.close()
         stop_s = time.time() - s0

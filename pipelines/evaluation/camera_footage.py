@@ -79,7 +79,7 @@ def run_footage(video: str, folder: Path | None = None) -> FootageRun:
                 time.sleep(0.001)
     finally:
         run.wall_s, run.cpu_s = time.perf_counter() - t0, time.process_time() - c0
-        run.track_ms = src.status()["process_ms"]
+        run.track_ms = src.service_status()["process_ms"]
         src.close()
     run.classify_ms = 1000.0 * classify_s / max(run.frames, 1)
     return run

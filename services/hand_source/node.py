@@ -315,7 +315,7 @@ class HandSource(Node):
                 self.exit_code = 1
         return out
 
-    def status(self) -> dict:
+    def service_status(self) -> dict:
         """What the camera source is doing (in the service's stats: `gesturebot ps`)."""
         dev = getattr(self, "device", None)
         if self.config.source != "camera" or dev is None:

@@ -196,7 +196,7 @@ class Viewer(Node):
     def coalesce_topics(self) -> frozenset[str]:
         return self.KEEP_UP_TOPICS if self.config.keep_up else frozenset()
 
-    def status(self) -> dict:
+    def service_status(self) -> dict:
         """Live: how far behind the bus the drawing is (wall-clock stamps only)."""
         lag = getattr(self.sink, "lag", None)
         return {} if lag is None else {"lag_s": lag.last, "max_lag_s": lag.max, "lag_samples": lag.n}
