@@ -63,6 +63,7 @@ class Harness:
         self.reasons: dict[str, str] = {}  # command id -> the reason of its last status
         self.sent: list[str] = []
         self.seq = 0
+        self.joint_speed = 0.0  # rad/s, fastest joint over the last control cycle
         self.max_excess = 0.0  # m outside the box, over every control cycle
         self.motion_ends: list[float] = []  # box excess where each motion command ended
         self._ended: set[str] = set()
@@ -99,9 +100,11 @@ class Harness:
         node = self.node
         while self.time + 0.5 * node.control_dt <= end:
             self.pump()
+            q0 = node.arm.q()
             for _, msg in node.advance(node.control_dt):
                 if isinstance(msg, RobotState) and msg.command is not None:
                     self._saw(msg.command)
+            self.joint_speed = float(np.abs(node.arm.q() - q0).max()) / node.control_dt
             self.max_excess = max(self.max_excess, self.limits.box_excess(node.arm.ee()[0]))
 
     def _saw(self, st: CommandStatus) -> None:
@@ -114,7 +117,10 @@ class Harness:
             self.motion_ends.append(self.limits.box_excess(self.node.arm.ee()[0]))
 
     def speed(self) -> float:
-        return float(np.abs(self.node.arm.dq()).max())
+        """The fastest joint over the last control cycle, from joint positions (as encoders see it):
+        MuJoCo's qvel can keep a phantom value while a servo sits at its torque limit, the joint
+        not moving (implicit integration)."""
+        return self.joint_speed
 
     def stop(self, cmd_id: str, stream=None) -> dict:
         """Inject a Stop; its ack latency, time to still and whether it stayed still."""
