@@ -200,3 +200,31 @@ def test_a_touch_counts_once_the_fingertip_is_still_long_enough():
     done = [(i, h) for i, h in enumerate(held) if h is not None]
     assert len(done) == 1 and np.allclose(done[0][1], (0.3, 0.1, 0.5), atol=0.003)
     assert done[0][0] >= 29                                   # not before a second of stillness
+
+
+def test_the_end_of_a_video_is_reported_and_stops_the_source(tmp_path, caplog):
+    """A generated 12-frame video (no hands): 12 hand frames stamped at the file's rate, then the
+    source says the file ended (log, status) and asks the service to stop with exit code 0."""
+    import time
+
+    import cv2
+
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 20.0, (160, 120))
+    for k in range(12):
+        writer.write(np.full((120, 160, 3), 20 * k, np.uint8))
+    writer.release()
+    src = make_node("hand_source", {"source": "camera", "path": str(path), "realtime": False, "image_hz": 0})
+    frames = []
+    try:
+        deadline = time.monotonic() + 60
+        while src.exit_code is None and time.monotonic() < deadline:
+            frames += [m for topic, m in src.tick(time.time()) if topic == "hand/frame"]
+            time.sleep(0.002)
+        status = src.service_status()
+    finally:
+        src.close()
+    assert src.exit_code == 0 and status["state"] == "ended" and "end of" in status["detail"]
+    assert [f.seq for f in frames] == list(range(12)) and not any(f.hands for f in frames)
+    assert np.allclose(np.diff([f.stamp for f in frames]), 0.05, atol=1e-3)      # the file's 20 fps
+    assert any("end of" in r.getMessage() for r in caplog.records)
