@@ -24,10 +24,32 @@ def test_point_extends_index_only():
 
 
 def test_shapes_match_their_definition():
-    assert (_ext("five") > 0.93).all()
-    assert (_ext("grab")[:, 1:] < 0.85).all()
-    e = _ext("four")
-    assert (e[:, 1:] > 0.93).all()
+    # Open hands may be relaxed: the outer fingers a little bent, never as far as a curled one.
+    for open_hand in ("five", "four"):
+        e = _ext(open_hand)
+        assert (e[:, 1] > 0.93).all() and (e[:, 2:] > 0.82).all() and np.median(e[:, 1:]) > 0.96
+    # A fist's index is curled; its other fingers from loosely to fully curled.
+    e = _ext("grab")
+    assert (e[:, 1] < 0.85).all() and (e[:, 2:] < 0.92).all() and np.median(e[:, 2:]) < 0.7
+
+
+def test_thumb_does_not_tell_a_fist_from_a_pointing_hand():
+    rng = np.random.default_rng(3)
+    thumbs = {g: hm.sample_shape(rng, g, 4000)[:, 0] for g in ("grab", "point")}
+    for q in (10, 50, 90):
+        assert np.allclose(np.percentile(thumbs["grab"], q, axis=0), np.percentile(thumbs["point"], q, axis=0),
+                           atol=np.radians(4.0))
+
+
+def test_pinch_apertures_and_none_is_never_a_pinch():
+    rng = np.random.default_rng(4)
+    users = hm.sample_users(rng, 2000)
+    gap = {}
+    for g in ("pinch", "none"):
+        J = hm.forward_local(users, hm.sample_shape(rng, g, 2000, users=users))
+        gap[g] = np.linalg.norm(J[:, 0, 4] - J[:, 1, 4], axis=-1)
+    assert np.percentile(gap["pinch"], 5) < 0.008 and np.percentile(gap["pinch"], 95) > 0.04
+    assert gap["none"].min() >= hm.NONE_MIN_PINCH_GAP
 
 
 def test_pinch_reaches_requested_width():

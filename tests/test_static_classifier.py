@@ -36,8 +36,66 @@ def test_leap57_layout():
     d = np.linalg.norm(hb.J[:, 0, 4] - hb.J[:, 1, 4], axis=1) * 1000
     assert np.allclose(X[:, 42], d)                            # thumb-index tip distance, mm
     assert np.allclose(X[:, 46], np.linalg.norm(hb.J[:, 0, 4] - hb.palm, axis=1) * 1000)
-    W = F.wrap_leap57(X)
-    assert np.abs(W[:, :42]).max() <= np.pi + 1e-9
+    inputs = F.leap57_inputs(X)
+    assert inputs.shape == (len(X), 95) and np.isfinite(inputs).all()
+    with pytest.raises(ValueError, match="57 columns"):
+        F.leap57_inputs(X[:, :56])
+
+
+def _known_hand(tilt: float, index_flexion: float, middle_abduction: float):
+    """A right hand, palm down, fingers away from the user (-z) tilted up by ``tilt``; all bones
+    straight except the index proximal (flexed toward the palm) and the middle proximal (turned
+    toward +x); the thumb metacarpal has zero length, as a Leap reports it."""
+    fwd = np.array([0.0, np.sin(tilt), -np.cos(tilt)])
+    palm_normal = np.array([0.0, -np.cos(tilt), -np.sin(tilt)])
+    side = np.array([1.0, 0.0, 0.0])
+    wrist = np.array([0.0, 0.2, 0.1])
+    J = np.empty((1, 5, 5, 3))
+    for f, x in enumerate([-0.035, -0.02, 0.0, 0.018, 0.034]):
+        u = [fwd, fwd, fwd]
+        if f == 1:
+            u = [np.cos(index_flexion) * fwd + np.sin(index_flexion) * palm_normal] * 3
+        if f == 2:
+            u = [np.cos(middle_abduction) * fwd + np.sin(middle_abduction) * side] * 3
+        J[0, f, 0] = wrist + x * side
+        J[0, f, 1] = J[0, f, 0] + (0.0 if f == 0 else 0.065) * fwd
+        for b, length in enumerate([0.04, 0.025, 0.02]):
+            J[0, f, b + 2] = J[0, f, b + 1] + length * u[b]
+    palm = wrist + 0.05 * fwd
+    return J, palm[None], wrist[None], fwd[None], palm_normal[None]
+
+
+def _angle(X, finger: int, bone: int, component: int) -> float:
+    return float(X[0, 2 + 8 * finger + 2 * bone + component])
+
+
+def test_leap57_signs_follow_the_toolbox():
+    """Bone.direction points tip -> base, the hand direction palm -> fingers, every difference is
+    previous minus current: checked on a skeleton whose angles are known."""
+    tilt, flex, abduct = np.radians(20.0), np.radians(30.0), np.radians(10.0)
+    X = F.leap57(*_known_hand(tilt, flex, abduct))
+    assert np.allclose(np.mod(X[0, 0:2] + np.pi, 2 * np.pi) - np.pi, 0.0, atol=1e-9)   # wrist->palm along the hand
+    for finger in range(1, 5):
+        # bone 0 points back toward the wrist: pitch(hand) - pitch(-hand) = -2 tilt, yaw half a turn
+        assert np.isclose(_angle(X, finger, 0, 0), -2 * tilt)
+        assert np.isclose(abs(_angle(X, finger, 0, 1)), np.pi)
+    assert np.isclose(_angle(X, 1, 1, 0), flex)            # flexed toward the palm: positive pitch
+    assert np.isclose(_angle(X, 1, 1, 1), 0.0, atol=1e-9)
+    assert np.isclose(_angle(X, 1, 2, 0), 0.0, atol=1e-9)  # straight after the bend
+    assert np.allclose(X[0, [2 + 8 * 0 + 2, 2 + 8 * 0 + 3]], 0.0, atol=1e-9)   # zero-length thumb metacarpal
+    level = F.leap57(*_known_hand(0.0, flex, abduct))
+    assert np.isclose(_angle(level, 2, 1, 1), abduct)      # turned toward +x: positive yaw
+    assert np.isclose(_angle(level, 2, 1, 0), 0.0, atol=1e-9)
+
+
+def test_leap57_model_input_ignores_the_thumb_metacarpal_direction():
+    J, palm, wrist, d, n = _known_hand(np.radians(10.0), np.radians(30.0), 0.0)
+    moved = J.copy()
+    moved[0, 0, 0] += np.array([0.01, -0.02, 0.015])        # a thumb metacarpal the tracker made up
+    a = F.leap57_inputs(F.leap57(J, palm, wrist, d, n))
+    b = F.leap57_inputs(F.leap57(moved, palm, wrist, d, n))
+    assert not np.allclose(F.leap57(J, palm, wrist, d, n)[:, 2:4], F.leap57(moved, palm, wrist, d, n)[:, 2:4])
+    assert np.allclose(a, b, atol=1e-9)
 
 
 @pytest.mark.parametrize("layout", ["native", "leap57"])

@@ -2,12 +2,13 @@
 
   gesturebot eval static --leap57 FILE.npz [--model M] [--json] [--plot PNG]
       toolbox-format file (X, y or X_test, y_test; labels 0..7 = grab, pinch, point, two, three,
-      four, five, thumbsup) against the shipped leap57 model (trained on generated hands only)
+      four, five, thumbsup) against the shipped leap57 model (trained on generated hands only);
+      a file with ``groups`` (subject or recording per row) is also scored group by group
   gesturebot eval dynamic --trajectories FILE.npz [--templates T] [--json]
       palm (concatenated, m), offsets (N+1), labels (N), fps; swipe recall, balanced accuracy,
       false activations on the other motions
   gesturebot eval datasets [--data ../shared/data] [--out out/eval]
-      build those files from SFINGE3D and GestureMidAir (kept outside the repository)
+      build those files from SFINGE3D, SHREC'17 and GestureMidAir (kept outside the repository)
 """
 from __future__ import annotations
 
@@ -67,11 +68,27 @@ def eval_static(path: str, model_path: str | None = None, plot: str | None = Non
     model = StaticModel.load(model_path or default_model_path("leap57"))
     pred = model.predict(X)
     result = static_metrics(y, pred, model.classes, len(STATIC_GESTURES))
+    groups = load_groups(path, len(y))
+    if groups is not None:
+        result["by_group"] = {str(k): {"balanced_accuracy": static_metrics(y[groups == k], pred[groups == k], model.classes,
+                                                                           len(STATIC_GESTURES))["balanced_accuracy"],
+                                       "n": int(np.sum(groups == k))} for k in np.unique(groups)}
     result.update(kind="static", file=str(path), model=str(model_path or default_model_path("leap57")),
                   model_trained_on=model.meta.get("sources"))
     result["plot"] = save_confusion_plot(result["confusion"], plot or f"out/{Path(path).stem}_confusion.png",
                                          f"{Path(path).name}: balanced accuracy {result['balanced_accuracy']:.3f}")
     return result
+
+
+def load_groups(path: str, n: int) -> np.ndarray | None:
+    """The file's ``groups`` (one per row), or None when it has none."""
+    with np.load(path, allow_pickle=False) as z:
+        if "groups" not in z:
+            return None
+        groups = np.asarray(z["groups"])
+    if len(groups) != n:
+        raise ValueError(f"{path}: groups has {len(groups)} entries for {n} rows")
+    return groups
 
 
 def eval_dynamic(path: str, templates: str | None = None) -> dict:
@@ -93,11 +110,13 @@ def build_datasets(data: str, out: str) -> dict:
     outd.mkdir(parents=True, exist_ok=True)
     X, y, g = DS.sfinge_static(data, "leap57")
     files = {"sfinge3d_static_leap57": str(DS.write_leap57(outd / "sfinge3d_static_leap57.npz", X, y, groups=g))}
+    Xs, ys, gs = DS.shrec_static(data, "leap57")
+    files["shrec17_static_leap57"] = str(DS.write_leap57(outd / "shrec17_static_leap57.npz", Xs, ys, groups=gs))
     tr, lab, who = DS.gesturemidair_trajectories(data)
     files["gesturemidair_trajectories"] = str(DS.write_trajectories(outd / "gesturemidair_trajectories.npz", tr, lab, 60.0, users=np.array(who)))
     tr, lab, who = DS.sfinge_trajectories(data)
     files["sfinge3d_trajectories"] = str(DS.write_trajectories(outd / "sfinge3d_trajectories.npz", tr, lab, 20.0))
-    return dict(kind="datasets", files=files, static_frames=int(len(y)))
+    return dict(kind="datasets", files=files, static_frames=int(len(y)), shrec17_static_frames=int(len(ys)))
 
 
 def save_confusion_plot(conf: dict, path: str, title: str) -> str:
@@ -134,6 +153,9 @@ def report(result: dict, as_json: bool) -> None:
         for c, r in result["per_class_recall"].items():
             print(f"  recall {c:12s} {r:.4f}")
         print(f"  balanced accuracy {result['balanced_accuracy']:.4f}")
+        if result.get("by_group"):
+            print("  by group (balanced accuracy, frames): " + ", ".join(
+                f"{k} {v['balanced_accuracy']:.3f} ({v['n']})" for k, v in result["by_group"].items()))
         if kind == "dynamic":
             print(f"  false activation rate {result['false_activation_rate']:.4f} "
                   f"({result['n_negatives']} non-swipe motions)")

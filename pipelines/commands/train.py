@@ -18,9 +18,10 @@ def register(sub) -> None:
     p.add_argument("--leap57", metavar="FILE", help="toolbox-format .npz to train a leap57 model on")
     p.add_argument("--with-generated", action="store_true", help="with --leap57: add generated hands too")
     p.add_argument("--out", help="output file (default: data/models/static_<layout>.npz, data/templates/swipes.npz)")
-    p.add_argument("--n-per-class", type=int, default=8000)
+    p.add_argument("--n-per-class", type=int, default=6000, help="static: generated hands per class and network")
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--members", type=int, default=3, help="static: networks averaged, each on its own simulated users")
     p.add_argument("--dtw", action="store_true", help="dynamic: the former DTW template matcher instead of the stroke detector")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -62,12 +63,12 @@ def run(args) -> int:
         X, y = load_leap57(args.leap57, "train")
         if args.with_generated:
             model = T.train_static("leap57", seed=args.seed, n_per_class=args.n_per_class, epochs=args.epochs,
-                                   extra=(X, y), progress=progress)
+                                   extra=(X, y), members=args.members, progress=progress)
         else:
             classes = T.CLASSES[: int(y.max()) + 1] if y.max() < len(T.CLASSES) else T.CLASSES
             layers, mean, std = T.fit_mlp(X, y, len(classes), epochs=args.epochs, seed=args.seed,
-                                          prepare=F.wrap_leap57, progress=progress)
-            model = StaticModel(layers, mean, std, classes, "leap57",
+                                          prepare=F.INPUT_TRANSFORMS[F.INPUTS["leap57"]], progress=progress)
+            model = StaticModel([layers], mean, std, classes, "leap57",
                                 meta=dict(sources=[f"{args.leap57}: {len(y)} frames"]))
             model.temperature = T.fit_temperature(model, X, y)
             print(f"training accuracy {float(np.mean(model.predict(X) == y)):.4f}")
@@ -78,7 +79,7 @@ def run(args) -> int:
     layouts = ["native", "leap57"] if args.layout == "both" else [args.layout]
     for layout in layouts:
         model = T.train_static(layout, seed=args.seed, n_per_class=args.n_per_class, epochs=args.epochs,
-                               progress=progress)
+                               members=args.members, progress=progress)
         out = Path(args.out) if args.out and len(layouts) == 1 else data_dir() / "models" / f"static_{layout}.npz"
         T.save(model, out)
         print(f"wrote {out} ({out.stat().st_size // 1024} KiB)")

@@ -18,6 +18,13 @@ from SFINGE3D's segmented Dictionary, held-pose frames only:
 Within each window only *held* frames count: no fingertip moves faster than 0.15 m/s relative to
 the hand's own frame (``held_frames``), so the tap itself and the transitions are left out.
 
+SHREC'17 training subjects (depth camera, 20 people; shrec17_train/), a second sensor for one
+class: open hands. Every motion performed with the whole hand except grab, pinch, expand and the
+rotations (tap, the swipes, drawn X / V / +, shake) is made with an open hand -> five, its held
+frames only (same rule, 0.15 m/s). The one-finger variants are not used: their thumb reads as
+extended (an L, none of our shapes) and the curled fingers as half open, so no label fits them.
+Groups = subject ids (``shrec_static``).
+
 Dynamic (trajectories .npz: palm (concatenated positions, m, Leap axes), offsets, labels, fps):
   GestureMidAir: left-swipe / right-swipe -> swipe_left / swipe_right, the other 24 classes are
   non-swipe motions; the index fingertip stands in for the palm; mm -> m; resampled to 60 Hz from
@@ -40,6 +47,7 @@ import numpy as np
 
 from schemas.gesture import STATIC_GESTURES
 from services.hand_source import dataset_reader as sfinge3d
+from services.hand_source.skeleton import complete
 from services.static_classifier import features as F
 
 SFINGE_STATIC = {  # sfinge class -> (our label, start fraction, end fraction)
@@ -84,6 +92,41 @@ def write_leap57(path: str | Path, X: np.ndarray, y: np.ndarray, **extra) -> Pat
     path = Path(path)
     np.savez_compressed(path, X=X.astype(np.float32), y=y.astype(np.int64), **extra)
     return path
+
+
+SHREC_OPEN_HAND = {2: "tap", 7: "swipe right", 8: "swipe left", 9: "swipe up", 10: "swipe down",
+                   11: "swipe X", 12: "swipe V", 13: "swipe +", 14: "shake"}   # class id -> motion
+SHREC_WHOLE_HAND = 2
+
+
+def shrec_skeleton(frames: np.ndarray):
+    """Skeleton arrays of SHREC'17 frames (T, 22, 3): 0 wrist, 1 palm, 2-5 thumb base..tip, then
+    index, middle, ring, pinky base..tip (metres; x right, y up, z toward the user, as a Leap)."""
+    p = np.asarray(frames, dtype=float)
+    T = len(p)
+    sign = np.ones(T)                      # right hands
+    fingers = p[:, 6:].reshape(T, 4, 4, 3)
+    J, palm, wrist, d, n = complete(p[:, 0], fingers[:, :, 0], fingers[:, :, 1], fingers[:, :, 2],
+                                    fingers[:, :, 3], p[:, 3:6], sign, thumb_cmc=p[:, 2])
+    return J, palm, wrist, d, n, sign
+
+
+def shrec_static(data: str | Path, layout: str = "leap57"):
+    """(X, y, groups): held open-hand frames (five) of SHREC'17's whole-hand motions in ``layout``;
+    groups = subject id."""
+    root = Path(data)
+    path = root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
+    with np.load(path, allow_pickle=False) as z:
+        frames, off, gesture, finger, subject = z["frames"], z["offsets"], z["gesture"], z["finger"], z["subject"]
+        fps = float(z["fps"])
+    Xs, gs = [], []
+    for i in np.flatnonzero(np.isin(gesture, list(SHREC_OPEN_HAND)) & (finger == SHREC_WHOLE_HAND)):
+        J, palm, wrist, d, n, sign = shrec_skeleton(frames[off[i]:off[i + 1]])
+        held = held_frames(J, wrist, sign, fps)
+        Xs.append(F.compute(layout, J[held], palm[held], wrist[held], d[held], n[held], sign[held]))
+        gs.append(np.full(int(held.sum()), int(subject[i])))
+    X = np.concatenate(Xs)
+    return X, np.full(len(X), STATIC_GESTURES.index("five")), np.concatenate(gs)
 
 
 # ----------------------------------------------------------------------------- dynamic

@@ -17,6 +17,7 @@ from services.static_classifier import features as F
 from services.static_classifier.model import StaticModel
 
 CLASSES = list(STATIC_GESTURES) + [NO_GESTURE]
+MEMBER_SEED_STEP = 1000   # ensemble member k draws its users from seed + k * MEMBER_SEED_STEP
 
 
 def generated_features(layout: str, seed: int, n_per_class: int, classes=CLASSES) -> tuple[np.ndarray, np.ndarray]:
@@ -29,19 +30,20 @@ def generated_features(layout: str, seed: int, n_per_class: int, classes=CLASSES
 
 def fit_mlp(X: np.ndarray, y: np.ndarray, n_classes: int, hidden: int = 64, epochs: int = 30,
             lr: float = 3e-3, weight_decay: float = 1e-4, seed: int = 0, prepare=None,
-            progress: bool = True, desc: str = "train static") -> tuple[list, np.ndarray, np.ndarray]:
-    """Train a 2-hidden-layer ReLU MLP; returns (layers, mean, std)."""
+            progress: bool = True, desc: str = "train static",
+            standardise: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[list, np.ndarray, np.ndarray]:
+    """Train a 2-hidden-layer ReLU MLP; returns (layers, mean, std). ``standardise`` (mean, std)
+    is used as given (ensemble members share one), otherwise taken from the data."""
     import torch
     from tqdm import tqdm
 
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     Xp = prepare(X) if prepare else X
-    mean = Xp.mean(axis=0)
-    std = Xp.std(axis=0) + 1e-6
+    mean, std = standardise if standardise is not None else (Xp.mean(axis=0), Xp.std(axis=0) + 1e-6)
     Xt = torch.tensor((Xp - mean) / std, dtype=torch.float32)
     yt = torch.tensor(y, dtype=torch.long)
-    net = torch.nn.Sequential(torch.nn.Linear(X.shape[1], hidden), torch.nn.ReLU(),
+    net = torch.nn.Sequential(torch.nn.Linear(Xp.shape[1], hidden), torch.nn.ReLU(),
                               torch.nn.Linear(hidden, hidden), torch.nn.ReLU(),
                               torch.nn.Linear(hidden, n_classes))
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
@@ -81,25 +83,34 @@ def fit_temperature(model: StaticModel, X: np.ndarray, y: np.ndarray) -> float:
 
 def train_static(layout: str = "native", seed: int = 0, n_per_class: int = 6000, epochs: int = 30,
                  hidden: int = 64, extra: tuple[np.ndarray, np.ndarray] | None = None,
-                 classes: list[str] = CLASSES, progress: bool = True, log=print) -> StaticModel:
-    """Generate, train, calibrate. ``extra`` adds labelled real features (same layout) to training."""
+                 classes: list[str] = CLASSES, members: int = 3, progress: bool = True, log=print) -> StaticModel:
+    """Generate, train, calibrate: ``members`` networks, each on ``n_per_class`` hands per class
+    of its own simulated users, logits averaged. ``extra`` adds labelled real features (same
+    layout) to every member's training set."""
     t0 = time.time()
-    X, y = generated_features(layout, seed, n_per_class, classes)
-    source = [f"generated: {n_per_class} hands/class, users from seed {seed}"]
+    prepare = F.INPUT_TRANSFORMS[F.INPUTS[layout]]
+    source = [f"generated: {members} x {n_per_class} hands/class, users from seeds {seed}.."
+              f"{seed + MEMBER_SEED_STEP * (members - 1)}"]
     if extra is not None:
-        X = np.concatenate([X, extra[0]])
-        y = np.concatenate([y, extra[1]])
         source.append(f"extra labelled frames: {len(extra[1])}")
-    log(f"training {layout} on {len(y)} samples ({'; '.join(source)})")
-    prepare = F.wrap_leap57 if layout == "leap57" else None
-    layers, mean, std = fit_mlp(X, y, len(classes), hidden=hidden, epochs=epochs, seed=seed,
-                                prepare=prepare, progress=progress, desc=f"train static {layout}")
-    model = StaticModel(layers, mean, std, classes, layout)
+    log(f"training {layout}: {members} networks ({'; '.join(source)})")
+    ensemble, standardise = [], None
+    for k in range(members):
+        X, y = generated_features(layout, seed + MEMBER_SEED_STEP * k, n_per_class, classes)
+        if extra is not None:
+            X = np.concatenate([X, extra[0]])
+            y = np.concatenate([y, extra[1]])
+        layers, mean, std = fit_mlp(X, y, len(classes), hidden=hidden, epochs=epochs, seed=seed + k,
+                                    prepare=prepare, progress=progress, standardise=standardise,
+                                    desc=f"train static {layout} {k + 1}/{members}")
+        standardise = (mean, std)
+        ensemble.append(layers)
+    model = StaticModel(ensemble, *standardise, classes, layout)
     Xv, yv = generated_features(layout, seed + 7919, max(300, n_per_class // 10), classes)
     model.temperature = fit_temperature(model, Xv, yv)
     acc = float((model.predict(Xv) == yv).mean())
-    model.meta = dict(seed=seed, n_per_class=n_per_class, epochs=epochs, hidden=hidden, sources=source,
-                      heldout_users_accuracy=acc, trained_s=round(time.time() - t0, 1))
+    model.meta = dict(seed=seed, n_per_class=n_per_class, members=members, epochs=epochs, hidden=hidden,
+                      sources=source, heldout_users_accuracy=acc, trained_s=round(time.time() - t0, 1))
     log(f"held-out simulated users: accuracy {acc:.4f}, temperature {model.temperature:.2f}")
     return model
 

@@ -71,8 +71,9 @@ class Users:
         return Users(self.mcp[idx], self.lengths[idx], self.width[idx])
 
 
-def sample_users(rng: np.random.Generator, n: int, scale_range=(0.82, 1.15), bone_jitter=0.06) -> Users:
-    """N users: an overall scale, palm aspect and per-bone variation around the reference."""
+def sample_users(rng: np.random.Generator, n: int, scale_range=(0.78, 1.2), bone_jitter=0.06) -> Users:
+    """N users: an overall scale (hand lengths of about 15 to 23 cm), palm aspect and per-bone
+    variation around the reference."""
     scale = rng.uniform(*scale_range, size=(n, 1, 1))
     aspect = rng.normal(1.0, 0.04, size=(n, 1, 1))   # palm wide vs long
     mcp = MCP_REF[None] * scale
@@ -198,39 +199,48 @@ def sample_orientations(rng: np.random.Generator, n: int, spread_deg: float = 45
 
 # ----------------------------------------------------------------------------- hand shapes
 
-# Finger states: E extended, C curled, P partly bent (ambiguous, used for "no gesture").
+# Finger states: (MCP flexion, PIP flexion) ranges in degrees and DIP as a fraction of PIP.
+# E extended, C curled, I a pointing index, L loosely curled, R relaxed.
 _RANGES = {
     "E": ((-12, 25), (0, 30), (0.3, 0.8)),   # trackers report pointing fingers slightly bent
     "C": ((35, 90), (55, 105), (0.5, 0.9)),
-    "P": ((22, 40), (28, 48), (0.4, 0.8)),
     # A pointing index as trackers report it: often visibly bent at the knuckles (real Leap
     # pointing hands in taps and drawn strokes: straightness 0.87-0.93, PIP up to ~45 deg).
     "I": ((-12, 32), (0, 50), (0.3, 0.9)),
-    # Fingers curled beside a pointing index: loosely, from half to fully curled.
+    # Fingers curled beside a pointing index, or in a fist that is not clenched: loosely, from
+    # half to fully curled.
     "L": ((25, 90), (40, 105), (0.5, 0.9)),
+    # Extended but relaxed, as open hands are held when nobody tells the hand to stretch: the
+    # outer fingers bend more than the index (kept clear of "C", so it is never a curled finger).
+    "R": ((5, 30), (12, 45), (0.4, 0.8)),
 }
 _THUMB = {
     "E": ((38, 75), (-15, 20), (0, 15), (0, 20)),
     "F": ((-15, 18), (28, 60), (15, 65), (10, 80)),
     "M": ((12, 40), (10, 35), (10, 45), (10, 60)),  # half folded: neither across the palm nor out
     "W": ((5, 30), (35, 70), (25, 65), (20, 80)),   # wrapped over curled fingers (fist)
+    "A": ((0, 25), (15, 40), (0, 25), (0, 30)),     # laid forward along the index's side
 }
-# Gesture -> (thumb state(s), index, middle, ring, pinky); pinch is built by IK below.
+# Gesture -> one state per digit (thumb, index, middle, ring, pinky); "[..]" is a choice, drawn
+# per hand. Pinch is built by IK below. In a fist the thumb lies over the fingers, folded against
+# them or half folded along the index, and the outer fingers curl as loosely as beside a pointing
+# index: only the index tells a fist from a pointing hand, never the thumb or the other fingers.
 SHAPES = {
-    "grab": "[WF]CCCC",
-    "point": "[FMW]ILLL",
+    "grab": "[WFMA]CLLL",
+    "point": "[FMWA]ILLL",
     "two": "FEECC",
     "three": "EEECC",
-    "four": "FEEEE",
-    "five": "EEEEE",
+    "four": "FE[ER][ER][ER]",
+    "five": "EE[ER][ER][ER]",
     "thumbsup": "ECCCC",
     "pinch": "pEEEE",
 }
-# Shapes outside the static set (explicit "no gesture" examples): other finger combinations,
-# and every gesture with one finger left half-bent.
+# Shapes outside the static set (explicit "no gesture" examples): other finger combinations.
 NONE_COMBOS = ["FCECC", "FCCEC", "FCCCE", "FECCE", "EECCE", "ECCCE", "FCCEE", "FEEEC", "EEEEC",
                "FCEEE", "EECEE", "FECEE", "ECECC", "ECEEE", "FEECE", "EEECE", "FCECE"]
-SPREAD_RANGE = {"five": (0.45, 1.3)}
+SPREAD_RANGE = {"five": (0.2, 1.3), "pinch": (0.0, 1.0)}
+PINCH_WIDTH = (0.003, 0.045)    # thumb-index tip gap (m): tips pressed together to a wide pinch
+NONE_MIN_PINCH_GAP = 0.035      # a "none" hand whose thumb tip is this close to the index tip is a pinch
 
 
 def _uniform(rng, lo_hi, size):
@@ -238,43 +248,62 @@ def _uniform(rng, lo_hi, size):
     return rng.uniform(lo, hi, size=size) * D
 
 
+def _digit_states(combo: str) -> list[str]:
+    """'[WF]C[ER]LL' -> ['WF', 'C', 'ER', 'L', 'L']: the states each digit may take."""
+    out, i = [], 0
+    while i < len(combo):
+        if combo[i] == "[":
+            j = combo.index("]", i)
+            out.append(combo[i + 1:j])
+            i = j + 1
+        else:
+            out.append(combo[i])
+            i += 1
+    if len(out) != 5:
+        raise ValueError(f"hand shape {combo!r} must give 5 digit states, gives {len(out)}")
+    return out
+
+
 def sample_combo(rng: np.random.Generator, combo: str, n: int, spread=(0.0, 0.6)) -> np.ndarray:
-    """Pose parameters (N, 5, 4) for a thumb+finger state string like 'FEECC'."""
+    """Pose parameters (N, 5, 4) for a state string like 'FEECC' or '[WF]CLLL' (one state per
+    digit, bracketed states drawn per hand)."""
     P = np.zeros((n, 5, 4))
-    if combo.startswith("["):                     # a choice of thumb states, e.g. "[FM]ECCC"
-        states, combo = combo[1:].split("]", 1)
-        pick = rng.choice(list(states), size=n)
-        combo = "?" + combo
-    else:
-        pick = np.full(n, combo[0] if combo[0] in _THUMB else "E")
-    for ts in set(pick):
-        rows = pick == ts
+    digits = _digit_states(combo)
+    thumb = rng.choice([c if c in _THUMB else "E" for c in digits[0]], size=n)
+    for ts in set(thumb):
+        rows = thumb == ts
         for k in range(4):
             P[rows, 0, k] = _uniform(rng, _THUMB[ts][k], int(rows.sum()))
     s = rng.uniform(*spread, size=n)
     for f in range(1, 5):
-        (a, b), (c, e), (r0, r1) = _RANGES[combo[f]]
         P[:, f, 0] = s * SPREAD[f] + rng.normal(0, 2.0, n) * D
-        P[:, f, 1] = rng.uniform(a, b, n) * D
-        P[:, f, 2] = rng.uniform(c, e, n) * D
-        P[:, f, 3] = P[:, f, 2] * rng.uniform(r0, r1, n)
+        states = rng.choice(list(digits[f]), size=n)
+        for st in set(states):
+            rows = states == st
+            m = int(rows.sum())
+            (a, b), (c, e), (r0, r1) = _RANGES[st]
+            P[rows, f, 1] = rng.uniform(a, b, m) * D
+            P[rows, f, 2] = rng.uniform(c, e, m) * D
+            P[rows, f, 3] = P[rows, f, 2] * rng.uniform(r0, r1, m)
     return P
 
 
 def sample_shape(rng: np.random.Generator, gesture: str, n: int, users: Users | None = None,
                  width: np.ndarray | float | None = None) -> np.ndarray:
     """Pose parameters (N, 5, 4) of a static gesture (or 'none') with natural variation."""
+    users = users if users is not None else sample_users(rng, n)
     if gesture == "none":
-        return _sample_none(rng, n)
+        return _sample_none(rng, n, users)
     combo = SHAPES[gesture]
     P = sample_combo(rng, combo, n, spread=SPREAD_RANGE.get(gesture, (0.0, 0.6)))
     if gesture == "pinch":
-        P[:, 1, 1] = rng.uniform(30, 60, n) * D
-        P[:, 1, 2] = rng.uniform(35, 70, n) * D
+        # the index from a precision pinch (bent a little) to an OK ring (bent hard at the knuckle)
+        P[:, 1, 1] = rng.uniform(20, 75, n) * D
+        P[:, 1, 2] = rng.uniform(25, 75, n) * D
         P[:, 1, 3] = P[:, 1, 2] * rng.uniform(0.3, 0.8, n)
         if width is None:
-            width = rng.uniform(0.008, 0.04, n)
-        P = solve_pinch(users if users is not None else sample_users(rng, n), P, width)
+            width = rng.uniform(*PINCH_WIDTH, n)
+        P = solve_pinch(users, P, width)
     return P
 
 
@@ -284,22 +313,21 @@ def pinch_error(users: Users, P: np.ndarray, width) -> np.ndarray:
     return np.abs(np.linalg.norm(J[:, 0, 4] - J[:, 1, 4], axis=-1) - width)
 
 
-def _sample_none(rng: np.random.Generator, n: int, half_bent: float = 0.0) -> np.ndarray:
-    half = int(round(n * (1.0 - half_bent)))
-    combos = rng.choice(NONE_COMBOS, size=half)
-    P = np.concatenate([sample_combo(rng, c, 1) for c in combos] or [np.zeros((0, 5, 4))])
-    # Gestures with one or two fingers half-bent: neither extended nor curled.
-    rest = n - half
-    base = rng.choice([g for g in SHAPES if g != "pinch"], size=rest)
-    Q = np.concatenate([sample_combo(rng, SHAPES[g], 1) for g in base]) if rest else np.zeros((0, 5, 4))
-    for i in range(rest):
-        # A pointing hand with a bent index is still pointing (state "I"): never a "none" example.
-        fingers = [1, 2, 3, 4] if base[i] != "point" else [2, 3, 4]
-        for f in rng.choice(fingers, size=min(rng.integers(1, 3), len(fingers)), replace=False):
-            (a, b), (c, e), (r0, r1) = _RANGES["P"]
-            Q[i, f, 1:] = [rng.uniform(a, b) * D, rng.uniform(c, e) * D, 0]
-            Q[i, f, 3] = Q[i, f, 2] * rng.uniform(r0, r1)
-    return np.concatenate([P, Q])
+def _sample_none(rng: np.random.Generator, n: int, users: Users) -> np.ndarray:
+    """Other finger combinations (NONE_COMBOS). A hand whose thumb tip ends up at the index tip is
+    a pinch whatever its other fingers do, so it is drawn again."""
+    P = np.zeros((n, 5, 4))
+    redraw = np.ones(n, bool)
+    for _ in range(20):
+        combos = rng.choice(NONE_COMBOS, size=int(redraw.sum()))
+        rows = np.flatnonzero(redraw)
+        for c in set(combos):
+            P[rows[combos == c]] = sample_combo(rng, c, int(np.sum(combos == c)))
+        J = forward_local(users, P)
+        redraw = np.linalg.norm(J[:, 0, 4] - J[:, 1, 4], axis=-1) < NONE_MIN_PINCH_GAP
+        if not redraw.any():
+            break
+    return P
 
 
 def solve_pinch(users: Users, P: np.ndarray, width, iters: int = 25) -> np.ndarray:
@@ -352,11 +380,12 @@ def finger_extension(J: np.ndarray) -> np.ndarray:
 
 def generate_static(rng: np.random.Generator, n_per_class: int, noise_mm: float = 1.5,
                     classes=STATIC_GESTURES + ("none",), left_fraction: float = 0.5,
-                    palm_jitter_mm: float = 12.0) -> tuple[HandBatch, np.ndarray]:
+                    palm_jitter_mm: float = 12.0, direction_jitter_deg: float = 4.0) -> tuple[HandBatch, np.ndarray]:
     """Labelled hands of random users, shapes, orientations and positions, with sensor noise.
 
-    ``palm_jitter_mm`` moves the reported palm centre along the hand (trackers disagree on where
-    the palm centre is), so models do not rely on one tracker's convention."""
+    Trackers disagree about where the palm centre is (moved along the hand by ``palm_jitter_mm``),
+    and a Leap's hand direction is fitted apart from its finger bones (turned by
+    ``direction_jitter_deg`` with the normal), so models rely on neither convention."""
     batches, labels = [], []
     for label, g in enumerate(classes):
         users = sample_users(rng, n_per_class)
@@ -369,6 +398,9 @@ def generate_static(rng: np.random.Generator, n_per_class: int, noise_mm: float 
         hb = pose_hands(users, P, palm, d, nrm, sign)
         hb.J = hb.J + rng.normal(0, noise_mm / 1000, size=hb.J.shape)
         hb.palm = hb.palm + hb.direction * rng.normal(0, palm_jitter_mm / 1000, size=(n_per_class, 1))
+        turn = rot_axis(rng.normal(size=(n_per_class, 3)), rng.normal(0, direction_jitter_deg * D, n_per_class))
+        hb.direction = np.einsum("nij,nj->ni", turn, hb.direction)
+        hb.normal = np.einsum("nij,nj->ni", turn, hb.normal)
         batches.append(hb)
         labels.append(np.full(n_per_class, label))
     return concat(batches), np.concatenate(labels)

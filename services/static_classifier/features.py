@@ -10,15 +10,22 @@ Two layouts:
   knuckles), mirrored so left hands look like right hands, lengths divided by the hand's size.
   It does not depend on where the hand is or how it is turned, and it has no angles, so nothing
   jumps when an angle wraps.
-* ``leap57``: the original gesture toolbox's layout, for datasets recorded with it:
+* ``leap57``: the original gesture toolbox's layout, exactly as its recordings hold it (Leap SDK v2):
+  bone directions are ``Bone.direction``, which points from the bone's TIP toward its BASE
+  (prev_joint - next_joint, normalised), while the hand direction points from the palm toward the
+  fingers; every angle difference is PREVIOUS minus CURRENT; pitch = asin(-d_y), yaw =
+  atan2(d_x, d_z) (Leap axes); nothing is wrapped:
   [0:2]   (pitch, yaw) of the wrist->palm direction minus that of the hand direction;
-  [2:42]  per finger (thumb..pinky) and bone (metacarpal..distal) the (pitch, yaw) of the bone
-          minus that of the previous bone (bone 0: minus the hand direction); pitch = asin(-d_y),
-          yaw = atan2(d_x, d_z), Leap axes, differences not wrapped; a zero-length bone (the
-          thumb metacarpal) takes the previous direction;
+  [2:42]  per finger (thumb..pinky) and bone (metacarpal..distal) the (pitch, yaw) of the previous
+          direction minus that of the bone (bone 0's previous: the hand direction). A zero-length
+          bone (the thumb metacarpal) takes the next bone's direction;
   [42:57] distances (mm) between the fingertips and the palm, in itertools.combinations order of
           [thumb, index, middle, ring, pinky, palm].
-  ``wrap_leap57`` maps its angle differences into (-pi, pi] before a model reads them.
+  Because a bone points backward and the hand forward, bone 0's yaw difference sits near +-pi,
+  where wrapping would jump: ``leap57_inputs`` gives a model the sine and cosine of every angle
+  difference instead, with the thumb's metacarpal folded into its proximal bone (a zero-length
+  bone's direction is whatever the tracker makes up, but the sum of the two thumb differences is
+  the thumb's proximal bone against the hand, whatever it made up).
 """
 from __future__ import annotations
 
@@ -88,37 +95,46 @@ def pitch_yaw(v: np.ndarray) -> np.ndarray:
     return np.stack([np.arcsin(np.clip(-v[..., 1], -1.0, 1.0)), np.arctan2(v[..., 0], v[..., 2])], axis=-1)
 
 
+def bone_directions(J: np.ndarray) -> np.ndarray:
+    """(N, 5, 4, 3) Leap SDK v2 ``Bone.direction``: unit(prev_joint - next_joint), tip -> base; a
+    zero-length bone (the thumb metacarpal) takes the next bone's direction."""
+    seg = -np.diff(J, axis=2)
+    length = np.linalg.norm(seg, axis=-1, keepdims=True)
+    dirs = seg / np.maximum(length, 1e-9)
+    for b in (2, 1, 0):
+        dirs[:, :, b] = np.where(length[:, :, b] > 1e-6, dirs[:, :, b], dirs[:, :, b + 1])
+    return dirs
+
+
 def leap57(J, palm, wrist, direction, normal, sign=None) -> np.ndarray:
-    """The toolbox layout (N, 57); angle differences are not wrapped."""
+    """The toolbox layout (N, 57), exactly as its recordings hold it; nothing wrapped."""
     n = len(J)
-    d = _unit(direction)
-    hand_py = pitch_yaw(d)
+    hand_py = pitch_yaw(_unit(direction))
     out = np.empty((n, N_LEAP57))
     out[:, 0:2] = pitch_yaw(_unit(palm - wrist)) - hand_py
-    seg = np.diff(J, axis=2)                              # (N, 5, 4, 3)
-    length = np.linalg.norm(seg, axis=-1)
-    dirs = np.empty_like(seg)
-    prev = np.broadcast_to(d[:, None, :], (n, 5, 3))
-    for b in range(4):
-        cur = np.where(length[:, :, b, None] > 1e-6, seg[:, :, b] / np.maximum(length[:, :, b, None], 1e-9), prev)
-        dirs[:, :, b] = cur
-        prev = cur
-    py = pitch_yaw(dirs)                                  # (N, 5, 4, 2)
-    before = np.concatenate([np.broadcast_to(hand_py[:, None, None, :], (n, 5, 1, 2)), py[:, :, :3]], axis=2)
-    out[:, 2:42] = (py - before).reshape(n, 40)
+    py = pitch_yaw(bone_directions(J))                    # (N, 5, 4, 2)
+    previous = np.concatenate([np.broadcast_to(hand_py[:, None, None, :], (n, 5, 1, 2)), py[:, :, :3]], axis=2)
+    out[:, 2:42] = (previous - py).reshape(n, 40)
     pts = np.concatenate([J[:, :, 4], palm[:, None, :]], axis=1) * 1000.0
     out[:, 42:57] = np.linalg.norm(pts[:, _PAIRS6[:, 0]] - pts[:, _PAIRS6[:, 1]], axis=-1)
     return out
 
 
-def wrap_leap57(X: np.ndarray) -> np.ndarray:
-    """leap57 with its 42 angle differences wrapped into (-pi, pi] (a copy)."""
-    X = np.array(X, dtype=float, copy=True)
-    X[:, :42] = np.mod(X[:, :42] + np.pi, 2 * np.pi) - np.pi
-    return X
+def leap57_inputs(X: np.ndarray) -> np.ndarray:
+    """A model's input from leap57 rows (N, 57) -> (N, 95): sine and cosine of the hand angle
+    differences, of the thumb's metacarpal + proximal differences summed, of the other 36 bone
+    differences, then the 15 distances (mm)."""
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[1] != N_LEAP57:
+        raise ValueError(f"leap57 rows must have {N_LEAP57} columns, got shape {X.shape}")
+    angles = np.concatenate([X[:, 0:2], X[:, 2:4] + X[:, 4:6], X[:, 6:42]], axis=1)
+    return np.concatenate([np.sin(angles), np.cos(angles), X[:, 42:57]], axis=1)
 
 
 LAYOUTS = {"native": native, "leap57": leap57}
+# How a model of each layout turns the layout's rows into its input (stored in the model file).
+INPUTS = {"native": "native", "leap57": "leap57-sincos"}
+INPUT_TRANSFORMS = {"native": lambda X: np.asarray(X, dtype=float), "leap57-sincos": leap57_inputs}
 
 
 def compute(layout: str, J, palm, wrist, direction, normal, sign) -> np.ndarray:

@@ -1,9 +1,12 @@
-"""The static-gesture model at run time: a small MLP evaluated in numpy from saved weights.
+"""The static-gesture model at run time: a few small MLPs evaluated in numpy from saved weights.
 
 Trained with torch (pipelines/training/static.py) and saved as one .npz: layer weights, the input
-standardisation, the feature layout it reads, the class names (the static set plus ``none``) and
+standardisation, the feature layout it reads and how it turns the layout into its input
+(features.INPUTS), the class names (the static set plus ``none``) and
 a softmax temperature fitted on held-out simulated users (temperature scaling), so the
-probabilities are calibrated. Numpy inference of a 74-64-64-9 network costs a few microseconds,
+probabilities are calibrated. The networks (members) learn from hands of different simulated users
+and their logits are averaged: where real hands fall between what the generator makes, one
+network's boundary is an accident of its seed, the average's much less so. Numpy inference of a 74-64-64-9 network costs a few microseconds,
 well under the 1 ms budget, and needs no torch at run time.
 """
 from __future__ import annotations
@@ -17,22 +20,32 @@ from . import features as F
 
 
 class StaticModel:
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], mean: np.ndarray, std: np.ndarray,
-                 classes: list[str], layout: str, temperature: float = 1.0, meta: dict | None = None):
-        self.layers = [(np.ascontiguousarray(W, dtype=np.float64), np.asarray(b, dtype=np.float64)) for W, b in layers]
+    def __init__(self, members: list[list[tuple[np.ndarray, np.ndarray]]], mean: np.ndarray, std: np.ndarray,
+                 classes: list[str], layout: str, temperature: float = 1.0, meta: dict | None = None,
+                 inputs: str | None = None):
+        if not members:
+            raise ValueError("a static model needs at least one network")
+        self.members = [[(np.ascontiguousarray(W, dtype=np.float64), np.asarray(b, dtype=np.float64)) for W, b in layers]
+                        for layers in members]
         self.mean = np.asarray(mean, dtype=np.float64)
         self.std = np.asarray(std, dtype=np.float64)
         self.classes = list(classes)
         self.layout = layout
         self.temperature = float(temperature)
         self.meta = meta or {}
+        self.inputs = inputs or F.INPUTS[layout]
+        if self.inputs not in F.INPUT_TRANSFORMS:
+            raise ValueError(f"unknown model input transform {self.inputs!r} (known: {', '.join(F.INPUT_TRANSFORMS)})")
 
     # -- persistence
     def save(self, path: str | Path) -> None:
-        arrays = {f"W{i}": W.astype(np.float32) for i, (W, _) in enumerate(self.layers)}
-        arrays.update({f"b{i}": b.astype(np.float32) for i, (_, b) in enumerate(self.layers)})
+        arrays = {}
+        for m, layers in enumerate(self.members):
+            for i, (W, b) in enumerate(layers):
+                arrays[f"W{m}_{i}"] = W.astype(np.float32)
+                arrays[f"b{m}_{i}"] = b.astype(np.float32)
         header = dict(classes=self.classes, layout=self.layout, temperature=self.temperature,
-                      n_layers=len(self.layers), meta=self.meta)
+                      n_members=len(self.members), n_layers=len(self.members[0]), meta=self.meta, inputs=self.inputs)
         np.savez_compressed(path, mean=self.mean.astype(np.float32), std=self.std.astype(np.float32),
                             header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
 
@@ -40,24 +53,31 @@ class StaticModel:
     def load(cls, path: str | Path) -> "StaticModel":
         with np.load(path) as z:
             header = json.loads(bytes(z["header"]).decode())
-            layers = [(z[f"W{i}"], z[f"b{i}"]) for i in range(header["n_layers"])]
-            return cls(layers, z["mean"], z["std"], header["classes"], header["layout"],
-                       header["temperature"], header.get("meta"))
+            if "n_members" not in header:
+                raise ValueError(f"{path}: a static model from before issue 12 (one network; leap57 then "
+                                 "read the toolbox's angles wrongly); retrain: gesturebot train static")
+            members = [[(z[f"W{m}_{i}"], z[f"b{m}_{i}"]) for i in range(header["n_layers"])]
+                       for m in range(header["n_members"])]
+            return cls(members, z["mean"], z["std"], header["classes"], header["layout"],
+                       header["temperature"], header.get("meta"), header.get("inputs"))
 
     # -- inference
     def prepare(self, X: np.ndarray) -> np.ndarray:
         """Raw layout features -> standardised network input."""
-        if self.layout == "leap57":
-            X = F.wrap_leap57(X)
-        return (np.asarray(X, dtype=np.float64) - self.mean) / self.std
+        return (F.INPUT_TRANSFORMS[self.inputs](X) - self.mean) / self.std
 
     def logits(self, X: np.ndarray) -> np.ndarray:
-        h = self.prepare(X)
-        for i, (W, b) in enumerate(self.layers):
-            h = h @ W + b
-            if i < len(self.layers) - 1:
-                np.maximum(h, 0.0, out=h)
-        return h
+        """The members' logits, averaged."""
+        x = self.prepare(X)
+        total = 0.0
+        for layers in self.members:
+            h = x
+            for i, (W, b) in enumerate(layers):
+                h = h @ W + b
+                if i < len(layers) - 1:
+                    np.maximum(h, 0.0, out=h)
+            total = total + h
+        return total / len(self.members)
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         z = self.logits(X) / self.temperature
