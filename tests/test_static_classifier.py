@@ -130,11 +130,22 @@ def test_node_every_frame_and_bad_inputs():
 
 def test_sfinge3d_static_target(shared_data, tmp_path):
     from pipelines.evaluation.datasets import sfinge_static, write_leap57
-    X, y, _ = sfinge_static(shared_data, "leap57")
-    f = write_leap57(tmp_path / "sfinge.npz", X, y)
+    X, y, instance = sfinge_static(shared_data, "leap57")
+    f = write_leap57(tmp_path / "sfinge.npz", X, y, groups=instance)
     out = subprocess.run([sys.executable, "-m", "pipelines.cli", "eval", "static", "--leap57", str(f), "--json",
                           "--plot", str(tmp_path / "c.png")], capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert set(res) >= {"balanced_accuracy", "per_class_recall", "confusion"}
-    # Measured 0.970 (target 0.97); 'point' is the weakest class (0.87), see docs/gestures.md.
+    # Measured 0.970 (target 0.97); 'point' is the weakest class (0.84), see docs/gestures.md.
     assert res["balanced_accuracy"] >= 0.96
+    assert len(res["by_group"]) == 36 and min(v["balanced_accuracy"] for v in res["by_group"].values()) > 0.8
+
+
+def test_shrec17_open_hands_read_as_five(shared_data):
+    """A second sensor (depth camera, 20 people): open hands, by subject. Measured 0.873 (native),
+    every subject but three above 0.7 (docs/gestures.md)."""
+    from pipelines.evaluation.datasets import shrec_static
+    X, y, groups = shrec_static(shared_data, "native")
+    pred = StaticModel.load(default_model_path("native")).predict(X)
+    by_subject = [np.mean(pred[groups == k] == y[groups == k]) for k in np.unique(groups)]
+    assert len(by_subject) == 20 and np.mean(pred == y) > 0.85 and np.median(by_subject) > 0.85
