@@ -380,11 +380,12 @@ def finger_extension(J: np.ndarray) -> np.ndarray:
 
 def generate_static(rng: np.random.Generator, n_per_class: int, noise_mm: float = 1.5,
                     classes=STATIC_GESTURES + ("none",), left_fraction: float = 0.5,
-                    palm_jitter_mm: float = 12.0, direction_jitter_deg: float = 4.0) -> tuple[HandBatch, np.ndarray]:
+                    palm_jitter_mm: float = 12.0, palm_depth_jitter_mm: float = 6.0,
+                    direction_jitter_deg: float = 4.0) -> tuple[HandBatch, np.ndarray]:
     """Labelled hands of random users, shapes, orientations and positions, with sensor noise.
 
-    Trackers disagree about where the palm centre is (moved along the hand by ``palm_jitter_mm``),
-    and a Leap's hand direction is fitted apart from its finger bones (turned by
+    Trackers disagree about where the palm centre is (moved along the hand by ``palm_jitter_mm``
+    and out of the palm by ``palm_depth_jitter_mm``), and a Leap's hand direction is fitted apart from its finger bones (turned by
     ``direction_jitter_deg`` with the normal), so models rely on neither convention."""
     batches, labels = [], []
     for label, g in enumerate(classes):
@@ -397,7 +398,8 @@ def generate_static(rng: np.random.Generator, n_per_class: int, noise_mm: float 
         sign = np.where(rng.uniform(size=n_per_class) < left_fraction, -1.0, 1.0)
         hb = pose_hands(users, P, palm, d, nrm, sign)
         hb.J = hb.J + rng.normal(0, noise_mm / 1000, size=hb.J.shape)
-        hb.palm = hb.palm + hb.direction * rng.normal(0, palm_jitter_mm / 1000, size=(n_per_class, 1))
+        hb.palm = (hb.palm + hb.direction * rng.normal(0, palm_jitter_mm / 1000, size=(n_per_class, 1))
+                   + hb.normal * rng.normal(0, palm_depth_jitter_mm / 1000, size=(n_per_class, 1)))
         turn = rot_axis(rng.normal(size=(n_per_class, 3)), rng.normal(0, direction_jitter_deg * D, n_per_class))
         hb.direction = np.einsum("nij,nj->ni", turn, hb.direction)
         hb.normal = np.einsum("nij,nj->ni", turn, hb.normal)

@@ -22,10 +22,11 @@ Two layouts:
   [42:57] distances (mm) between the fingertips and the palm, in itertools.combinations order of
           [thumb, index, middle, ring, pinky, palm].
   Because a bone points backward and the hand forward, bone 0's yaw difference sits near +-pi,
-  where wrapping would jump: ``leap57_inputs`` gives a model the sine and cosine of every angle
-  difference instead, with the thumb's metacarpal folded into its proximal bone (a zero-length
-  bone's direction is whatever the tracker makes up, but the sum of the two thumb differences is
-  the thumb's proximal bone against the hand, whatever it made up).
+  where wrapping would jump: ``leap57_inputs`` gives a model the sine and cosine of every bone's
+  angle difference instead, with the thumb's metacarpal folded into its proximal bone (a
+  zero-length bone's direction is whatever the tracker makes up, but the sum of the two thumb
+  differences is the thumb's proximal bone against the hand, whatever it made up). [0:2] is left
+  out: where a tracker puts its wrist and palm centre is its convention, not the hand's shape.
 """
 from __future__ import annotations
 
@@ -121,20 +122,20 @@ def leap57(J, palm, wrist, direction, normal, sign=None) -> np.ndarray:
 
 
 def leap57_inputs(X: np.ndarray) -> np.ndarray:
-    """A model's input from leap57 rows (N, 57) -> (N, 95): sine and cosine of the hand angle
-    differences, of the thumb's metacarpal + proximal differences summed, of the other 36 bone
-    differences, then the 15 distances (mm)."""
+    """A model's input from leap57 rows (N, 57) -> (N, 91): sine and cosine of the thumb's
+    metacarpal + proximal differences summed and of the other 36 bone differences, then the 15
+    distances (mm)."""
     X = np.asarray(X, dtype=float)
     if X.ndim != 2 or X.shape[1] != N_LEAP57:
         raise ValueError(f"leap57 rows must have {N_LEAP57} columns, got shape {X.shape}")
-    angles = np.concatenate([X[:, 0:2], X[:, 2:4] + X[:, 4:6], X[:, 6:42]], axis=1)
+    angles = np.concatenate([X[:, 2:4] + X[:, 4:6], X[:, 6:42]], axis=1)
     return np.concatenate([np.sin(angles), np.cos(angles), X[:, 42:57]], axis=1)
 
 
 LAYOUTS = {"native": native, "leap57": leap57}
 # How a model of each layout turns the layout's rows into its input (stored in the model file).
-INPUTS = {"native": "native", "leap57": "leap57-sincos"}
-INPUT_TRANSFORMS = {"native": lambda X: np.asarray(X, dtype=float), "leap57-sincos": leap57_inputs}
+INPUTS = {"native": "native", "leap57": "leap57-bones-sincos"}
+INPUT_TRANSFORMS = {"native": lambda X: np.asarray(X, dtype=float), "leap57-bones-sincos": leap57_inputs}
 
 
 def compute(layout: str, J, palm, wrist, direction, normal, sign) -> np.ndarray:
