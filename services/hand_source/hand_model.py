@@ -223,7 +223,7 @@ _THUMB = {
 }
 # Gesture -> one state per digit (thumb, index, middle, ring, pinky); "[..]" is a choice, drawn
 # per hand. Pinch is built by IK below. In a fist the thumb lies over the fingers, folded against
-# them or half folded along the index, and the outer fingers curl as loosely as beside a pointing
+# them, half folded or laid forward along the index, and the outer fingers curl as loosely as beside a pointing
 # index: only the index tells a fist from a pointing hand, never the thumb or the other fingers.
 SHAPES = {
     "grab": "[WFMA]CLLL",
@@ -291,7 +291,8 @@ def sample_combo(rng: np.random.Generator, combo: str, n: int, spread=(0.0, 0.6)
 def sample_shape(rng: np.random.Generator, gesture: str, n: int, users: Users | None = None,
                  width: np.ndarray | float | None = None) -> np.ndarray:
     """Pose parameters (N, 5, 4) of a static gesture (or 'none') with natural variation."""
-    users = users if users is not None else sample_users(rng, n)
+    if gesture in ("none", "pinch") and users is None:    # both place the thumb tip against the index
+        users = sample_users(rng, n)
     if gesture == "none":
         return _sample_none(rng, n, users)
     combo = SHAPES[gesture]
