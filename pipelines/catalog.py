@@ -22,9 +22,13 @@ def load_service(name: str):
     return module.NODE, module.CONFIG
 
 
-def make_node(name: str, config: dict | None = None):
-    """Build a service's node in-process from plain config data (validated)."""
+def make_config(name: str, config: dict | None = None):
+    """A service's typed config from plain data (validated)."""
     from runtime.config import load_struct
 
-    node_cls, config_cls = load_service(name)
-    return node_cls(load_struct(config_cls, config or {}, f"{name} config"))
+    return load_struct(load_service(name)[1], config or {}, f"{name} config")
+
+
+def make_node(name: str, config: dict | None = None):
+    """Build a service's node in-process from plain config data (validated)."""
+    return load_service(name)[0](make_config(name, config))

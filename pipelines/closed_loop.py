@@ -12,17 +12,25 @@ from typing import Callable, Iterable, Optional
 
 from pipelines.lockstep import Router
 from runtime.codec import encode
+from runtime.input_log import LoggedDispatcher
 from runtime.node import Dispatcher, Node
 
 Wire = tuple[str, bytes]
 
 
 class ClosedLoop:
+    """``configs`` (node -> the config it was built with) makes every node publish its input log
+    (runtime/input_log.py) for the tap to record, as the services do live, so that a recording of
+    the loop replays with ``gesturebot replay --check``; nodes added later may be given theirs
+    the same way (``loop.configs[node] = config``)."""
+
     def __init__(self, sim: Node, nodes: Iterable[Node], slice_s: float = 0.01,
-                 tap: Optional[Callable[[float, str, bytes], None]] = None) -> None:
+                 tap: Optional[Callable[[float, str, bytes], None]] = None,
+                 configs: Optional[dict[Node, object]] = None) -> None:
         self.sim = sim
         self.slice_s = slice_s
         self.tap = tap  # sees every message (sim time, topic, payload): recorder, trace
+        self.configs = configs
         self.dispatchers: list[Dispatcher] = []
         self.router = Router()
         self.add(sim, clock="none")
@@ -34,7 +42,13 @@ class ClosedLoop:
         return self.sim.time
 
     def add(self, node: Node, clock: str = "sim") -> Dispatcher:
-        d = Dispatcher(node, clock=clock)
+        if self.configs is None:
+            d = Dispatcher(node, clock=clock)
+        else:
+            # the simulator is the loop's clock, advanced by the loop itself: a source;
+            # instance names count lifetimes, so two runs of a seed record the same bytes
+            d = LoggedDispatcher(node, self.configs[node], clock=clock, source=clock == "none",
+                                 instance=f"{node.name}-{len(self.dispatchers)}")
         self.dispatchers.append(d)
         self.router.add(d)
         return d
@@ -61,4 +75,6 @@ class ClosedLoop:
 
     def close(self) -> None:
         for d in self.dispatchers:
+            if isinstance(d, LoggedDispatcher):
+                self.route(d.flush(end=True))
             d.node.close()

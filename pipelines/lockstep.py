@@ -4,7 +4,8 @@ Each input goes to every node subscribing its topic (in node order) through the 
 ``runtime.node.Dispatcher`` the Zenoh adapter uses; what they return is routed, first in first
 out, to the nodes subscribing those topics, until nothing is left; then the next input. Sources
 on the sim clock tick on the recorded ``sim/state`` messages, so the run is a pure function of
-the recording. This is what the tests and ``gesturebot replay --check`` use.
+the recording. The closed loop routes with it; ``nodes_from_compose`` builds a compose file's
+nodes in-process (the scenarios, ``gesturebot replay --check -f``).
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ class PipelineNode:
     service: str
     node: Node
     clock: str = "sim"
+    config: object = None
 
 
 class Router:
@@ -118,9 +120,6 @@ class Plan:
     nodes: list[PipelineNode] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
 
-    @property
-    def publishes(self) -> set[str]:
-        return {t for n in self.nodes for t in n.node.publishes}
 
 
 def nodes_from_compose(compose: Compose, sources: Sequence[str] = (), only: Optional[Sequence[str]] = None) -> Plan:
@@ -159,64 +158,5 @@ def nodes_from_compose(compose: Compose, sources: Sequence[str] = (), only: Opti
         if callable(getattr(node, "serve", None)):
             plan.skipped[name] = "not a dispatch node"
             continue
-        plan.nodes.append(PipelineNode(name, node, clock))
+        plan.nodes.append(PipelineNode(name, node, clock, config))
     return plan
-
-
-# ----------------------------------------------------------------------------- check
-
-
-@dataclass
-class CheckResult:
-    inputs: int
-    compared: dict[str, int]                    # topic -> messages compared
-    difference: Optional[dict] = None           # the first one, or None when identical
-    plan: Optional[Plan] = None
-    topics: dict[str, dict] = field(default_factory=dict)  # topic -> recorded, regenerated, identical prefix
-
-    @property
-    def ok(self) -> bool:
-        return self.difference is None
-
-
-def check(messages: Sequence, plan: Plan, namespace: str = "gb", truncated: bool = False) -> CheckResult:
-    """Run ``plan``'s nodes on the recorded inputs (recorded topics none of them publish) and
-    compare, per output topic and in order, with the recorded outputs (``messages`` are
-    pipelines.recording.Recorded, in log-time order)."""
-    from .recording import describe
-
-    produced = plan.publishes
-    inputs = [(m.log_time, m.topic, m.payload) for m in messages if m.topic and m.topic not in produced]
-    recorded: dict[str, list] = defaultdict(list)
-    for m in messages:
-        if m.topic in produced:
-            recorded[m.topic].append(m)
-    emitted, _ = run_lockstep(plan.nodes, inputs, namespace=namespace)
-    regenerated: dict[str, list[Emitted]] = defaultdict(list)
-    for e in emitted:
-        regenerated[e.topic].append(e)
-    compared, first, topics = {}, None, {}
-    for topic in sorted(set(recorded) | set(regenerated)):
-        rec, gen = recorded[topic], regenerated[topic]
-        # a truncated recording (recorder killed) may lack the outputs of its last inputs, or
-        # the inputs of its last outputs: only the common prefix is compared
-        n = min(len(rec), len(gen)) if truncated else max(len(rec), len(gen))
-        compared[topic] = n
-        same = next((i for i in range(n) if i >= len(rec) or i >= len(gen) or rec[i].payload != gen[i].payload), n)
-        topics[topic] = {"recorded": len(rec), "regenerated": len(gen), "identical_prefix": same}
-        for i in range(same, n):
-            a = rec[i] if i < len(rec) else None
-            b = gen[i] if i < len(gen) else None
-            if a is not None and b is not None and a.payload == b.payload:
-                continue
-            # order differences by cause: the log time of the input that regenerated the message
-            # (a recorded message's own log time is its later arrival at the recorder)
-            when = b.log_time if b is not None else a.log_time
-            if first is None or when < first["log_time"]:
-                first = {"topic": topic, "index": i, "log_time": when,
-                         "recorded": describe(topic, a.payload) if a else "<missing: not in the recording>",
-                         "regenerated": describe(topic, b.payload) if b else "<missing: not regenerated>",
-                         "node": b.node if b else "",
-                         "recorded_count": len(rec), "regenerated_count": len(gen)}
-            break
-    return CheckResult(inputs=len(inputs), compared=compared, difference=first, plan=plan, topics=topics)

@@ -17,6 +17,40 @@ import msgspec
 from schemas.keys import TOPICS
 
 REORDER_WINDOW = 4096  # messages held back to restore log-time order
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class RecordingError(Exception):
+    """A file that is no recording to read (one line naming the problem)."""
+
+
+def check_file(path: str | Path) -> Path:
+    """``path`` if it names a readable MCAP file, else RecordingError saying what it is instead."""
+    p = Path(path)
+    try:
+        if not p.exists():
+            raise RecordingError(f"{path}: no such file")
+        if p.is_dir():
+            raise RecordingError(f"{path}: a folder, not an MCAP file")
+        with open(p, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read it: {exc.strerror or exc}") from None
+    if not head:
+        raise RecordingError(f"{path}: empty file (0 bytes), not a recording")
+    if head != MCAP_MAGIC:
+        raise RecordingError(f"{path}: not an MCAP file (it starts with {head[:8]!r})")
+    return p
+
+
+def read_checked(path: str | Path) -> tuple["Recording", list["Recorded"]]:
+    """Every readable message of an MCAP file, or RecordingError when it holds none."""
+    rec = Recording(check_file(path))
+    messages = list(rec)
+    if not messages:
+        why = f"truncated, {rec.error}" if rec.truncated else "the file ends before any message"
+        raise RecordingError(f"{path}: no message in it ({why})")
+    return rec, messages
 
 
 @dataclass(frozen=True)
@@ -102,20 +136,43 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
         return rec.metadata
 
 
+HEX_LIMIT = 256  # bytes of an undecodable message kept in its hex dump
+
+
+def problem(topic: Optional[str], payload: bytes) -> Optional[str]:
+    """Why a message does not decode as its registered type (None when it does, or has none)."""
+    from runtime.codec import decode
+
+    if topic not in TOPICS:
+        return None
+    try:
+        decode(payload, TOPICS[topic])
+    except Exception as exc:  # any decoder failure (bad bytes, invalid value, nesting too deep)
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def undecodable(payload: bytes, why: str) -> dict:
+    return {"_undecodable": payload[:HEX_LIMIT].hex() + ("..." if len(payload) > HEX_LIMIT else ""),
+            "_bytes": len(payload), "_error": why}
+
+
 def to_builtins(topic: Optional[str], payload: bytes):
     """A message as plain data: decoded with its registered type when it validates, else raw
-    msgpack, else a hex dump."""
+    msgpack, else (a poisoned message: bad bytes, nesting too deep...) a hex dump with the reason."""
     from runtime.codec import decode
 
     if topic in TOPICS:
         try:
             return msgspec.to_builtins(decode(payload, TOPICS[topic]))
-        except (msgspec.DecodeError, msgspec.ValidationError):
+        except Exception:  # falls back on the untyped reading below
             pass
     try:
-        return msgspec.msgpack.decode(payload)
-    except msgspec.DecodeError:
-        return {"_undecodable": payload.hex()}
+        data = msgspec.msgpack.decode(payload)
+        msgspec.json.encode(data, enc_hook=repr)  # deep nesting fails here as well as in any later use
+        return data
+    except Exception as exc:
+        return undecodable(payload, f"{type(exc).__name__}: {exc}")
 
 
 def to_json(topic: Optional[str], payload: bytes) -> bytes:

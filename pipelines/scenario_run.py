@@ -7,7 +7,7 @@ from typing import Callable, Optional
 
 import msgspec
 
-from pipelines.catalog import make_node
+from pipelines.catalog import load_service, make_config
 from pipelines.closed_loop import ClosedLoop
 from pipelines.scenarios import Scenario, evaluate, load_scenario
 from runtime.codec import decode
@@ -78,25 +78,33 @@ class Trace:
             self.echo(f"[{now:7.2f}s] {text}")
 
 
-def pipeline_nodes() -> list:
+def pipeline_plan():
     """The default dataflow's nodes (compose.yaml, default profile, with its settings), less the
     simulator and the hand source, which every scenario configures itself."""
     from pipelines.compose import default_path, load
     from pipelines.lockstep import nodes_from_compose
 
     compose = load(default_path())
-    plan = nodes_from_compose(compose, sources=("sim_robot", "hand_source"), only=compose.select())
-    return [p.node for p in plan.nodes]
+    return nodes_from_compose(compose, sources=("sim_robot", "hand_source"), only=compose.select()).nodes
+
+
+def pipeline_nodes() -> list:
+    return [p.node for p in pipeline_plan()]
 
 
 def build_loop(scenario: Scenario, seed: int, trace: Trace, operator: Optional[dict] = None,
-               sim_overrides: Optional[dict] = None) -> tuple[ClosedLoop, object]:
-    sim = make_node("sim_robot", {"scene": scenario.scene, "seed": seed, **(sim_overrides or {})})
-    loop = ClosedLoop(sim, pipeline_nodes(), tap=trace)
+               sim_overrides: Optional[dict] = None, log_inputs: bool = False) -> tuple[ClosedLoop, object]:
+    """The scenario's closed loop and its (not yet added) simulated operator; with ``log_inputs``
+    every node publishes its input log, for a recording that ``replay --check`` can check."""
+    sim_config = make_config("sim_robot", {"scene": scenario.scene, "seed": seed, **(sim_overrides or {})})
     # the operator sees the system's feedback (the highlighted candidate) and corrects its aim,
     # as a user in front of the viewer would
-    hand = make_node("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed,
-                                     "use_feedback": True, **(operator or {})})
+    hand_config = make_config("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed,
+                                              "use_feedback": True, **(operator or {})})
+    sim, hand = load_service("sim_robot")[0](sim_config), load_service("hand_source")[0](hand_config)
+    plan = pipeline_plan()
+    configs = {sim: sim_config, hand: hand_config, **{p.node: p.config for p in plan}} if log_inputs else None
+    loop = ClosedLoop(sim, [p.node for p in plan], tap=trace, configs=configs)
     return loop, hand
 
 
@@ -118,7 +126,7 @@ def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]]
     scenario = load_scenario(name)
     trace = Trace(echo, sink)
     wall0 = time.perf_counter()
-    loop, hand = build_loop(scenario, seed, trace, operator, sim_overrides)
+    loop, hand = build_loop(scenario, seed, trace, operator, sim_overrides, log_inputs=sink is not None)
     try:
         loop.run_until(lambda: trace.sim is not None, 1.0)
         loop.run_until(lambda: False, 0.3)  # perception settles

@@ -20,9 +20,12 @@ import yaml
 
 from .bus import Bus
 from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
+from .input_log import TOPIC as INPUT_LOG
+from .input_log import LoggedDispatcher
 from .node import Dispatcher, Node
 
 log = logging.getLogger("gesturebot")
+LOG_FLUSH_S = 0.25  # an input log batch without outputs waits at most this long (wall time)
 
 
 def setup_logging(level: str | None = None) -> None:
@@ -34,15 +37,21 @@ def setup_logging(level: str | None = None) -> None:
 
 
 def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100.0,
-        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None) -> Dispatcher:
-    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread)."""
+        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None,
+        config=None) -> Dispatcher:
+    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread).
+    With its ``config`` the node also publishes its input log (runtime/input_log.py), which makes
+    the run replayable; a wall-clock node is a source and logs only its start."""
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: stop.set())
     inbox: queue.SimpleQueue = queue.SimpleQueue()
-    dispatcher = Dispatcher(node, clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes,
-                            namespace=bus_cfg.namespace)
+    common = dict(clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes, namespace=bus_cfg.namespace)
+    dispatcher = Dispatcher(node, **common) if config is None else LoggedDispatcher(
+        node, config, service=os.environ.get("GB_SERVICE") or node.name, source=clock == "wall", **common)
+    flush = getattr(dispatcher, "flush", None)
+    next_flush = time.monotonic() + LOG_FLUSH_S
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
@@ -67,11 +76,25 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
             if wall_ticks and time.monotonic() >= next_tick:
                 next_tick += period
                 outputs += dispatcher.tick(time.time())
-            for out_topic, wire in outputs:
-                bus.put(out_topic, wire)
+            if flush is not None and time.monotonic() >= next_flush:
+                next_flush = time.monotonic() + LOG_FLUSH_S
+                outputs += flush()
+            publish(bus, outputs)
+        if flush is not None:
+            publish(bus, flush(end=True))
         node.close()
         log.info("%s down: %s", node.name, dispatcher.stats())
     return dispatcher
+
+
+def publish(bus: Bus, outputs) -> None:
+    for topic, wire in outputs:
+        if topic == INPUT_LOG:
+            # no wait for a subscriber: without a recorder nobody reads the log, and the recorder
+            # is listening before any service starts (compose.yaml)
+            bus.publisher(topic).put(wire)
+        else:
+            bus.put(topic, wire)
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:
@@ -131,7 +154,7 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
     if callable(serve):  # a service that is not plain dispatch (recorder, viewer) brings its own adapter
         return int(serve(bus_cfg) or 0)
     clock = args.clock or getattr(node_cls, "default_clock", "sim")
-    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz)
+    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz, config=config)
     return 0
 
 

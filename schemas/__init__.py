@@ -7,6 +7,7 @@ from .intent import ACTIONS, Deixis, DeixisCandidate, Feedback, Intent, IntentAl
 from .keys import DEFAULT_NAMESPACE, TOPICS, health_key, key, topic_of
 from .robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release, RobotCommand,
                     RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+from .replay import InputLog, NodeStart, Published, Step
 from .scene import BodyState, ObjectState, SceneObject, SceneObjects, SimState
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -12,6 +12,7 @@ from .gesture import DynamicGesture, StaticGesture
 from .hand import HandFrame
 from .intent import Deixis, Feedback, Intent, Sentence
 from .robot import RobotCommand, RobotState, RobotTeleop
+from .replay import InputLog
 from .scene import SceneObjects, SimState
 
 DEFAULT_NAMESPACE = "gb"
@@ -30,6 +31,7 @@ TOPICS: dict[str, type] = {
     "robot/state": RobotState,
     "robot/teleop": RobotTeleop,
     "sim/state": SimState,
+    "input_log": InputLog,
 }
 
 _NAMESPACE_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")

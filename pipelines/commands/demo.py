@@ -69,10 +69,15 @@ def make_sink(folder: str, name: str):
     """An MCAP recorder fed by the closed loop (log time = sim time), or (None, None)."""
     if not folder:
         return None, None
+    from pipelines.compose import default_path
+    from runtime.provenance import provenance
     from services.recorder.node import McapSink
 
+    compose = default_path()
     sink = McapSink(Path(folder) / f"{name}.mcap", namespace="gb",
-                    metadata={"scenario": name, "mode": "in-process closed loop", "compose": "compose.yaml"})
+                    metadata={**provenance(), "scenario": name, "mode": "in-process closed loop",
+                              "compose_file": str(compose), "compose": Path(compose).read_text(),
+                              "profiles": "", "namespace": "gb"})
     return (lambda now, topic, payload: sink.put(f"gb/{topic}", payload, int(now * 1e9))), sink
 
 

@@ -5,9 +5,12 @@ namespace), in real time scaled by ``--speed``, or as fast as the reliable publi
 ``--max``; ``--only`` keeps the keys matching any of the key expressions (relative to the
 namespace), so a recording can stand in for live sources (e.g. ``--only hand/frame``).
 
-With ``--check``: no bus. The compose file's nodes (the one stored in the recording, or ``-f``)
-run in-process, lock-step, on the recorded inputs; their outputs are compared with the recorded
-ones; the first difference is printed and the exit code is 1; 0 when every message is identical.
+With ``--check``: no bus. Every node lifetime the recording holds is rebuilt in-process, as it
+was (its recorded type and config; ``-f`` builds them from a compose file instead), and fed exactly
+the inputs it consumed, in its own order (its input log, pipelines/replay_check.py); every output
+is compared byte for byte with the recorded one. Exit 0 when every output of every checked node is
+identical; 1 on a difference (the node, the input that led to it, the first differing field) or
+when nothing was compared; 2 when the file cannot be read as a recording.
 """
 from __future__ import annotations
 
@@ -24,10 +27,11 @@ def register(sub) -> None:
     p.add_argument("--only", nargs="+", default=None, metavar="KEYEXPR", help="replay only matching keys")
     p.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers before starting")
     p.add_argument("--check", action="store_true", help="lock-step in-process run compared with the recording")
-    p.add_argument("-f", "--file", help="compose file for --check (default: the one stored in the recording)")
+    p.add_argument("-f", "--file", help="with --check: build the nodes from this compose file instead of "
+                                        "the configs the recording holds (check a changed pipeline)")
     p.add_argument("--source", action="append", default=[], metavar="SERVICE",
-                   help="with --check: take this service's outputs from the recording (repeatable)")
-    p.add_argument("--services", nargs="+", metavar="SERVICE", help="with --check: run only these services")
+                   help="with --check: do not check this service (repeatable)")
+    p.add_argument("--services", nargs="+", metavar="SERVICE", help="with --check: check only these services")
     p.set_defaults(func=run)
 
 
@@ -38,57 +42,82 @@ def run(args) -> int:
 # ----------------------------------------------------------------------------- --check
 
 
-def load_plan(path: str, compose_file: str | None, sources, only):
-    from pipelines.compose import ComposeError, load, loads
-    from pipelines.lockstep import nodes_from_compose
-    from pipelines.recording import read_metadata
-
-    if compose_file:
-        compose = load(compose_file)
-    else:
-        text = read_metadata(path).get("gesturebot", {}).get("compose", "")
-        if not text:
-            raise ComposeError("the recording holds no compose file: pass one with -f")
-        compose = loads(text)
-    return nodes_from_compose(compose, sources=sources, only=only)
-
-
 def check_command(args) -> int:
-    from pipelines.compose import ComposeError
-    from pipelines.lockstep import check
-    from pipelines.recording import Recording
+    from pipelines.compose import ComposeError, load
+    from pipelines.recording import RecordingError, read_checked
+    from pipelines.replay_check import CheckError, node_from_compose, node_from_start, run_check
     from runtime.config import ConfigError
 
+    def fail(why: str) -> int:
+        print(f"gesturebot replay --check: {why}", file=sys.stderr)
+        return 2
+
     try:
-        plan = load_plan(args.input, args.file, args.source, args.services)
-    except (ComposeError, ConfigError, ValueError) as exc:
-        print(f"gesturebot replay --check: {exc}", file=sys.stderr)
-        return 2
-    if not plan.nodes:
-        print("gesturebot replay --check: no node to run; skipped: "
-              + "; ".join(f"{k}: {v}" for k, v in plan.skipped.items()), file=sys.stderr)
-        return 2
-    rec = Recording(args.input)
-    messages = list(rec)
-    result = check(messages, plan, namespace=rec.namespace or "gb", truncated=rec.truncated)
-    for name, why in plan.skipped.items():
-        print(f"  not run: {name} ({why})")
-    print(f"ran {', '.join(n.service for n in plan.nodes)} lock-step on {result.inputs} recorded inputs"
-          + (" (recording truncated: " + rec.error + ")" if rec.truncated else ""))
-    if result.ok:
-        total = sum(result.compared.values())
-        print(f"OK: {total} outputs identical byte for byte: "
-              + ", ".join(f"{t} {n}" for t, n in sorted(result.compared.items())))
-        return 0
-    d = result.difference
-    print(f"DIFFERENT: {d['topic']} message #{d['index']} (recorded {d['recorded_count']}, "
-          f"regenerated {d['regenerated_count']}; produced by {d['node'] or '?'})")
-    print(f"  recorded:    {d['recorded']}")
-    print(f"  regenerated: {d['regenerated']}")
-    for topic, t in sorted(result.topics.items()):
-        print(f"  {topic:16s} recorded {t['recorded']:6d}  regenerated {t['regenerated']:6d}  "
-              f"identical for the first {t['identical_prefix']}")
-    return 1
+        build = node_from_compose(load(args.file)) if args.file else node_from_start
+        rec, messages = read_checked(args.input)
+    except (ComposeError, ConfigError, RecordingError) as exc:
+        return fail(str(exc))
+    if rec.truncated:
+        print(f"recording truncated (a recorder killed mid-write?): {rec.error}; checking the "
+              f"{len(messages)} messages before the cut")
+    t0 = time.monotonic()
+    try:
+        report = run_check(messages, namespace=rec.namespace or "gb", truncated=rec.truncated, build=build,
+                           services=set(args.services) if args.services else None, exclude=args.source,
+                           progress=show_progress)
+    except CheckError as exc:
+        return fail(f"{args.input}: {exc}")
+    print_report(report, rec.metadata.get("gesturebot", {}), time.monotonic() - t0)
+    return 0 if report.ok else 1
+
+
+def show_progress(done: int, total: int, service: str) -> None:
+    print(f"  ... {done}/{total} inputs replayed ({100 * done / max(total, 1):.0f} %, {service})",
+          file=sys.stderr, flush=True)
+
+
+def print_report(report, metadata: dict, wall_s: float) -> None:
+    from runtime.provenance import code_version
+
+    index = report.index
+    span = index.seconds(index.last_time)
+    print(f"{index.messages} messages over {span:.1f} s; recorded with {metadata.get('code_version') or 'unknown code'}"
+          + ("" if metadata.get("code_version") in (None, code_version()) else f" (checked with {code_version()})"))
+    for service, why in sorted(report.sources.items()):
+        print(f"  {service:18s} {why}: its recorded outputs are inputs")
+    for line in index.bad_logs[:20]:
+        print(f"  damaged: {line}")
+    for n in report.nodes:
+        if n.skipped:
+            print(f"  {n.service:18s} not checked: {n.skipped}")
+            continue
+        outputs = ", ".join(f"{c} {t}" for t, c in sorted(n.compared.items())) or "no output"
+        extra = (f", {n.by_digest} more by digest (not in the recording)" if n.by_digest else "") + \
+                (f", {n.rejected} inputs refused as live" if n.rejected else "")
+        verdict = "ok" if n.ok else "DIFFERENT" if n.divergence else "FAILED"
+        print(f"  {n.service:18s} {verdict:9s} {n.lifetimes} lifetime(s), {n.inputs} inputs: {outputs}{extra}")
+        for note in n.notes:
+            print(f"      note: {note}")
+        if n.failure:
+            print(f"      {n.failure}")
+    for n in report.nodes:
+        d = n.divergence
+        if d is None:
+            continue
+        print(f"DIFFERENT: {d.service} (lifetime {d.lifetime}), its input #{d.step}: {d.input}")
+        print(f"  led to {d.output}, first differing field {d.field}:")
+        print(f"    recorded    {d.recorded_value}")
+        print(f"    regenerated {d.regenerated_value}")
+        print(f"  recorded:    {d.recorded}")
+        print(f"  regenerated: {d.regenerated}")
+    rate = f" in {wall_s:.1f} s"
+    if report.ok:
+        print(f"OK: {report.compared} outputs of {sum(1 for n in report.nodes if not n.skipped)} nodes "
+              f"identical byte for byte{rate}")
+    elif report.compared == 0 and all(n.ok or n.skipped for n in report.nodes):
+        print(f"FAILED: no output compared{rate}: nothing was checked")
+    else:
+        print(f"FAILED{rate}")
 
 
 # ----------------------------------------------------------------------------- over the bus
@@ -157,6 +186,7 @@ def replay(path: str, bus, speed: float | None = 1.0, only=None, wait: float = 2
 
 
 def replay_command(args) -> int:
+    from pipelines.recording import RecordingError, check_file
     from runtime.bus import Bus
     from runtime.config import ConfigError, load_bus_config
 
@@ -167,6 +197,11 @@ def replay_command(args) -> int:
         return 2
     if not args.max and args.speed <= 0:
         print("gesturebot replay: --speed must be > 0", file=sys.stderr)
+        return 2
+    try:
+        check_file(args.input)
+    except RecordingError as exc:
+        print(f"gesturebot replay: {exc}", file=sys.stderr)
         return 2
     with Bus(bus_cfg) as bus:
         stats = replay(args.input, bus, speed=None if args.max else args.speed, only=args.only, wait=args.wait)

@@ -38,5 +38,7 @@ def run(args) -> int:
         for n in names:
             print(f"{n}: {' '.join(compose.services[n].command)}")
         return 0
-    runner = Runner(compose, names, color=False if args.no_color else None)
+    # the recorder stores the profiles with the compose text (what a replay needs to know)
+    env = dict(os.environ, GB_PROFILES=",".join(profiles))
+    runner = Runner(compose, names, color=False if args.no_color else None, env=env)
     return runner.run()

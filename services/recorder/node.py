@@ -30,6 +30,7 @@ from typing import Literal, Optional
 import msgspec
 
 from runtime.node import Node
+from runtime.provenance import provenance
 from schemas.export import json_schema_bytes
 from schemas.keys import TOPICS, topic_of
 
@@ -107,15 +108,6 @@ def git_commit() -> str:
         return "unknown"
 
 
-def package_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("gesturebot")
-    except Exception:  # not installed as a distribution
-        return "unknown"
-
-
 def run_metadata(config: RecorderConfig, bus_cfg, keys: list[str]) -> dict[str, str]:
     compose_path = config.compose_file or os.environ.get("GB_COMPOSE_FILE", "")
     compose_text = ""
@@ -126,10 +118,11 @@ def run_metadata(config: RecorderConfig, bus_cfg, keys: list[str]) -> dict[str, 
             compose_text = f"# unreadable: {exc}"
     bus = {k: v for k, v in msgspec.to_builtins(bus_cfg).items() if k not in ("password", "user", "tls")}
     return {
-        "version": package_version(),
+        **provenance(),
         "git_commit": git_commit(),
         "compose_file": compose_path,
         "compose": compose_text,
+        "profiles": os.environ.get("GB_PROFILES", ""),
         "config": json.dumps(msgspec.to_builtins(config), sort_keys=True),
         "bus": json.dumps(bus, sort_keys=True),
         "namespace": bus_cfg.namespace,
