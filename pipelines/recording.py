@@ -86,7 +86,9 @@ class Recording:
                 except StopIteration:
                     return
                 except Exception as exc:  # truncated or corrupt tail: keep what was read
-                    self.truncated, self.error = True, f"{type(exc).__name__}: {exc}"
+                    why = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+                    self.truncated = True
+                    self.error = f"the file ends mid-record after {f.tell()} bytes ({why})"
                     return
                 if isinstance(record, Channel):
                     channels[record.id] = record

@@ -31,7 +31,7 @@ from runtime.node import Dispatcher, Node
 from schemas.keys import TOPICS
 from schemas.replay import InputLog, NodeStart
 
-from .recording import Recorded, describe, to_builtins
+from .recording import Recorded, describe, problem, to_builtins
 
 NodeFactory = Callable[[str, NodeStart], Node]
 ALLOWED_PACKAGES = ("services", "tests")  # a recording may name node types from these only
@@ -66,6 +66,7 @@ class Index:
     counts: Counter = field(default_factory=Counter)        # topic -> messages recorded
     lifetimes: dict[tuple[str, str], Lifetime] = field(default_factory=dict)
     bad_logs: list[str] = field(default_factory=list)
+    bad_messages: list[str] = field(default_factory=list)   # undecodable inputs, one line each
     messages: int = 0
     first_time: int = 0
     last_time: int = 0
@@ -86,6 +87,9 @@ class Index:
         if k not in self.payloads:
             self.payloads[k] = m.payload
             self.first_seen[k] = m.log_time
+            why = problem(m.topic, m.payload)
+            if why is not None:  # live, its subscribers refused it; in replay they must do the same
+                self.bad_messages.append(f"{m.key} at {self.seconds(m.log_time):.3f} s: {why}")
 
     def _add_log(self, m: Recorded) -> None:
         try:

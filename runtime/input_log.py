@@ -6,6 +6,7 @@ in-process closed loop when it records; ``gesturebot replay --check`` reads it b
 from __future__ import annotations
 
 import hashlib
+import sys
 import uuid
 from typing import Optional
 
@@ -28,7 +29,12 @@ def digest(payload: bytes) -> str:
 
 
 def type_path(cls: type) -> str:
-    return f"{cls.__module__}:{cls.__qualname__}"
+    """``module:Class``, importable elsewhere (a class of ``python -m MODULE`` is MODULE's)."""
+    module = cls.__module__
+    if module == "__main__":
+        spec = getattr(sys.modules["__main__"], "__spec__", None)
+        module = spec.name if spec is not None else module
+    return f"{module}:{cls.__qualname__}"
 
 
 def node_start(node: Node, config: msgspec.Struct, clock: str, source: bool) -> NodeStart:

@@ -1,6 +1,7 @@
-"""Replay determinism: a live recorded session, replayed lock-step in-process, reproduces every
-derived message byte for byte; replayed over Zenoh at --max it reproduces each output key's
-sequence; a changed pipeline is caught by ``replay --check`` with the first difference."""
+"""Replay determinism: a live recorded session, each node fed in-process exactly what it consumed
+(its input log), reproduces every derived message byte for byte; replayed over Zenoh at --max it
+reproduces each output key's sequence; a changed pipeline is caught by ``replay --check`` with the
+node, the input and the first differing field; bad files and poisoned messages get clear answers."""
 from __future__ import annotations
 
 import os
@@ -9,7 +10,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import pytest
@@ -74,6 +75,9 @@ class Session:
                                       "--no-color"], env=env_for(bus_config), cwd=ROOT, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
         self.bus = Bus(bus_config)
+        self.heard: Counter = Counter()  # data messages and input log batches the test process heard
+        self.bus.subscribe(f"{bus_config.namespace}/**", lambda key, _p: self.heard.update(
+            ["log" if key.endswith("/input_log") else "data"]))
         deadline = time.monotonic() + 40
         want = {"recorder", "t_classify", "t_fuse", "t_ticker"}
         while not want <= set(self.bus.alive(timeout=0.3)):
@@ -81,14 +85,15 @@ class Session:
             time.sleep(0.1)
 
     def settle(self, expected: int, timeout: float = 30) -> int:
+        """Wait until ``expected`` data messages went over the bus and the recorder wrote at least
+        everything this process heard; the data messages heard."""
         deadline = time.monotonic() + timeout
-        written = 0
         while time.monotonic() < deadline:
             written = (self.bus.query_stats("recorder", timeout=1) or {}).get("written", 0)
-            if written >= expected:
+            if self.heard["data"] >= expected and written >= sum(self.heard.values()):
                 break
             time.sleep(0.1)
-        return written
+        return self.heard["data"]
 
     def stop(self) -> str:
         self.bus.close()
@@ -99,9 +104,11 @@ class Session:
 
 
 def per_topic(messages) -> dict[str, list[bytes]]:
+    """Data messages per topic (input logs name their lifetimes, which differ from run to run)."""
     out = defaultdict(list)
     for m in messages:
-        out[m.topic].append(m.payload)
+        if m.topic != "input_log":
+            out[m.topic].append(m.payload)
     return out
 
 
@@ -133,19 +140,21 @@ def test_recorded_session_replays_exactly(tmp_path, bus_config):
         log = live.stop()
     assert written == EXPECTED, log
     recorded = read(live.out)
-    assert len(recorded) == EXPECTED
+    assert sum(len(v) for v in per_topic(recorded).values()) == EXPECTED
 
-    # 1. lock-step, from the compose file the recorder stored: every derived message, byte for byte
+    # 1. every node on what it consumed, from what the recording holds: each output, byte for byte
     r = cli("replay", str(live.out), "--check", bus_config=bus_config)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert f"OK: {FRAMES * 2 + FRAMES // 5} outputs identical" in r.stdout, r.stdout
+    assert f"OK: {FRAMES * 2 + FRAMES // 5} outputs of 3 nodes identical" in r.stdout, r.stdout
 
-    # 2. a changed pipeline: the first difference is shown and the exit code is 1
+    # 2. a changed pipeline: the node, its input and the first differing field; exit code 1
     changed = tmp_path / "changed.yaml"
     changed.write_text(COMPOSE.format(out=tmp_path / "unused.mcap", classify_opts="--set gain=1.5"))
     r = cli("replay", str(live.out), "--check", "-f", str(changed), bus_config=bus_config)
     assert r.returncode == 1, r.stdout + r.stderr
-    assert "DIFFERENT: gesture/static message #" in r.stdout and "regenerated:" in r.stdout
+    assert re.search(r"DIFFERENT: t_classify \(lifetime 1\), its input #1: hand/frame seq 0", r.stdout), r.stdout
+    assert "led to gesture/static #1, first differing field hands[0]." in r.stdout, r.stdout
+    assert "t_fuse             ok" in r.stdout  # each node is checked on its own recorded inputs
 
     # a recording cut short (a killed recorder): what it holds still checks out
     cut = tmp_path / "cut.mcap"
@@ -154,9 +163,9 @@ def test_recorded_session_replays_exactly(tmp_path, bus_config):
     assert len(chunks) > 1
     last = chunks[-1]
     cut.write_bytes(live.out.read_bytes()[: last.chunk_start_offset + last.chunk_length // 2])
-    r = cli("replay", str(cut), "--check", "-f", str(live.compose), bus_config=bus_config)
-    assert r.returncode == 0 and "recording truncated" in r.stdout, r.stdout + r.stderr
-    assert int(re.search(r"on (\d+) recorded inputs", r.stdout).group(1)) > 0, r.stdout
+    r = cli("replay", str(cut), "--check", bus_config=bus_config)
+    assert r.returncode == 0 and r.stdout.startswith("recording truncated"), r.stdout + r.stderr
+    assert int(re.search(r"OK: (\d+) outputs", r.stdout).group(1)) > 0, r.stdout
 
     # 3. over Zenoh at --max, the recording standing in for the sources: same sequence per key
     again = Session(tmp_path, bus_config, "again")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import sys
 
+BAD_SHOWN = 20  # undecodable messages named one by one; the rest are counted
+
 
 def register(sub) -> None:
     p = sub.add_parser("export", help="write a JSON-encoded copy of a recording (for Foxglove)")
@@ -17,13 +19,14 @@ def register(sub) -> None:
 def export_json(src: str, dst: str) -> dict:
     from mcap.writer import CompressionType, Writer
 
-    from pipelines.recording import Recording, read_metadata, to_json
+    from pipelines.recording import Recording, check_file, problem, read_metadata, to_json
     from schemas.export import json_schema_bytes
     from schemas.keys import TOPICS
 
+    rec = Recording(check_file(src))
     metadata = read_metadata(src)
-    rec = Recording(src)
     count = 0
+    bad: list[str] = []
     with open(dst, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD)
         w.start(profile="", library="gesturebot-export")
@@ -40,19 +43,34 @@ def export_json(src: str, dst: str) -> dict:
                     sid = schemas.get(cls.__name__) or w.register_schema(cls.__name__, "jsonschema", json_schema_bytes(cls))
                     schemas[cls.__name__] = sid
                 cid = channels[m.key] = w.register_channel(m.key, "json", sid, {"topic": m.topic or ""})
+            why = problem(m.topic, m.payload)
+            if why is not None:  # exported as its hex dump, with the reason (pipelines/recording.py)
+                bad.append(f"message #{count} on {m.key} at log time {m.log_time}: {why}")
             w.add_message(cid, log_time=m.log_time, data=to_json(m.topic, m.payload), publish_time=m.log_time,
                           sequence=m.sequence)
             count += 1
         w.finish()
-    return {"messages": count, "channels": len(channels), "truncated": rec.truncated}
+    return {"messages": count, "channels": len(channels), "truncated": rec.truncated, "error": rec.error,
+            "bad": bad}
 
 
 def run(args) -> int:
+    from pipelines.recording import RecordingError
+
     try:
         stats = export_json(args.input, args.output)
-    except OSError as exc:
+    except (OSError, RecordingError) as exc:
         print(f"gesturebot export: {exc}", file=sys.stderr)
         return 2
+    for line in stats["bad"][:BAD_SHOWN]:
+        print(f"gesturebot export: undecodable {line}", file=sys.stderr)
+    if len(stats["bad"]) > BAD_SHOWN:
+        print(f"gesturebot export: ... {len(stats['bad']) - BAD_SHOWN} more undecodable messages", file=sys.stderr)
+    if not stats["messages"]:
+        print(f"gesturebot export: {args.input}: no message in it"
+              + (f" (truncated, {stats['error']})" if stats["truncated"] else ""), file=sys.stderr)
+        return 2
     print(f"exported {stats['messages']} messages on {stats['channels']} channels to {args.output}"
-          + (" (input was truncated)" if stats["truncated"] else ""), file=sys.stderr)
+          + (f", {len(stats['bad'])} of them undecodable (kept as hex dumps)" if stats["bad"] else "")
+          + (f" (input was truncated: {stats['error']})" if stats["truncated"] else ""), file=sys.stderr)
     return 0

@@ -17,6 +17,8 @@ from __future__ import annotations
 import sys
 import time
 
+SHOWN = 20  # damaged or undecodable messages named one by one; the rest are counted
+
 
 def register(sub) -> None:
     p = sub.add_parser("replay", help="republish a recording, or --check it reproduces its outputs")
@@ -85,8 +87,12 @@ def print_report(report, metadata: dict, wall_s: float) -> None:
           + ("" if metadata.get("code_version") in (None, code_version()) else f" (checked with {code_version()})"))
     for service, why in sorted(report.sources.items()):
         print(f"  {service:18s} {why}: its recorded outputs are inputs")
-    for line in index.bad_logs[:20]:
+    for line in index.bad_logs[:SHOWN]:
         print(f"  damaged: {line}")
+    for line in index.bad_messages[:SHOWN]:
+        print(f"  undecodable: {line}")
+    if len(index.bad_messages) > SHOWN:
+        print(f"  ... {len(index.bad_messages) - SHOWN} more undecodable messages")
     for n in report.nodes:
         if n.skipped:
             print(f"  {n.service:18s} not checked: {n.skipped}")

@@ -29,7 +29,6 @@ def register(sub) -> None:
 
 def convert(path, sink, config=None) -> dict:
     """Feed a recording through the viewer node into ``sink``; counts per topic."""
-    import msgspec
 
     from pipelines.recording import Recording
     from runtime.codec import decode
@@ -46,7 +45,7 @@ def convert(path, sink, config=None) -> dict:
             continue
         try:
             msg = decode(m.payload, TOPICS[m.topic])
-        except (msgspec.DecodeError, msgspec.ValidationError):
+        except Exception:  # a poisoned message (any decoder failure) is skipped, counted
             skipped += 1
             continue
         viewer.handle(m.topic, msg)
@@ -59,8 +58,12 @@ def run(args) -> int:
 
     from services.viewer.node import ViewerConfig
 
-    if not Path(args.input).is_file():
-        print(f"gesturebot view: no such recording {args.input}", file=sys.stderr)
+    from pipelines.recording import RecordingError, check_file
+
+    try:
+        check_file(args.input)
+    except RecordingError as exc:
+        print(f"gesturebot view: {exc}", file=sys.stderr)
         return 2
     web = args.web or not args.save or bool(args.screenshot)
     try:
@@ -76,6 +79,11 @@ def run(args) -> int:
     stats = convert(args.input, sink, config)
     sink.flush()
     total = sum(stats["drawn"].values())
+    if not total and not stats["skipped"]:
+        print(f"gesturebot view: {args.input}: no message in it"
+              + (f" (truncated, {stats['error']})" if stats["truncated"] else ""), file=sys.stderr)
+        sink.close()
+        return 2
     print(f"drew {total} messages ({', '.join(f'{t} {n}' for t, n in sorted(stats['drawn'].items()))}) "
           f"as {sink.logged} records in {time.monotonic() - t0:.1f} s"
           + (f"; recording truncated ({stats['error']})" if stats["truncated"] else ""), file=sys.stderr)
