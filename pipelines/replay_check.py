@@ -149,7 +149,8 @@ class Report:
 
     @property
     def compared(self) -> int:
-        return sum(sum(n.compared.values()) + n.by_digest for n in self.nodes)
+        """Outputs compared byte for byte (those matched by digest only are not counted)."""
+        return sum(sum(n.compared.values()) for n in self.nodes)
 
     @property
     def ok(self) -> bool:

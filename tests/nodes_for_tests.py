@@ -3,6 +3,7 @@
     t_classify : hand/frame     -> gesture/static   (one per frame, probabilities from the palm)
     t_fuse     : gesture/static -> intent           (every 5th frame)
     t_ticker   : ticks on sim/state -> robot/teleop (a sim-clocked source)
+    t_join     : hand/frame + the latest sim/state -> robot/teleop (depends on their interleaving)
 
 Run one as a service: ``python -m tests.nodes_for_tests t_classify [--set k=v]``.
 """
@@ -73,7 +74,30 @@ class Ticker(Node):
         return [("robot/teleop", RobotTeleop(stamp=now, seq=self.seq, yaw=math.sin(now) * self.config.gain))]
 
 
-NODES = {cls.name: (cls, Config) for cls in (Classify, Fuse, Ticker)}
+class Join(Node):
+    """Pairs each hand frame with the latest sim state it has seen: its outputs depend on how the two
+    keys interleave, as the fuser's do (its scene, robot state and gestures against each frame)."""
+
+    name = "t_join"
+    publishes = ("robot/teleop",)
+
+    def __init__(self, config: Config) -> None:
+        self.config = config
+        self.sim_stamp = 0.0
+        self.seq = 0
+
+    @on("sim/state")
+    def sim(self, msg):
+        self.sim_stamp = msg.stamp
+        return []
+
+    @on("hand/frame")
+    def frame(self, msg):
+        self.seq += 1
+        return [("robot/teleop", RobotTeleop(stamp=msg.stamp, seq=self.seq, yaw=self.sim_stamp * self.config.gain))]
+
+
+NODES = {cls.name: (cls, Config) for cls in (Classify, Fuse, Ticker, Join)}
 
 if __name__ == "__main__":
     from runtime.service import main
