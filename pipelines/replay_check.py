@@ -25,10 +25,9 @@ from typing import Callable, Iterable, Optional
 import msgspec
 
 from runtime.codec import decode
-from runtime.input_log import TOPIC as LOG_TOPIC
 from runtime.input_log import digest
 from runtime.node import Dispatcher, Node
-from schemas.keys import TOPICS
+from schemas.keys import INPUT_LOG, TOPICS
 from schemas.replay import InputLog, NodeStart
 
 from .recording import Recorded, describe, problem, to_builtins
@@ -79,7 +78,7 @@ class Index:
         self.last_time = max(self.last_time, m.log_time)
         if m.topic is None:
             return
-        if m.topic == LOG_TOPIC:
+        if m.topic == INPUT_LOG:
             self._add_log(m)
             return
         self.counts[m.topic] += 1

@@ -12,6 +12,7 @@ from typing import Optional
 
 import msgspec
 
+from schemas.keys import INPUT_LOG, input_log_topic
 from schemas.replay import InputLog, NodeStart, Published, Step
 
 from .codec import encode
@@ -19,7 +20,6 @@ from .node import Dispatcher, Node
 from .provenance import code_version, data_hashes
 from .run_state import restart_state
 
-TOPIC = "input_log"
 Wire = tuple[str, bytes]
 
 
@@ -95,5 +95,5 @@ class LoggedDispatcher(Dispatcher):
                          steps=self.steps, end=end)
         self.batch += 1
         self.start, self.steps = None, []
-        self.sent[TOPIC] += 1
-        return [(TOPIC, encode(batch))]
+        self.sent[INPUT_LOG] += 1
+        return [(input_log_topic(self.service), encode(batch))]

@@ -18,9 +18,10 @@ from typing import Optional, Sequence
 
 import yaml
 
+from schemas.keys import INPUT_LOG
+
 from .bus import Bus
 from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
-from .input_log import TOPIC as INPUT_LOG
 from .input_log import LoggedDispatcher
 from .node import Dispatcher, Node
 
@@ -89,7 +90,7 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
 
 def publish(bus: Bus, outputs) -> None:
     for topic, wire in outputs:
-        if topic == INPUT_LOG:
+        if topic.startswith(INPUT_LOG + "/"):
             # no wait for a subscriber: without a recorder nobody reads the log, and the recorder
             # is listening before any service starts (compose.yaml)
             bus.publisher(topic).put(wire)

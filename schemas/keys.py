@@ -16,6 +16,7 @@ from .replay import InputLog
 from .scene import SceneObjects, SimState
 
 DEFAULT_NAMESPACE = "gb"
+INPUT_LOG = "input_log"  # the topic of every service's input log (schemas/replay.py)
 
 TOPICS: dict[str, type] = {
     "hand/frame": HandFrame,
@@ -31,7 +32,7 @@ TOPICS: dict[str, type] = {
     "robot/state": RobotState,
     "robot/teleop": RobotTeleop,
     "sim/state": SimState,
-    "input_log": InputLog,
+    INPUT_LOG: InputLog,
 }
 
 _NAMESPACE_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
@@ -51,12 +52,21 @@ def key(topic: str, namespace: str = DEFAULT_NAMESPACE) -> str:
     return f"{namespace}/{topic}"
 
 
+def input_log_topic(service: str) -> str:
+    """Each service's input log has a key of its own (``<ns>/input_log/<service>``), so access
+    control can grant each service its own, as it does its health token."""
+    return f"{INPUT_LOG}/{service}"
+
+
 def topic_of(key_expr: str, namespace: str = DEFAULT_NAMESPACE) -> str | None:
-    """The topic of a concrete key, or None when it is outside the namespace or unregistered."""
+    """The topic of a concrete key, or None when it is outside the namespace or unregistered
+    (``<ns>/input_log/<service>`` is topic ``input_log``)."""
     prefix = namespace + "/"
     if not key_expr.startswith(prefix):
         return None
     topic = key_expr[len(prefix):]
+    if topic.startswith(INPUT_LOG + "/") and "/" not in topic[len(INPUT_LOG) + 1:]:
+        return INPUT_LOG
     return topic if topic in TOPICS else None
 
 

@@ -43,6 +43,11 @@ SAMPLES = {
     "robot/teleop": schemas.RobotTeleop(seq=1, ee_target=(0.5, 0.0, 0.3), yaw=0.2),
     "sim/state": schemas.SimState(step=10, bodies=[schemas.BodyState(
         name="can", kind="soup_can", pose=schemas.Pose(), size=(0.07, 0.07, 0.1))], joints={"drawer": 0.1}),
+    "input_log": schemas.InputLog(service="intent_fuser", instance="a1", batch=0, start=schemas.NodeStart(
+        node="services.intent_fuser.node:IntentFuser", config_type="services.intent_fuser.node:FuserConfig",
+        config="{}", clock="sim", source=False, code_version="v1", data={"scenes/default.yaml": "ab12"}),
+        steps=[schemas.Step(topic="hand/frame", digest="0123456789abcdef",
+                            outputs=[schemas.Published(topic="deixis", digest="fedcba9876543210")])]),
 }
 
 

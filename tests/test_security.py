@@ -21,7 +21,7 @@ zenoh = pytest.importorskip("zenoh")
 
 from runtime.bus import Bus  # noqa: E402
 from runtime.config import BusConfig, load_bus_config, zenoh_config  # noqa: E402
-from schemas.keys import TOPICS  # noqa: E402
+from schemas.keys import INPUT_LOG, TOPICS  # noqa: E402
 from services.router.node import AclPolicy, RouterConfig, acl_config, load_policy  # noqa: E402
 
 pytestmark = pytest.mark.reliability
@@ -115,7 +115,7 @@ def test_shipped_policy_grants_each_topic_to_one_publisher_only():
     assert owners["robot/cmd"] == ["bt_executor"]
     assert owners["hand/frame"] == ["hand_source"]
     assert all(len(v) == 1 for v in owners.values()), owners
-    assert set(owners) == set(TOPICS)
+    assert set(owners) == set(TOPICS) - {INPUT_LOG}  # each service's own log key goes with its health token
     acl = acl_config(policy, "gb")
     assert acl["default_permission"] == "deny"
     puts = [r for r in acl["rules"] if "put" in r["messages"] and r["flows"] == ["ingress"]]

@@ -1,6 +1,7 @@
 # Access control for the secure profile (services/router/node.py: AclPolicy -> zenoh access_control).
 # Deny by default. Every principal listed here may observe `read` (subscribe, query, receive) and
-# declare its own health token @<ns>/health/<name> and stats queryable @<ns>/stats/<name>;
+# declare its own health token @<ns>/health/<name> and stats queryable @<ns>/stats/<name>,
+# put its own input log <ns>/input_log/<name> (what it consumed, for replay --check);
 # it may put/delete ONLY its `publish` topics. An authenticated user not listed may do nothing.
 # Topics are relative to the namespace (gb/robot/cmd is `robot/cmd`).
 identity: username          # or cert_common_name (mutual TLS: the client certificate's CN)

@@ -14,9 +14,9 @@ It declares the liveliness token ``@<ns>/health/<name>`` like every service, so 
 healthcheck and ``depends_on: service_healthy`` work, and closes its session on SIGTERM / SIGINT.
 
 The generated ACL is deny-by-default: a principal may observe (subscribe, query, receive) what
-``read`` allows, put / delete only its own ``publish`` topics, and declare only its own health
-token and stats queryable. An authenticated user that the policy does not list may do nothing;
-an unauthenticated one cannot open a session at all.
+``read`` allows, put / delete only its own ``publish`` topics, declare only its own health token
+and stats queryable, and put only its own input log (``<ns>/input_log/<name>``). An authenticated
+user that the policy does not list may do nothing; an unauthenticated one cannot open a session.
 """
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ import msgspec
 
 from runtime.config import BusConfig, ConfigError, load_struct, read_yaml, zenoh_config
 from runtime.node import Node
-from schemas.keys import TOPICS, health_key
+from schemas.keys import TOPICS, health_key, input_log_topic
 
 log = logging.getLogger("gesturebot.router")
 
@@ -133,7 +133,10 @@ def acl_config(policy: AclPolicy, namespace: str) -> dict[str, Any]:
             rules.append({"id": f"stats-{i}", "permission": "allow", "flows": ["ingress"],
                           "messages": ["declare_queryable", "reply"],
                           "key_exprs": [f"@{namespace}/stats/{s}" for s in services]})
-            own += [f"health-{i}", f"stats-{i}"]
+            rules.append({"id": f"input-log-{i}", "permission": "allow", "flows": ["ingress"],
+                          "messages": ["put"],
+                          "key_exprs": [f"{namespace}/{input_log_topic(s)}" for s in services]})
+            own += [f"health-{i}", f"stats-{i}", f"input-log-{i}"]
         if own:
             policies.append({"id": f"grants-{i}", "rules": own, "subjects": [subject]})
     return {"enabled": True, "default_permission": policy.default_permission,
