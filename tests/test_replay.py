@@ -77,7 +77,7 @@ class Session:
         self.bus = Bus(bus_config)
         self.heard: Counter = Counter()  # data messages and input log batches the test process heard
         self.bus.subscribe(f"{bus_config.namespace}/**", lambda key, _p: self.heard.update(
-            ["log" if key.endswith("/input_log") else "data"]))
+            ["log" if "/input_log/" in key else "data"]))
         deadline = time.monotonic() + 40
         want = {"recorder", "t_classify", "t_fuse", "t_ticker"}
         while not want <= set(self.bus.alive(timeout=0.3)):
