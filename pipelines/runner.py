@@ -15,6 +15,8 @@
   then SIGKILL after ``stop_grace_period``. A second Ctrl-C kills at once.
 * ``gesturebot`` (and ``python``) in a command resolve to this interpreter, so the venv is used;
   a ``gesturebot service NAME`` whose NAME is not in the catalog is refused when it is due to start.
+* Every service gets ``GB_AWAIT_HEALTHY``: the tokens of its running ``service_healthy``
+  dependencies, which it waits to see in its own session before it publishes (runtime/service.py).
 * Every service gets ``GB_RUN_ID`` (one per runner, the same across restarts; kept when the
   environment already has one): what a service keeps across its own restarts (runtime/run_state.py:
   the executor's journal, the simulator's snapshot) lives under that run's directory, which the
@@ -34,6 +36,7 @@ from pathlib import Path
 from typing import IO, Optional
 
 from runtime.run_state import RUN_ID_ENV, state_root
+from runtime.service import AWAIT_HEALTHY_ENV
 
 from .compose import Compose, Service, service_invocation
 
@@ -222,6 +225,18 @@ class Runner:
                 return "wait"
         return "ready"
 
+    def _healthy_dependencies(self, p: Proc) -> list[str]:
+        """Health tokens of the running ``service_healthy`` dependencies: the runner saw them, but
+        the new service must see them too before it publishes, or its first messages may miss
+        their subscribers (on a peer mesh each session learns of the others' subscriptions on its
+        own; the recorder then lacks what a consumer got)."""
+        tokens = []
+        for dep, cond in p.spec.depends_on.items():
+            d = self.procs.get(dep)
+            if cond == "service_healthy" and d is not None and d.state == "running":
+                tokens.append(d.spec.healthcheck.token if d.spec.healthcheck else dep)
+        return tokens
+
     def _spawn(self, p: Proc) -> None:
         spec = p.spec
         reason = refuse_reason(spec)
@@ -233,6 +248,7 @@ class Runner:
         env.update(spec.environment)
         env.setdefault("PYTHONUNBUFFERED", "1")
         env["GB_SERVICE"] = spec.name
+        env[AWAIT_HEALTHY_ENV] = ",".join(self._healthy_dependencies(p))
         if self.compose.path:
             env["GB_COMPOSE_FILE"] = str(self.compose.path)
         if self._bus is not None:

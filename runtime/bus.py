@@ -97,6 +97,25 @@ class Bus:
 
         self._declared.append(self.session.declare_queryable(key, on_query))
 
+    def await_health(self, services: Iterable[str], timeout: float) -> list[str]:
+        """Wait until this session sees the health token of every one of ``services`` (a service
+        declares it after its subscriptions, so from then on its subscriptions are known here and
+        the first put reaches it); the ones still unseen after ``timeout``."""
+        wanted = {health_key(s, self.namespace) for s in services}
+        seen: set[str] = set()
+        if not wanted:
+            return []
+        sub = self.session.liveliness().declare_subscriber(
+            health_key("*", self.namespace), lambda sample: seen.add(str(sample.key_expr)), history=True)
+        try:
+            deadline = time.monotonic() + timeout
+            while not wanted <= seen and time.monotonic() < deadline:
+                time.sleep(0.01)
+        finally:
+            sub.undeclare()
+        prefix = health_key("", self.namespace)
+        return sorted(k[len(prefix):] for k in wanted - seen)
+
     def alive(self, timeout: float = 1.0) -> list[str]:
         """Names of services whose health token is alive."""
         prefix = health_key("", self.namespace)

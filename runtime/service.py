@@ -27,6 +27,8 @@ from .node import Dispatcher, Node
 
 log = logging.getLogger("gesturebot")
 LOG_FLUSH_S = 0.25  # an input log batch without outputs waits at most this long (wall time)
+AWAIT_HEALTHY_ENV = "GB_AWAIT_HEALTHY"  # set by the runner: tokens to see before publishing
+AWAIT_HEALTHY_S = 10.0
 
 
 def setup_logging(level: str | None = None) -> None:
@@ -58,6 +60,11 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
             bus.publisher(topic)
         for topic in dispatcher.inputs:
             bus.subscribe_topic(topic, lambda t, payload: inbox.put((t, payload)))
+        awaited = [t for t in os.environ.get(AWAIT_HEALTHY_ENV, "").split(",") if t]
+        missing = bus.await_health(awaited, AWAIT_HEALTHY_S)
+        if missing:
+            log.warning("%s: no health token of %s after %.0f s: starting anyway", node.name,
+                        ", ".join(missing), AWAIT_HEALTHY_S)
         bus.serve_stats(node.name, dispatcher.stats)
         bus.declare_health(node.name)
         log.info("%s up: in %s, out %s, clock %s, namespace %s", node.name,
