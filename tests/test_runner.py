@@ -21,8 +21,8 @@ TOKEN_SERVICE = ("import signal, sys, time; from runtime.bus import Bus; from ru
                  "b = Bus(load_bus_config()); time.sleep(float(sys.argv[2])); b.declare_health(sys.argv[1]); "
                  "print('token', sys.argv[1], flush=True); "
                  "signal.signal(signal.SIGTERM, lambda *_: (b.close(), sys.exit(0))); time.sleep(60)")
-STUBBORN = ("import signal, sys, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
-            "open(sys.argv[1], 'w').write('up'); time.sleep(60)")
+STUBBORN = ("import os, signal, sys, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
+            "open(sys.argv[1], 'w').write('up, awaiting ' + os.environ['GB_AWAIT_HEALTHY']); time.sleep(60)")
 
 
 def up(tmp_path: Path, compose: str, bus_config, *extra: str) -> subprocess.Popen:
@@ -131,7 +131,9 @@ services:
     stop_grace_period: 300ms
 """, bus_config)
     try:
-        assert wait_for(stubborn_file.exists, 25), "dependent never started"
+        assert wait_for(lambda: stubborn_file.exists() and stubborn_file.read_text(), 25), "dependent never started"
+        # ... told to see that token itself before it publishes (runtime/service.py)
+        assert stubborn_file.read_text() == "up, awaiting sink"
         env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port))
         ps = subprocess.run([sys.executable, "-m", "pipelines.cli", "ps", "--json"], capture_output=True,
                             text=True, env=env, cwd=ROOT, timeout=30)
@@ -166,3 +168,13 @@ services:
     assert "not_yet refused: no service module 'no_such_service_yet'" in out
     assert "after not started" in out and "should not run" not in out
     assert proc.returncode == 1
+
+
+def test_await_health_sees_a_token_declared_in_another_session(bus_config):
+    from runtime.bus import Bus
+
+    with Bus(bus_config) as declarer, Bus(bus_config) as waiter:
+        assert waiter.await_health(["sink"], 0.3) == ["sink"]
+        declarer.declare_health("sink")
+        assert waiter.await_health(["sink"], 10) == []
+        assert waiter.await_health([], 0) == []
