@@ -24,7 +24,7 @@ from schemas import BtStatus
 ROOT = Path(__file__).resolve().parent.parent
 ENDED = ("succeeded", "failed", "refused", "cancelled")
 
-pytestmark = [pytest.mark.reliability, pytest.mark.slow]
+pytestmark = pytest.mark.reliability  # about 40 s each on 2 busy cores
 
 
 def live_compose(tmp_path: Path) -> tuple[Path, Path]:
@@ -117,6 +117,7 @@ def test_a_live_session_replays_exactly(tmp_path, bus_config):
     assert int(re.search(r"OK: (\d+) outputs", r.stdout).group(1)) > 1000, r.stdout
 
 
+@pytest.mark.slow  # the plain live session stays in the default suite; this one adds restarts
 def test_a_live_session_with_services_killed_and_restarted_replays_exactly(tmp_path, bus_config):
     compose, out = live_compose(tmp_path)
     live = Live(compose, bus_config)
