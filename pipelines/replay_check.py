@@ -145,6 +145,7 @@ class Report:
     nodes: list[NodeResult]
     sources: dict[str, str]       # service -> why its outputs are inputs
     index: Index
+    data_changes: list[str] = field(default_factory=list)  # data files that differ from the recorded run's
 
     @property
     def compared(self) -> int:
@@ -400,4 +401,16 @@ def run_check(messages: Iterable[Recorded], namespace: str, truncated: bool = Fa
     for result in results:
         if not result.skipped and not result.failure and not result.divergence and not result.inputs:
             result.skipped = "no recorded lifetime to check"
-    return Report(results, sources, index)
+    return Report(results, sources, index, data_changes([lt.start for _, _, lt in todo]))
+
+
+def data_changes(starts: Iterable[NodeStart]) -> list[str]:
+    """The data files whose hash here differs from the one a recorded lifetime started with."""
+    from runtime.provenance import data_hashes
+
+    recorded: dict[str, str] = {}
+    for start in starts:
+        recorded.update(start.data)
+    here = data_hashes(recorded)
+    return [f"{name}: {'missing here' if name not in here else 'changed'}"
+            for name, h in sorted(recorded.items()) if here.get(name) != h]

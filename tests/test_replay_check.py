@@ -150,3 +150,19 @@ def test_bad_files_get_one_line_and_a_nonzero_exit(tmp_path, capsys, command):
         out, err = capsys.readouterr()
         lines = [line for line in (out + err).splitlines() if line.strip()]
         assert rc != 0 and len(lines) == 1 and problem in lines[0] and name in lines[0], (name, lines)
+
+
+def test_a_data_file_that_changed_since_the_recording_is_named(tmp_path):
+    import msgspec
+
+    from runtime.codec import decode
+    from schemas.replay import InputLog
+
+    messages = toy_session(5)
+    k = next(i for i, (t, _) in enumerate(messages) if t == "input_log/t_classify")
+    log = decode(messages[k][1], InputLog)
+    name = next(iter(log.start.data))
+    log.start.data[name] = "0" * 16
+    messages[k] = (messages[k][0], msgspec.msgpack.encode(log))
+    report = check(write(tmp_path / "data.mcap", messages))
+    assert report.ok and report.data_changes == [f"{name}: changed"]

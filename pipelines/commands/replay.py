@@ -85,6 +85,8 @@ def print_report(report, metadata: dict, wall_s: float) -> None:
     span = index.seconds(index.last_time)
     print(f"{index.messages} messages over {span:.1f} s; recorded with {metadata.get('code_version') or 'unknown code'}"
           + ("" if metadata.get("code_version") in (None, code_version()) else f" (checked with {code_version()})"))
+    for change in report.data_changes[:SHOWN]:
+        print(f"  data file differs from the recorded run's: {change}")
     for service, why in sorted(report.sources.items()):
         print(f"  {service:18s} {why}: its recorded outputs are inputs")
     for line in index.bad_logs[:SHOWN]:
