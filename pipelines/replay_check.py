@@ -408,9 +408,7 @@ def data_changes(starts: Iterable[NodeStart]) -> list[str]:
     """The data files whose hash here differs from the one a recorded lifetime started with."""
     from runtime.provenance import data_hashes
 
-    recorded: dict[str, str] = {}
-    for start in starts:
-        recorded.update(start.data)
-    here = data_hashes(recorded)
-    return [f"{name}: {'missing here' if name not in here else 'changed'}"
-            for name, h in sorted(recorded.items()) if here.get(name) != h]
+    starts = list(starts)
+    here = data_hashes({name for start in starts for name in start.data})
+    return sorted({f"{name}: {'missing here' if name not in here else 'changed'}"
+                   for start in starts for name, h in start.data.items() if here.get(name) != h})
