@@ -5,7 +5,8 @@ JSON Schema of its registered message type (schema encoding ``jsonschema``, name
 keys outside the registry are kept too, without a schema. Chunks are zstd-compressed and closed
 at least every ``flush_s`` seconds (default 0.25 s), then flushed to the OS, so a recorder killed
 mid-write leaves a file whose every closed chunk reads back with a non-seeking reader. A metadata
-record ``gesturebot`` holds the version, git commit, compose file, recorder and bus config.
+record ``gesturebot`` holds the version, code version, git commit, data file hashes, compose file
+and text, profiles, recorder and bus config.
 
 The Zenoh callbacks only enqueue ``(receive time, key, bytes)``; one writer thread owns the MCAP
 writer, so a slow disk delays writing but drops nothing (the queue is unbounded; its depth is in
