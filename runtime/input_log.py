@@ -78,8 +78,10 @@ class LoggedDispatcher(Dispatcher):
         self.steps: list[Step] = []
 
     def deliver(self, topic: str, payload: bytes) -> list[Wire]:
+        refused = self.rejected[topic]
         out = super().deliver(topic, payload)
-        if self.source:
+        if self.source or self.rejected[topic] > refused:
+            # a refused input changes nothing (and a flood of garbage must not flood the log)
             return out
         self.steps.append(Step(topic=topic, digest=digest(payload),
                                outputs=[Published(topic=t, digest=digest(w)) for t, w in out]))

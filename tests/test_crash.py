@@ -255,7 +255,8 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
 
     # ---- the recording covers the run ------------------------------------------------------------------
     rec = Recording(mcap_path)
-    times = sorted(r.log_time / 1e9 for r in rec)
+    # data messages: the input logs' start records come as each service starts, before the run does
+    times = sorted(r.log_time / 1e9 for r in rec if r.topic != "input_log")
     assert times, rec.error
     gaps = [(a, b - a) for a, b in zip(times, times[1:]) if b - a > 0.5]
     assert not gaps, f"recording gaps over 0.5 s: {[(round(a - wall0, 2), round(g, 2)) for a, g in gaps]}"
