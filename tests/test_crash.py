@@ -234,8 +234,12 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
             assert later == [f"{iid}/abort"], f"{iid}: resumed by a second executor lifetime: {later}"
     final = {i.id: tap.status.get(i.id) for i in tap.intents}
     assert len({i.id for i in tap.intents}) == len(tap.intents), "an intent id was published twice"
+    # an intent published while no executor lived (between its kill and its restart) reached nobody
+    # who could run it; the operator's script goes on, so a sentence may land in that outage
+    outage = (ex["killed_at"], ex["killed_at"] + ex["restart_s"])
+    unheard = {i.id for i, t in zip(tap.intents, tap.arrivals["intent"]) if outage[0] <= t <= outage[1]}
     for iid, st in final.items():
-        if st is None or st.state not in TERMINAL:   # only the one the operator was making at the end
+        if (st is None or st.state not in TERMINAL) and iid not in unheard:  # only the one the operator was making at the end
             assert iid == tap.intents[-1].id, f"intent {iid} never ended: {st}"
     aborted = [s for _, s in tap.statuses if s.reason.startswith("executor restarted during")]
     # the intent the executor was killed during: running then, never resumed, ended by the abort
