@@ -3,7 +3,8 @@
 Without ``--check``: republish the recording on the bus in log-time order (under the current
 namespace), in real time scaled by ``--speed``, or as fast as the reliable publishers allow with
 ``--max``; ``--only`` keeps the keys matching any of the key expressions (relative to the
-namespace), so a recording can stand in for live sources (e.g. ``--only hand/frame``).
+namespace), so a recording can stand in for live sources (e.g. ``--only hand/frame``). The
+recorded nodes' input logs are not republished: they describe the recorded run's nodes.
 
 With ``--check``: no bus. Every node lifetime the recording holds is rebuilt in-process, as it
 was (its recorded type and config; ``-f`` builds them from a compose file instead), and fed exactly
@@ -151,6 +152,7 @@ def replay(path: str, bus, speed: float | None = 1.0, only=None, wait: float = 2
     import zenoh
 
     from pipelines.recording import Recording
+    from schemas.keys import INPUT_LOG
     from services.recorder.node import absolute_key
 
     rec = Recording(path)
@@ -168,6 +170,8 @@ def replay(path: str, bus, speed: float | None = 1.0, only=None, wait: float = 2
     wanted = []
     for key in recorded_keys(path):
         topic = relative(key, recorded_ns)
+        if topic.startswith(INPUT_LOG + "/"):
+            continue  # what the recorded nodes consumed: a recorder of this replay logs its own nodes
         if filters is None or any(f.intersects(zenoh.KeyExpr(f"{ns}/{topic}")) for f in filters):
             wanted.append(topic)
     bus.wait_matched(wanted, wait)
