@@ -62,7 +62,6 @@ class Index:
 
     payloads: dict[tuple[str, str], bytes] = field(default_factory=dict)
     first_seen: dict[tuple[str, str], int] = field(default_factory=dict)
-    counts: Counter = field(default_factory=Counter)        # topic -> messages recorded
     lifetimes: dict[tuple[str, str], Lifetime] = field(default_factory=dict)
     bad_logs: list[str] = field(default_factory=list)
     bad_messages: list[str] = field(default_factory=list)   # undecodable inputs, one line each
@@ -81,7 +80,6 @@ class Index:
         if m.topic == INPUT_LOG:
             self._add_log(m)
             return
-        self.counts[m.topic] += 1
         k = (m.topic, digest(m.payload))
         if k not in self.payloads:
             self.payloads[k] = m.payload
@@ -400,7 +398,7 @@ def run_check(messages: Iterable[Recorded], namespace: str, truncated: bool = Fa
             result.failure = f"lifetime {number}: cannot build the node: {type(exc).__name__}: {exc}"
     for result in results:
         if not result.skipped and not result.failure and not result.divergence and not result.inputs:
-            result.skipped = "no recorded lifetime to check"
+            result.skipped = "; ".join(result.notes) or "none of its recorded lifetimes handled an input"
     return Report(results, sources, index, data_changes([lt.start for _, _, lt in todo]))
 
 

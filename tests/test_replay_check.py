@@ -166,3 +166,18 @@ def test_a_data_file_that_changed_since_the_recording_is_named(tmp_path):
     messages[k] = (messages[k][0], msgspec.msgpack.encode(log))
     report = check(write(tmp_path / "data.mcap", messages))
     assert report.ok and report.data_changes == [f"{name}: changed"]
+
+
+def test_lifetimes_that_began_before_the_recording_are_not_checked(tmp_path, capsys):
+    """``gesturebot record`` started beside a running system: the nodes' state at its start is
+    unknown, so their lifetimes are listed as not checked, and a check of nothing fails."""
+    from runtime.codec import decode
+    from schemas.replay import InputLog
+
+    messages = toy_session()
+    starts = [i for i, (t, p) in enumerate(messages) if t.startswith("input_log/") and decode(p, InputLog).start]
+    late = [m for i, m in enumerate(messages) if i > max(starts)]
+    path = write(tmp_path / "late.mcap", late)
+    assert main(["replay", str(path), "--check"]) == 1
+    out = capsys.readouterr().out
+    assert "not checked: lifetime 1: began before the recording" in out and "FAILED: no output compared" in out
