@@ -90,8 +90,10 @@ class LoggedDispatcher(Dispatcher):
         return out
 
     def flush(self, end: bool = False) -> list[Wire]:
-        """The pending batch (with the start record, the first time), or nothing when there is none."""
-        if not (self.steps or end or self.start is not None):
+        """The pending batch (with the start record, the first time), or nothing when there is none.
+        A lifetime that has not handled an input yet publishes nothing (a source: its start)."""
+        announce = self.source and self.start is not None
+        if not (self.steps or announce or (end and self.batch > 0)):
             return []
         batch = InputLog(service=self.service, instance=self.instance, batch=self.batch, start=self.start,
                          steps=self.steps, end=end)

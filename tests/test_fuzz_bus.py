@@ -95,7 +95,8 @@ def test_ten_thousand_bad_payloads_are_rejected_and_counted(bus_config):
             bus.put("hand/frame", encode(hand_frame(2, 1.0)))
             assert got.wait(10), "no output for a valid frame after the fuzzing"
             stats = bus.query_stats("t_classify", timeout=1)
-            assert stats["sent"] == {"gesture/static": 1} and stats["rejected"]["hand/frame"] == N
+            # the valid frame's output, and the input log batch naming it (refused ones are not logged)
+            assert stats["sent"] == {"gesture/static": 1, "input_log": 1} and stats["rejected"]["hand/frame"] == N
     finally:
         proc.terminate()
         _, err = proc.communicate(timeout=20)

@@ -111,7 +111,7 @@ def test_a_restarted_lifetime_starts_from_its_restart_state(tmp_path, monkeypatc
 
 
 def test_a_check_that_compared_nothing_fails(tmp_path, capsys):
-    start = LoggedDispatcher(Ticker(Config()), Config()).flush()  # a lifetime that began, no step
+    start = LoggedDispatcher(Ticker(Config()), Config(), source=True).flush()  # a start, no step
     path = write(tmp_path / "nothing.mcap", start + [("sim/state", encode(sim_state(0, 0.0)))])
     assert main(["replay", str(path), "--check"]) == 1
     assert "FAILED: no output compared" in capsys.readouterr().out
