@@ -1,7 +1,9 @@
 """The thin Zenoh adapter around a pure node, and the command line every service shares.
 
 One thread runs the node: Zenoh callbacks only enqueue wire bytes (runtime/inbox.py: arrival order,
-urgent messages such as the robot's Stop first), so node state needs no locks. SIGTERM and SIGINT stop the loop; the session is closed before exit.
+urgent messages such as the robot's Stop first), so node state needs no locks. With its config the
+node also publishes its input log (runtime/input_log.py) for replay. SIGTERM and SIGINT stop the
+loop; the session is closed before exit.
 """
 from __future__ import annotations
 
@@ -17,14 +19,20 @@ from typing import Optional, Sequence
 
 import yaml
 
+from schemas.keys import INPUT_LOG
+
 from .bus import Bus
 from .codec import encode
 from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
 from .inbox import Inbox, Item
+from .input_log import LoggedDispatcher
 from .node import Dispatcher, Node
 
 log = logging.getLogger("gesturebot")
 URGENT_SWITCH_S = 0.0005  # thread switch interval of a service with urgent messages
+LOG_FLUSH_S = 0.25  # an input log batch without outputs waits at most this long (wall time)
+AWAIT_HEALTHY_ENV = "GB_AWAIT_HEALTHY"  # set by the runner: tokens to see before publishing
+AWAIT_HEALTHY_S = 10.0
 
 
 def setup_logging(level: str | None = None) -> None:
@@ -36,8 +44,11 @@ def setup_logging(level: str | None = None) -> None:
 
 
 def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100.0,
-        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None) -> Dispatcher:
-    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread)."""
+        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None,
+        config=None) -> Dispatcher:
+    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread).
+    With its ``config`` the node also publishes its input log (runtime/input_log.py), which makes
+    the run replayable; a wall-clock node is a source and logs only its start."""
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGTERM, signal.SIGINT):
@@ -50,21 +61,30 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         # urgent messages are sorted on the bus's callback thread: it must not wait Python's default
         # 5 ms for the node's thread at every message of a flood before it reaches the stop
         sys.setswitchinterval(URGENT_SWITCH_S)
+    common = dict(clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes, namespace=bus_cfg.namespace)
+    dispatcher = Dispatcher(node, **common) if config is None else LoggedDispatcher(
+        node, config, service=os.environ.get("GB_SERVICE") or node.name, source=clock == "wall", **common)
     try:
-        return _serve(node, bus_cfg, inbox, clock, tick_hz, stop, ready)
+        return _serve(node, bus_cfg, inbox, dispatcher, tick_hz, stop, ready)
     finally:
         sys.setswitchinterval(switch_s)
 
 
-def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, clock: str, tick_hz: float,
+def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher, tick_hz: float,
            stop: threading.Event, ready: Optional[threading.Event]) -> Dispatcher:
-    dispatcher = Dispatcher(node, clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes,
-                            namespace=bus_cfg.namespace)
+    clock = dispatcher.clock
+    flush = getattr(dispatcher, "flush", None)
+    next_flush = time.monotonic() + LOG_FLUSH_S
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
         for topic in dispatcher.inputs:
             bus.subscribe_topic(topic, inbox.put)
+        awaited = [t for t in os.environ.get(AWAIT_HEALTHY_ENV, "").split(",") if t]
+        missing = bus.await_health(awaited, AWAIT_HEALTHY_S)
+        if missing:
+            log.warning("%s: no health token of %s after %.0f s: starting anyway", node.name,
+                        ", ".join(missing), AWAIT_HEALTHY_S)
         bus.serve_stats(node.name, dispatcher.stats)
         bus.declare_health(node.name)
         log.info("%s up: in %s, out %s, clock %s, namespace %s", node.name,
@@ -82,8 +102,12 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, clock: str, tick_hz: fl
             if wall_ticks and time.monotonic() >= next_tick:
                 next_tick += period
                 outputs += dispatcher.tick(time.time())
-            for out_topic, wire in outputs:
-                bus.put(out_topic, wire)
+            if flush is not None and time.monotonic() >= next_flush:
+                next_flush = time.monotonic() + LOG_FLUSH_S
+                outputs += flush()
+            publish(bus, outputs)
+        if flush is not None:
+            publish(bus, flush(end=True))
         node.close()
         log.info("%s down: %s", node.name, dispatcher.stats())
     return dispatcher
@@ -105,6 +129,16 @@ def deliver(dispatcher: Dispatcher, item: Item) -> list[tuple[str, bytes]]:
         return []
     return [(t, encode(m)) for t, m in dispatcher._call("refuse", (topic, refusal),
                                                                 lambda: refuse(topic, payload, refusal))]
+
+
+def publish(bus: Bus, outputs) -> None:
+    for topic, wire in outputs:
+        if topic.startswith(INPUT_LOG + "/"):
+            # no wait for a subscriber: without a recorder nobody reads the log, and the recorder
+            # is listening before any service starts (compose.yaml)
+            bus.publisher(topic).put(wire)
+        else:
+            bus.put(topic, wire)
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:
@@ -164,7 +198,7 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
     if callable(serve):  # a service that is not plain dispatch (recorder, viewer) brings its own adapter
         return int(serve(bus_cfg) or 0)
     clock = args.clock or getattr(node_cls, "default_clock", "sim")
-    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz)
+    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz, config=config)
     return node.exit_code or 0
 
 

@@ -5,13 +5,14 @@ JSON Schema of its registered message type (schema encoding ``jsonschema``, name
 keys outside the registry are kept too, without a schema. Chunks are zstd-compressed and closed
 at least every ``flush_s`` seconds (default 0.25 s), then flushed to the OS, so a recorder killed
 mid-write leaves a file whose every closed chunk reads back with a non-seeking reader. A metadata
-record ``gesturebot`` holds the version, git commit, compose file, recorder and bus config.
-Each key is capped in payload size and rate (caps.py); what is dropped is counted, logged, in
-the stats, and listed in a ``gesturebot.drops`` metadata record when the file closes.
+record ``gesturebot`` holds the version, code version, git commit, data file hashes, compose file
+and text, profiles, recorder and bus config. Each key is capped in payload size and rate
+(caps.py); what is dropped is counted, logged, in the stats, and listed in a ``gesturebot.drops``
+metadata record when the file closes.
 
 The Zenoh callbacks only enqueue ``(receive time, key, bytes)``; one writer thread owns the MCAP
-writer, so a slow disk delays writing but drops nothing within the caps (the queue is unbounded; its depth
-is in the stats).
+writer, so a slow disk delays writing but drops nothing within the caps (the queue is unbounded;
+its depth is in the stats).
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ from typing import Literal, Optional
 import msgspec
 
 from runtime.node import Node
+from runtime.provenance import provenance
 from schemas.export import json_schema_bytes
 from schemas.keys import TOPICS, topic_of
 
@@ -112,15 +114,6 @@ def git_commit() -> str:
         return "unknown"
 
 
-def package_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("gesturebot")
-    except Exception:  # not installed as a distribution
-        return "unknown"
-
-
 def run_metadata(config: RecorderConfig, bus_cfg, keys: list[str]) -> dict[str, str]:
     compose_path = config.compose_file or os.environ.get("GB_COMPOSE_FILE", "")
     compose_text = ""
@@ -131,10 +124,11 @@ def run_metadata(config: RecorderConfig, bus_cfg, keys: list[str]) -> dict[str, 
             compose_text = f"# unreadable: {exc}"
     bus = {k: v for k, v in msgspec.to_builtins(bus_cfg).items() if k not in ("password", "user", "tls")}
     return {
-        "version": package_version(),
+        **provenance(),
         "git_commit": git_commit(),
         "compose_file": compose_path,
         "compose": compose_text,
+        "profiles": os.environ.get("GB_PROFILES", ""),
         "config": json.dumps(msgspec.to_builtins(config), sort_keys=True),
         "bus": json.dumps(bus, sort_keys=True),
         "namespace": bus_cfg.namespace,
