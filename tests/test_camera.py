@@ -226,5 +226,6 @@ def test_the_end_of_a_video_is_reported_and_stops_the_source(tmp_path, caplog):
         src.close()
     assert src.exit_code == 0 and status["state"] == "ended" and "end of" in status["detail"]
     assert [f.seq for f in frames] == list(range(12)) and not any(f.hands for f in frames)
-    assert np.allclose(np.diff([f.stamp for f in frames]), 0.05, atol=1e-3)      # the file's 20 fps
+    gaps = np.diff([f.stamp for f in frames])  # the file's 20 fps (a frame may be re-anchored to the
+    assert abs(np.median(gaps) - 0.05) < 1e-3 and np.allclose(gaps, 0.05, atol=5e-3)  # run's clock by ms)
     assert any("end of" in r.getMessage() for r in caplog.records)
