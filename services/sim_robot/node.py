@@ -1,4 +1,10 @@
-"""sim_robot: the MuJoCo table-top world behind the robot command protocol.
+"""sim_robot: the robot command protocol's server over a world backend (MuJoCo or kinematic).
+
+The server (this class) owns the protocol: validation, ids, preemption, the command life cycle,
+limits, stop, the teleop dead man, what robot/state says and when, snapshots. The world is a
+backend (backend.py: ``backend: mujoco`` the physics, ``kinematic`` exact joint motion with
+attached objects); a real driver implements the same interface and passes
+tests/test_robot_conformance.py.
 
 In: robot/cmd (RobotCommand), robot/teleop (RobotTeleop), robot/stop (StopRequest, from any
 authorised station). Out: robot/state (RobotState),
@@ -20,8 +26,8 @@ In tests drive it in-process: ``node.handle("robot/cmd", cmd)``, ``node.advance(
 ``node.execute(op)`` which sends one command and steps until it ends.
 
 Restarts: a real arm's world does not jump back when its driver restarts, so neither does this
-one's. Every ``snapshot_period_s`` of sim time the node writes its world (MuJoCo integration state,
-grasp welds, gripper, the command ids it has seen, the last command status) to ``snapshot`` (under
+one's. Every ``snapshot_period_s`` of sim time the node writes its world (the backend's snapshot:
+for MuJoCo its integration state, grasp welds, gripper; plus the command ids it has seen, the last command status) to ``snapshot`` (under
 the runner: one file per run, runtime/run_state.py); a node started where a snapshot exists carries
 on from it: same sim time, objects, arm pose and grasp, the arm holding still. A command that was
 running is reported ``failed`` ("robot restarted during <id>: interrupted"), so the executor's tree
@@ -37,7 +43,6 @@ from pathlib import Path
 from typing import Callable, Literal, Optional, Union
 
 import msgspec
-import mujoco
 import numpy as np
 
 from runtime.node import Node, on
@@ -46,12 +51,12 @@ from schemas.base import Pose
 from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release,
                            RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest,
                            Tilt)
-from schemas.scene import BodyState, SimState
+from schemas.scene import SimState
 
 from . import panda, primitives as prim
+from .backend import Backend, make_backend
 from .protocol import Limits, check_op, peek
 from .ik import axis_angle, mat_to_quat, quat_to_mat
-from .scene_builder import DRAWER_TRAVEL, KINDS, build
 
 TERMINAL = ("succeeded", "failed", "rejected", "preempted")
 
@@ -60,6 +65,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Settings of sim_robot (all have working defaults)."""
 
     scene: str = "default"  # data/scenes/<scene>.yaml, or a path to a scene file
+    backend: Literal["mujoco", "kinematic"] = "mujoco"  # the world behind the protocol (backend.py)
     seed: int = 0  # placement jitter of the scene; same seed, same run
     speed: Union[float, Literal["max"]] = 1.0  # sim seconds per clock second, or "max"
     max_chunk_s: float = 0.05  # sim time per tick with speed max; also the cap per tick
@@ -111,25 +117,14 @@ class SimRobotNode(Node):
 
     def __init__(self, config: Optional[SimRobotConfig] = None) -> None:
         self.cfg = cfg = config or SimRobotConfig()
-        self.scene = build(cfg.scene, cfg.seed)
-        self.model = mujoco.MjModel.from_xml_string(self.scene.xml)
-        self.data = mujoco.MjData(self.model)
-        m, d = self.model, self.data
-        self.n_sub = max(1, int(round(1.0 / (cfg.control_hz * m.opt.timestep))))
-        self.control_dt = self.n_sub * m.opt.timestep
-        self._init_state()
-        graspable = [o.id for o in self.scene.objects if KINDS[o.kind].graspable]
-        self.arm = prim.Arm(m, d, graspable, vel_scale=cfg.vel_scale)
-        self.arm.set_gripper(panda.MAX_WIDTH, cfg.grip_force)
-        self.arm.set_arm(self.arm.q())
+        self.backend: Backend = make_backend(cfg.backend, cfg)
+        self.control_dt = self.backend.control_dt
+        self.arm = self.backend.arm
         self.limits = Limits(cfg.workspace_min, cfg.workspace_max, self.arm.ik.fk, cfg.path_joint_margin,
                              cfg.path_box_tolerance, cfg.watch_box_margin, cfg.watch_joint_margin)
         self.arm.path_check = self.limits.path_reason
         self.arm.interrupted = lambda: self.urgent_waiting()
         self.inbox_bounds = {"robot/cmd": cfg.command_queue}
-        self._bodies = [(o.id, o.kind, m.body(o.id).id, tuple(o.size)) for o in self.scene.objects]
-        self._drawers = {n: (m.jnt_qposadr[m.joint(n).id], float(m.jnt_range[m.joint(n).id, 1]))
-                         for n in self.scene.drawers}
         # command state
         self.motion: Optional[prim.Motion] = None
         self.status: Optional[CommandStatus] = None
@@ -144,7 +139,6 @@ class SimRobotNode(Node):
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
         self.dead_man = False  # teleop went silent for teleop_timeout_s: braked, waiting for the next message
         # clock
-        self.step_count = 0
         self._last_now: Optional[float] = None
         self.rtf = 0.0
         self._next_robot = 0.0
@@ -154,29 +148,17 @@ class SimRobotNode(Node):
         self.restored_from: Optional[float] = None  # sim time of the snapshot this node carried on from
         if self.snapshot_path is not None and self.snapshot_path.exists():
             self._restore(self.snapshot_path)
-        self.recorder = None
-        if cfg.video:
-            from .render import VideoRecorder
 
-            self.recorder = VideoRecorder(m, d, cfg.video, cfg.video_camera, cfg.video_fps, *cfg.video_size)
-
-    def _init_state(self) -> None:
-        m, d = self.model, self.data
-        q0 = np.array(self.scene.robot_q if self.scene.robot_q else panda.READY, float)
-        for j, v in zip(panda.JOINTS, q0):
-            d.qpos[m.jnt_qposadr[m.joint(j).id]] = v
-        for f in panda.FINGERS:
-            d.qpos[m.jnt_qposadr[m.joint(f).id]] = panda.MAX_WIDTH / 2
-        for o in self.scene.objects:
-            if o.kind == "drawer":
-                travel = float(o.extra.get("travel", DRAWER_TRAVEL))
-                d.qpos[m.jnt_qposadr[m.joint(o.id).id]] = float(o.extra.get("open", 0.0)) * travel
-        mujoco.mj_forward(m, d)
+    # the MuJoCo backend's insides, for tests and tools that reach into the physics
+    model = property(lambda self: self.backend.model)
+    data = property(lambda self: self.backend.data)
+    recorder = property(lambda self: self.backend.recorder)
+    step_count = property(lambda self: self.backend.step_count)
 
     # --- time ----------------------------------------------------------------------------------
     @property
     def time(self) -> float:
-        return float(self.data.time)
+        return self.backend.time
 
     def tick(self, now: float) -> list:
         """Advance the physics by the clock time since the last tick x speed (or a fixed chunk)."""
@@ -200,47 +182,28 @@ class SimRobotNode(Node):
 
     def advance_to(self, t: float) -> list:
         out: list = []
-        m, d = self.model, self.data
-        while d.time + 0.5 * self.control_dt <= t:
+        while self.time + 0.5 * self.control_dt <= t:
             self._control()
-            mujoco.mj_step(m, d, self.n_sub)
-            self.step_count += self.n_sub
-            if self.recorder is not None:
-                self.recorder.maybe_capture(d.time)
+            self.backend.step()
             out += self._states()
-            if self.snapshot_path is not None and d.time + 1e-9 >= self._next_snapshot:
+            if self.snapshot_path is not None and self.time + 1e-9 >= self._next_snapshot:
                 self._save(self.snapshot_path)
         return out
 
     # --- restarts ------------------------------------------------------------------------------
-    _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-
     def _save(self, path) -> None:
         """Write the world atomically (a kill mid-write leaves the previous snapshot)."""
-        m, d, arm = self.model, self.data, self.arm
-        state = np.empty(mujoco.mj_stateSize(m, self._STATE))
-        mujoco.mj_getState(m, d, state, self._STATE)
-        snap = dict(state=state.tolist(), eq_data=m.eq_data.tolist(), force=m.actuator_forcerange[arm.fact].tolist(),
-                    held=arm.held, grip_target=arm.grip_target, mode=self.mode, step_count=self.step_count,
-                    seen_ids=sorted(self.seen_ids),
+        snap = dict(self.backend.snapshot(), mode=self.mode, seen_ids=sorted(self.seen_ids),
                     status=None if self.status is None else msgspec.to_builtins(self.status))
         tmp = f"{path}.tmp"
         with open(tmp, "w", encoding="utf-8") as f:
             f.write(json.dumps(snap))   # floats round-trip exactly
         os.replace(tmp, path)
-        self._next_snapshot = d.time + self.cfg.snapshot_period_s
+        self._next_snapshot = self.time + self.cfg.snapshot_period_s
 
     def _restore(self, path) -> None:
-        m, d, arm = self.model, self.data, self.arm
         meta = json.loads(Path(path).read_text(encoding="utf-8"))
-        mujoco.mj_setState(m, d, np.asarray(meta["state"], float), self._STATE)
-        m.eq_data[:] = np.asarray(meta["eq_data"], float)
-        m.actuator_forcerange[arm.fact] = np.asarray(meta["force"], float)
-        mujoco.mj_forward(m, d)
-        arm.held = meta["held"]
-        arm.grip_target = float(meta["grip_target"])
-        arm.hold()  # no trajectory survives a restart: hold still where the arm is
-        self.step_count = int(meta["step_count"])
+        self.backend.restore(meta)
         self.seen_ids = set(meta["seen_ids"])
         status = None if meta["status"] is None else msgspec.convert(meta["status"], CommandStatus)
         if status is not None and status.state in ("accepted", "running"):
@@ -506,29 +469,12 @@ class SimRobotNode(Node):
 
     def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, 3x3 rotation) of an object body in the world."""
-        b = self.model.body(name).id
-        return self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy()
+        return self.backend.body_pose(name)
 
     def sim_state(self) -> SimState:
-        d = self.data
-        bodies = []
-        vel = np.zeros(6)
-        for name, kind, b, size in self._bodies:
-            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
-            q = d.xquat[b]
-            bodies.append(BodyState(name=name, kind=kind, size=size,
-                                    pose=Pose(position=tuple(d.xpos[b].tolist()),
-                                              orientation=(float(q[1]), float(q[2]), float(q[3]), float(q[0]))),
-                                    linear_velocity=tuple(vel[3:].tolist()),
-                                    open_fraction=(float(d.qpos[self._drawers[name][0]]) / self._drawers[name][1]
-                                                   if name in self._drawers else None)))
-        joints = {j: float(v) for j, v in zip(panda.JOINTS, self.arm.q())}
-        for f, a in zip(panda.FINGERS, self.arm.fq):
-            joints[f] = float(d.qpos[a])
-        for n, (adr, _) in self._drawers.items():
-            joints[n] = float(d.qpos[adr])
-        return SimState(stamp=self.time, step=self.step_count, bodies=bodies, joints=joints,
-                        grasped=self.arm.held, real_time_factor=round(self.rtf, 3), seed=self.cfg.seed)
+        return SimState(stamp=self.time, step=self.backend.step_count, bodies=self.backend.bodies(),
+                        joints=self.backend.joints(), grasped=self.arm.held, real_time_factor=round(self.rtf, 3),
+                        seed=self.cfg.seed)
 
     # --- in-process driving (tests, benchmarks, demos) -----------------------------------------
     _ids = itertools.count(1)
@@ -561,9 +507,7 @@ class SimRobotNode(Node):
         return CommandStatus(id=cid, state="failed", reason=f"no result after {timeout} s (harness timeout)")
 
     def close(self) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
-            self.recorder = None
+        self.backend.close()
 
 
 NODE = SimRobotNode

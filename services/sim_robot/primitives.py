@@ -1,7 +1,8 @@
 """The arm controller and the motion primitives (small state machines run every control cycle).
 
-``Arm`` wraps the MuJoCo model/data: joint servo targets (with velocity feed-forward), the gripper
-servo, pad contacts and the grasp weld. A ``Motion`` is planned before it moves (IK over the whole
+``Arm`` is the arm as a motion sees it: a backend (mujoco_backend.py, kinematic_backend.py) gives
+joint servo targets (with velocity feed-forward), the gripper, pad contacts and the grasp; the
+planning here is shared. A ``Motion`` is planned before it moves (IK over the whole
 path, so an unreachable target fails before the arm moves; the planned path then goes through the
 arm's ``path_check``, the workspace and joint limits) and then stepped each control cycle until it
 returns a terminal (state, reason). ``start`` is cheap (it runs when the command arrives: the
@@ -18,7 +19,6 @@ from __future__ import annotations
 import math
 from typing import Callable, Optional
 
-import mujoco
 import numpy as np
 
 from . import panda
@@ -54,102 +54,67 @@ def _any_path(qs: np.ndarray, joint_space: bool) -> str:
 
 
 class Arm:
-    """Low-level access to the simulated arm, gripper and grasp weld."""
+    """The arm as the motions see it. A backend provides the state and actuation below (joint
+    servo targets, the gripper, pad contacts, attaching a held object); the planning on top of
+    them (IK along a path, timing, limits) is the same for every backend."""
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, graspable: list[str],
-                 vel_scale: float = 0.8) -> None:
-        self.m, self.d = model, data
+    def __init__(self, vel_scale: float = 0.8) -> None:
         self.ik = ArmIK()
         self.vel_scale = vel_scale
-        self.jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in panda.JOINTS])
-        self.jv = np.array([model.jnt_dofadr[model.joint(j).id] for j in panda.JOINTS])
-        self.fq = np.array([model.jnt_qposadr[model.joint(f).id] for f in panda.FINGERS])
-        self.fv = np.array([model.jnt_dofadr[model.joint(f).id] for f in panda.FINGERS])
-        self.act = np.array([model.actuator(f"act{i + 1}").id for i in range(7)])
-        self.fact = np.array([model.actuator(f).id for f in panda.FINGERS])
-        self.kv_over_kp = np.array(panda.KV, float) / np.array(panda.KP, float)
-        self.site = model.site("ee").id
-        self.hand = model.body("hand").id
-        self.pads = {model.geom(f"{f}_pad").id: i for i, f in enumerate(panda.FINGERS)}
-        self.graspable = {model.body(n).id: n for n in graspable}
-        self.welds = {n: model.equality(f"grip_{n}").id for n in graspable}
-        self.default_force = float(model.actuator_forcerange[self.fact[0], 1])
         self.held: Optional[str] = None
-        self.q_des = self.q().copy()
-        self.dq_des = np.zeros(7)
-        self.grip_target = self.width()
         self.interrupted: Callable[[], bool] = _never  # true while a stop waits: planning gives way
         self.path_check: Callable[[np.ndarray, bool], str] = _any_path  # why a planned path may not run
 
-    # --- state -------------------------------------------------------------------------------
+    def _ready(self) -> None:
+        """Commanded state = measured state (a backend calls this once its world exists)."""
+        self.q_des = self.q().copy()
+        self.dq_des = np.zeros(7)
+        self.grip_target = self.width()
+
+    # --- state (the backend's) ---------------------------------------------------------------
     def q(self) -> np.ndarray:
-        return self.d.qpos[self.jq].copy()
+        raise NotImplementedError
 
     def dq(self) -> np.ndarray:
-        return self.d.qvel[self.jv].copy()
+        raise NotImplementedError
 
     def width(self) -> float:
-        return float(self.d.qpos[self.fq].sum())
+        raise NotImplementedError
 
     def finger_speed(self) -> float:
-        return float(np.abs(self.d.qvel[self.fv]).max())
+        raise NotImplementedError
 
     def ee(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.d.site_xpos[self.site].copy(), self.d.site_xmat[self.site].reshape(3, 3).copy()
+        """(position, 3x3 rotation) of the EE point, measured."""
+        raise NotImplementedError
+
+    def pad_contacts(self) -> tuple[set[str], set[str]]:
+        """Names of graspable bodies touching the left and the right pad."""
+        raise NotImplementedError
 
     # --- commands ----------------------------------------------------------------------------
     def set_arm(self, q: np.ndarray, dq: Optional[np.ndarray] = None) -> None:
         self.q_des = np.clip(q, panda.Q_MIN, panda.Q_MAX)
         self.dq_des = np.zeros(7) if dq is None else dq
-        self.d.ctrl[self.act] = self.q_des + self.kv_over_kp * self.dq_des
+        self._servo(self.q_des, self.dq_des)
+
+    def _servo(self, q: np.ndarray, dq: np.ndarray) -> None:
+        """Drive the joints toward ``q`` with velocity feed-forward ``dq`` (the backend's)."""
+        raise NotImplementedError
 
     def hold(self) -> None:
         """Hold the arm where it is now (Stop, failures)."""
         self.set_arm(self.q())
 
     def set_gripper(self, width: float, force: Optional[float] = None) -> None:
-        self.grip_target = float(np.clip(width, 0.0, panda.MAX_WIDTH))
-        f = self.default_force if force is None else float(force)
-        self.m.actuator_forcerange[self.fact] = (-f, f)
-        self.d.ctrl[self.fact] = self.grip_target / 2
-
-    def pad_contacts(self) -> tuple[set[str], set[str]]:
-        """Names of graspable bodies touching the left and the right pad."""
-        left, right = set(), set()
-        d, gb = self.d, self.m.geom_bodyid
-        for i in range(d.ncon):
-            c = d.contact[i]
-            for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                side = self.pads.get(a)
-                if side is not None:
-                    name = self.graspable.get(int(gb[b]))
-                    if name:
-                        (left if side == 0 else right).add(name)
-        return left, right
+        raise NotImplementedError
 
     def weld(self, name: str) -> None:
         """Attach ``name`` rigidly to the hand at their current relative pose."""
-        m, d = self.m, self.d
-        eq = self.welds[name]
-        b1, b2 = self.hand, m.body(name).id
-        # relpose = pose of body2 in body1's frame; anchor at body2's origin (in body2's frame)
-        R1 = d.xmat[b1].reshape(3, 3)
-        relpos = R1.T @ (d.xpos[b2] - d.xpos[b1])
-        q1inv = np.zeros(4)
-        mujoco.mju_negQuat(q1inv, d.xquat[b1])
-        relq = np.zeros(4)
-        mujoco.mju_mulQuat(relq, q1inv, d.xquat[b2])
-        m.eq_data[eq, 0:3] = 0.0
-        m.eq_data[eq, 3:6] = relpos
-        m.eq_data[eq, 6:10] = relq
-        m.eq_data[eq, 10] = 1.0
-        d.eq_active[eq] = 1
-        self.held = name
+        raise NotImplementedError
 
     def unweld(self) -> None:
-        if self.held is not None:
-            self.d.eq_active[self.welds[self.held]] = 0
-        self.held = None
+        raise NotImplementedError
 
     # --- planning ----------------------------------------------------------------------------
     def plan_line(self, pose_fn: Callable[[float], tuple[np.ndarray, np.ndarray]], length: float,
