@@ -50,10 +50,10 @@ MOTIONS = (MoveTo, MoveJoints, Push, Tilt, RotateWrist, Home)
 class Harness:
     """One sim_robot node behind the adapter's inbox and dispatcher, stepped in sim time."""
 
-    def __init__(self, scene: str = "stack", seed: int = 0) -> None:
+    def __init__(self, scene: str = "stack", seed: int = 0, backend: str = "mujoco") -> None:
         from services.sim_robot.node import SimRobotConfig, SimRobotNode
 
-        self.node = SimRobotNode(SimRobotConfig(scene=scene, seed=seed, snapshot=""))
+        self.node = SimRobotNode(SimRobotConfig(scene=scene, seed=seed, snapshot="", backend=backend))
         self.inbox = Inbox(self.node)
         self.node.urgent_waiting = self.inbox.urgent_waiting
         self.dispatcher = Dispatcher(self.node, clock="wall")
