@@ -27,6 +27,8 @@ class Outcome(msgspec.Struct, kw_only=True):
     intents: list[str]
     results: list[str]
     wall_s: float
+    sim_wall_s: float = 0.0  # of wall_s, the simulator's: advancing the world (sim_robot's wall_s)
+    world_wall_s: float = 0.0  # of sim_wall_s, the backend's steps alone (physics or kinematics)
     reason: str = ""
 
 
@@ -142,7 +144,8 @@ def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]]
                    checks=checks, completion_s=done - t0,
                    user_s=(trace.last_hand - trace.first_hand) if trace.first_hand is not None else 0.0,
                    intents=[f"{i.action} {' '.join(i.objects)}".strip() for i in user], results=results,
-                   wall_s=time.perf_counter() - wall0, reason=problem)
+                   wall_s=time.perf_counter() - wall0, sim_wall_s=loop.sim.wall_s,
+                   world_wall_s=loop.sim.world_wall_s, reason=problem)
 
 
 def finished(trace: Trace, hand) -> bool:

@@ -36,3 +36,16 @@ def test_a_new_sentence_supersedes_the_wrong_one():
     out = run_scenario("corrected_by_new_sentence", seed=0)
     assert out.intents == ["put spam bowl", "put can bowl"]
     assert out.results == ["cancelled", "succeeded"], out.results
+
+
+KINEMATIC_QUICK = ["put_into_bowl", "open_drawer", "pour_into_bowl", "stack_three"]
+
+
+@pytest.mark.parametrize("name", KINEMATIC_QUICK + [
+    pytest.param(n, marks=pytest.mark.slow) for n in scenario_names() if n not in KINEMATIC_QUICK])
+def test_scenario_on_the_kinematic_backend(name):
+    """The same closed loop and checks with the kinematic world behind the robot protocol (a few by
+    default, every scenario in the slow tier; all of them, timed: ``gesturebot bench backends``)."""
+    out = run_scenario(name, seed=0, sim_overrides={"backend": "kinematic"})
+    failed = [f"{check}: {detail}" for check, ok, detail in out.checks if not ok]
+    assert out.success, f"{name}: {out.reason or failed}; intents {out.intents} -> {out.results}"

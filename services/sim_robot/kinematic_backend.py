@@ -85,6 +85,7 @@ class KinematicArm(prim.Arm):
         self._finger_speed = 0.0
         self.grip_target = panda.MAX_WIDTH
         self.blocker: Optional[str] = None  # the object the closed fingers rest on
+        self._ee = self.ik.fk(self._q)  # the EE pose of _q (it changes only in step and restore)
         self._ready()
 
     def q(self) -> np.ndarray:
@@ -100,7 +101,11 @@ class KinematicArm(prim.Arm):
         return self._finger_speed
 
     def ee(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.ik.fk(self._q)
+        return self._ee[0].copy(), self._ee[1].copy()
+
+    def move_to(self, q: np.ndarray, dq: np.ndarray) -> None:
+        self._q, self._dq = q, dq
+        self._ee = self.ik.fk(q)
 
     def _servo(self, q: np.ndarray, dq: np.ndarray) -> None:
         pass  # read at the next step: the joints go exactly there
@@ -124,8 +129,7 @@ class KinematicArm(prim.Arm):
     def step(self, dt: float) -> None:
         """The joints to their commanded targets; the fingers to theirs or to the object in between."""
         # the target plus its feed-forward over the cycle: where the trajectory is at the cycle's end
-        self._q = np.clip(self.q_des + self.dq_des * dt, panda.Q_MIN, panda.Q_MAX)
-        self._dq = self.dq_des.copy()
+        self.move_to(np.clip(self.q_des + self.dq_des * dt, panda.Q_MIN, panda.Q_MAX), self.dq_des.copy())
         target, self.blocker = self.grip_target, None
         if target < self._width:
             found = self.world.between_fingers(self._width)
@@ -226,7 +230,7 @@ class KinematicBackend:
         if name not in self.drawers:
             self._settle(self.bodies_by_name[name])
 
-    def _surface_under(self, body: Body, xy, bottom: float, skip: set[str]) -> tuple[float, Optional[str]]:
+    def _surface_under(self, xy, bottom: float, skip: set[str]) -> tuple[float, Optional[str]]:
         """The highest surface below ``bottom`` under ``xy``: (height, the body it belongs to)."""
         best, on = 0.0, None
         for other in self.bodies_by_name.values():
@@ -247,7 +251,7 @@ class KinematicBackend:
         """Drop straight down onto whatever is below (objects resting on it come along)."""
         ez = _extent(body.R, body.half, np.array([0, 0, 1.0]))
         skip = {body.name, self.arm.held} | {d.name for d in self._dependents(body.name)}  # nothing rests on the hand
-        z, body.support = self._surface_under(body, body.pos[:2], body.pos[2] - ez, skip)
+        z, body.support = self._surface_under(body.pos[:2], body.pos[2] - ez, skip)
         self._move(body, np.array([body.pos[0], body.pos[1], z + ez]), body.R)
 
     def _pour(self, holder: Body) -> None:
@@ -339,7 +343,8 @@ class KinematicBackend:
     def restore(self, snap: dict) -> None:
         arm = self.arm
         self._time, self.step_count = float(snap["time"]), int(snap["step_count"])
-        arm._q, arm._dq, arm._width = np.asarray(snap["q"], float), np.zeros(7), float(snap["width"])
+        arm.move_to(np.asarray(snap["q"], float), np.zeros(7))
+        arm._width = float(snap["width"])
         arm.grip_target, arm.held = float(snap["grip_target"]), snap["held"]
         rel = snap["grip_rel"]
         self._grip_rel = None if rel is None else (np.asarray(rel[0], float), np.asarray(rel[1], float))

@@ -39,6 +39,7 @@ import itertools
 import json
 import math
 import os
+import time
 from pathlib import Path
 from typing import Callable, Literal, Optional, Union
 
@@ -141,6 +142,8 @@ class SimRobotNode(Node):
         # clock
         self._last_now: Optional[float] = None
         self.rtf = 0.0
+        self.wall_s = 0.0  # wall seconds spent advancing the world (control, backend, states): benchmarks
+        self.world_wall_s = 0.0  # of wall_s, the backend's steps alone
         self._next_robot = 0.0
         self._next_sim = 0.0
         self.snapshot_path = run_state_path("sim_robot.snapshot.json", cfg.snapshot)
@@ -182,12 +185,16 @@ class SimRobotNode(Node):
 
     def advance_to(self, t: float) -> list:
         out: list = []
+        wall0 = time.perf_counter()
         while self.time + 0.5 * self.control_dt <= t:
             self._control()
+            step0 = time.perf_counter()
             self.backend.step()
+            self.world_wall_s += time.perf_counter() - step0
             out += self._states()
             if self.snapshot_path is not None and self.time + 1e-9 >= self._next_snapshot:
                 self._save(self.snapshot_path)
+        self.wall_s += time.perf_counter() - wall0
         return out
 
     # --- restarts ------------------------------------------------------------------------------
