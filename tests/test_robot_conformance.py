@@ -201,3 +201,26 @@ def test_teleop_dead_man_brakes_and_hands_control_back(h):
     assert np.abs(h.node.arm.q() - q).max() < 1e-3
     h.command(Home(), "h")  # commands are taken again
     assert run_to_end(h, "h") == "succeeded"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_restart_carries_on_from_the_world_and_reports_the_interrupted_command(tmp_path, backend):
+    from services.sim_robot.node import SimRobotConfig, SimRobotNode
+
+    def start() -> SimRobotNode:
+        return SimRobotNode(SimRobotConfig(scene="bowl_can", backend=backend, snapshot=str(tmp_path / "snap.json")))
+
+    sim = start()
+    Client(sim).pick("can")
+    sim.send(MoveTo(position=(0.45, 0.15, 0.3), speed=0.2), "carry")
+    sim.advance(0.3)  # killed mid-motion
+    q_kill, t_kill = sim.arm.q(), sim.time
+    sim2 = start()
+    assert t_kill - 0.11 <= sim2.time <= t_kill and np.abs(sim2.arm.q() - q_kill).max() < 0.05  # no jump back
+    st = sim2.robot_state()
+    assert st.holding == "can" and (st.command.id, st.command.state) == ("carry", "failed")
+    assert "robot restarted during carry" in st.command.reason
+    _, out = sim2.send(Home(), "carry")
+    assert out[-1][1].command.state == "rejected" and "duplicate" in out[-1][1].command.reason
+    assert sim2.execute(MoveTo(position=(0.45, 0.15, 0.3), speed=0.2)).state == "succeeded"
+    assert sim2.robot_state().holding == "can"
