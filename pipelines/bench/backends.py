@@ -33,8 +33,8 @@ def main(argv=None) -> int:
         for backend in BACKENDS:
             out = run_scenario(name, seed=args.seed, sim_overrides={"backend": backend})
             failed = out.reason or "; ".join(f"{c}: {d}" for c, ok, d in out.checks if not ok)
-            runs[name][backend] = {"ok": out.success, "wall_s": round(out.wall_s, 2), "sim_wall_s": round(out.sim_wall_s, 2),
-                                   "world_wall_s": round(out.world_wall_s, 3),
+            runs[name][backend] = {"ok": out.success, "wall_s": round(out.wall_s, 2),
+                                   "sim_wall_s": round(out.sim_wall_s, 2), "world_wall_s": round(out.world_wall_s, 3),
                                    "completion_s": round(out.completion_s, 1), "why": failed}
     total = {b: sum(r[b]["wall_s"] for r in runs.values()) for b in BACKENDS}
     sim = {b: sum(r[b]["sim_wall_s"] for r in runs.values()) for b in BACKENDS}

@@ -27,11 +27,12 @@ In tests drive it in-process: ``node.handle("robot/cmd", cmd)``, ``node.advance(
 
 Restarts: a real arm's world does not jump back when its driver restarts, so neither does this
 one's. Every ``snapshot_period_s`` of sim time the node writes its world (the backend's snapshot:
-for MuJoCo its integration state, grasp welds, gripper; plus the command ids it has seen, the last command status) to ``snapshot`` (under
-the runner: one file per run, runtime/run_state.py); a node started where a snapshot exists carries
-on from it: same sim time, objects, arm pose and grasp, the arm holding still. A command that was
-running is reported ``failed`` ("robot restarted during <id>: interrupted"), so the executor's tree
-re-plans from the restored world; a command id seen before the restart is still refused.
+for MuJoCo its integration state, grasp welds, gripper; plus the command ids it has seen and the
+last command status) to ``snapshot`` (under the runner: one file per run, runtime/run_state.py);
+a node started where a snapshot exists carries on from it: same sim time, objects, arm pose and
+grasp, the arm holding still. A command that was running is reported ``failed`` ("robot restarted
+during <id>: interrupted"), so the executor's tree re-plans from the restored world; a command id
+seen before the restart is still refused.
 """
 from __future__ import annotations
 
@@ -109,6 +110,8 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
             raise ValueError(f"stop_decel_scale must be > 0, got {self.stop_decel_scale}")
         if self.command_queue < 1:
             raise ValueError(f"command_queue must be >= 1, got {self.command_queue}")
+        if self.video and self.backend != "mujoco":
+            raise ValueError(f"video needs backend mujoco (the {self.backend} backend renders nothing)")
 
 
 class SimRobotNode(Node):
