@@ -17,6 +17,40 @@ import msgspec
 from schemas.keys import TOPICS
 
 REORDER_WINDOW = 4096  # messages held back to restore log-time order
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class RecordingError(Exception):
+    """A file that is no recording to read (one line naming the problem)."""
+
+
+def check_file(path: str | Path) -> Path:
+    """``path`` if it names a readable MCAP file, else RecordingError saying what it is instead."""
+    p = Path(path)
+    try:
+        if not p.exists():
+            raise RecordingError(f"{path}: no such file")
+        if p.is_dir():
+            raise RecordingError(f"{path}: a folder, not an MCAP file")
+        with open(p, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read it: {exc.strerror or exc}") from None
+    if not head:
+        raise RecordingError(f"{path}: empty file (0 bytes), not a recording")
+    if head != MCAP_MAGIC:
+        raise RecordingError(f"{path}: not an MCAP file (it starts with {head[:8]!r})")
+    return p
+
+
+def read_checked(path: str | Path) -> tuple["Recording", list["Recorded"]]:
+    """Every readable message of an MCAP file, or RecordingError when it holds none."""
+    rec = Recording(check_file(path))
+    messages = list(rec)
+    if not messages:
+        why = f"truncated, {rec.error}" if rec.truncated else "the file ends before any message"
+        raise RecordingError(f"{path}: no message in it ({why})")
+    return rec, messages
 
 
 @dataclass(frozen=True)
@@ -52,7 +86,9 @@ class Recording:
                 except StopIteration:
                     return
                 except Exception as exc:  # truncated or corrupt tail: keep what was read
-                    self.truncated, self.error = True, f"{type(exc).__name__}: {exc}"
+                    why = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+                    self.truncated = True
+                    self.error = f"the file ends mid-record after {f.tell()} bytes ({why})"
                     return
                 if isinstance(record, Channel):
                     channels[record.id] = record
@@ -103,6 +139,19 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
 
 
 RAW_MAX_DEPTH = 32  # an unregistered payload nested deeper than this is shown as bytes, not data
+
+
+def problem(topic: Optional[str], payload: bytes) -> Optional[str]:
+    """Why a message does not decode as its registered type (None when it does, or has none)."""
+    from runtime.codec import Rejected, decode
+
+    if topic not in TOPICS:
+        return None
+    try:
+        decode(payload, TOPICS[topic])
+    except Rejected as exc:
+        return str(exc)
+    return None
 
 
 def to_builtins(topic: Optional[str], payload: bytes):

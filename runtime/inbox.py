@@ -15,12 +15,14 @@ A node opts in with any of (all optional; a node without them gets a plain FIFO)
   reports the command's id ``rejected`` with the reason on robot/state).
 - ``urgent_waiting``: an attribute the adapter sets to ``Inbox.urgent_waiting``, so long work (the
   robot's path planning) can give way to a waiting stop.
+- ``coalesce_topics``: topics of which only the newest waiting message is delivered (a display
+  that fell behind catches up at once); each one skipped is passed to ``on_coalesce``.
 """
 from __future__ import annotations
 
 import threading
 from collections import Counter, deque
-from typing import Optional
+from typing import Callable, Optional
 
 Item = tuple[str, bytes, Optional[str]]  # topic, payload, reason it is refused (None: deliver it)
 
@@ -37,6 +39,8 @@ class Inbox:
         self._refusals: deque[Item] = deque()  # answered at once, before anything queued
         self._queue: deque[Item] = deque()
         self._waiting: Counter[str] = Counter()  # queued per topic
+        self._coalesce = frozenset(getattr(node, "coalesce_topics", None) or ())
+        self.on_coalesce: Callable[[str], None] = lambda topic: None
         self.counts: Counter[str] = Counter()  # urgent / overtaken / overflow, for stats and benchmarks
 
     def put(self, topic: str, payload: bytes) -> None:
@@ -65,9 +69,12 @@ class Inbox:
                 return self._urgent_lane.popleft()
             if self._refusals:
                 return self._refusals.popleft()
-            if self._queue:
+            while self._queue:
                 item = self._queue.popleft()
                 self._waiting[item[0]] -= 1
+                if item[0] in self._coalesce and self._waiting[item[0]] > 0:
+                    self.on_coalesce(item[0])            # a newer one of its topic waits
+                    continue
                 return item
             return None
 

@@ -17,6 +17,8 @@ def sample_hand(side="right") -> schemas.Hand:
 
 SAMPLES = {
     "hand/frame": schemas.HandFrame(seq=3, stamp=1.5, hands=[sample_hand("left"), sample_hand()]),
+    "camera/image": schemas.CameraImage(frame_seq=3, stamp=1.5, width=4, height=3, data=b"\xff\xd8", hands=[
+        schemas.ImageHand(side="right", landmarks=[(float(i), 2.0) for i in range(21)], score=0.9)]),
     "gesture/static": schemas.StaticGesture(frame_seq=3, hands=[schemas.HandGesture(
         side="right", label="point", confidence=0.9, probabilities={"point": 0.9, "none": 0.1})]),
     "gesture/dynamic": schemas.DynamicGesture(side="right", label="swipe_left", confidence=0.8,
@@ -37,4 +39,9 @@ SAMPLES = {
     "robot/stop": schemas.StopRequest(station="viewer", reason="stop button"),
     "sim/state": schemas.SimState(step=10, bodies=[schemas.BodyState(
         name="can", kind="soup_can", pose=schemas.Pose(), size=(0.07, 0.07, 0.1))], joints={"drawer": 0.1}),
+    "input_log": schemas.InputLog(service="intent_fuser", instance="a1", batch=0, start=schemas.NodeStart(
+        node="services.intent_fuser.node:IntentFuser", config_type="services.intent_fuser.node:FuserConfig",
+        config="{}", clock="sim", source=False, code_version="v1", data={"scenes/default.yaml": "ab12"}),
+        steps=[schemas.Step(topic="hand/frame", digest="0123456789abcdef",
+                            outputs=[schemas.Published(topic="deixis", digest="fedcba9876543210")])]),
 }

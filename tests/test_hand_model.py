@@ -24,10 +24,32 @@ def test_point_extends_index_only():
 
 
 def test_shapes_match_their_definition():
-    assert (_ext("five") > 0.93).all()
-    assert (_ext("grab")[:, 1:] < 0.85).all()
-    e = _ext("four")
-    assert (e[:, 1:] > 0.93).all()
+    # Open hands may be relaxed: the outer fingers a little bent, never as far as a curled one.
+    for open_hand in ("five", "four"):
+        e = _ext(open_hand)
+        assert (e[:, 1] > 0.93).all() and (e[:, 2:] > 0.82).all() and np.median(e[:, 1:]) > 0.96
+    # A fist's index is curled; its other fingers from loosely to fully curled.
+    e = _ext("grab")
+    assert (e[:, 1] < 0.85).all() and (e[:, 2:] < 0.92).all() and np.median(e[:, 2:]) < 0.7
+
+
+def test_thumb_does_not_tell_a_fist_from_a_pointing_hand():
+    rng = np.random.default_rng(3)
+    thumbs = {g: hm.sample_shape(rng, g, 4000)[:, 0] for g in ("grab", "point")}
+    for q in (10, 50, 90):
+        assert np.allclose(np.percentile(thumbs["grab"], q, axis=0), np.percentile(thumbs["point"], q, axis=0),
+                           atol=np.radians(4.0))
+
+
+def test_pinch_apertures_and_none_is_never_a_pinch():
+    rng = np.random.default_rng(4)
+    users = hm.sample_users(rng, 2000)
+    gap = {}
+    for g in ("pinch", "none"):
+        J = hm.forward_local(users, hm.sample_shape(rng, g, 2000, users=users))
+        gap[g] = np.linalg.norm(J[:, 0, 4] - J[:, 1, 4], axis=-1)
+    assert np.percentile(gap["pinch"], 5) < 0.008 and np.percentile(gap["pinch"], 95) > 0.04
+    assert gap["none"].min() >= hm.NONE_MIN_PINCH_GAP
 
 
 def test_pinch_reaches_requested_width():
@@ -79,13 +101,26 @@ def test_operator_rate_and_episodes():
     assert all(isinstance(f, HandFrame) for f in frames)
 
 
+def test_a_looping_operator_keeps_performing_its_script():
+    """`gesturebot up`'s default (loop=true): the hand enters again after the script's last
+    sentence, for as long as the clock runs; without loop it stays away."""
+    def entries(loop: bool) -> int:
+        frames = _run(HandSource(HandSourceConfig(script="grab hold=0.5", gap_s=0.5, loop=loop, drop_rate=0.0)), 12.0)
+        seen = [bool(f.hands) for f in frames]
+        return int(seen[0]) + sum(1 for a, b in zip(seen, seen[1:]) if b and not a)
+
+    assert entries(loop=False) == 1
+    assert entries(loop=True) >= 4
+
+
 def test_operator_points_at_target_with_small_error():
     from runtime.geometry import quat_to_matrix
     cfg = HandSourceConfig(script="point 0.55,0.2,0.0 hold=1.5", point_bias_deg=2.0, point_jitter_deg=0.5,
                            noise_mm=0.0, drop_rate=0.0)
     node = HandSource(cfg)
     frames = [f for f in _run(node, 3.0) if f.hands]
-    R, t = quat_to_matrix(cfg.sensor_orientation), np.array(cfg.sensor_position)
+    pose = cfg.sensor_pose()
+    R, t = quat_to_matrix(pose.orientation), np.array(pose.position)
     h = frames[-10].hands[0].fingers[1].bones
     knuckle, tip = R @ np.array(h[1].prev_joint) + t, R @ np.array(h[3].next_joint) + t
     ray = (tip - knuckle) / np.linalg.norm(tip - knuckle)

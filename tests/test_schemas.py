@@ -25,10 +25,15 @@ def test_round_trip_msgpack_and_json(topic):
     assert msgspec.json.decode(msgspec.json.encode(msg), type=TOPICS[topic]) == msg
 
 
+def builtins(msg) -> dict:
+    """A message as plain data the way msgpack carries it (bytes stay bytes)."""
+    return msgspec.to_builtins(msg, builtin_types=(bytes,))
+
+
 @pytest.mark.parametrize("topic", list(TOPICS))
 def test_old_reader_refuses_newer_writer_naming_its_version(topic):
     """A writer one version ahead adds a field: an old reader refuses it and says which version."""
-    newer = msgspec.to_builtins(SAMPLES[topic])
+    newer = builtins(SAMPLES[topic])
     newer["v"] = 2
     newer["field_added_in_v2"] = {"nested": [1, 2, 3]}
     with pytest.raises(Rejected, match=r"unknown schema version 2 of \w+ \(this reader knows 1\.\.1\)"):
@@ -37,7 +42,7 @@ def test_old_reader_refuses_newer_writer_naming_its_version(topic):
 
 @pytest.mark.parametrize("v", [0, -5, 99])
 def test_versions_outside_the_known_range_are_refused(v):
-    raw = msgspec.to_builtins(SAMPLES["robot/cmd"])
+    raw = builtins(SAMPLES["robot/cmd"])
     raw["v"] = v
     with pytest.raises(Rejected, match=f"unknown schema version {v} of RobotCommand"):
         decode(msgspec.msgpack.encode(raw), schemas.RobotCommand)
@@ -45,7 +50,7 @@ def test_versions_outside_the_known_range_are_refused(v):
 
 @pytest.mark.parametrize("topic", list(TOPICS))
 def test_unknown_fields_are_refused_at_any_depth(topic):
-    raw = msgspec.to_builtins(SAMPLES[topic])
+    raw = builtins(SAMPLES[topic])
     raw["smuggled"] = 1
     with pytest.raises(Rejected, match="unknown field `smuggled`"):
         decode(msgspec.msgpack.encode(raw), TOPICS[topic])
@@ -71,21 +76,21 @@ def test_newer_reader_reads_older_writer():
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_non_finite_numbers_are_refused_naming_the_field(bad):
-    raw = msgspec.to_builtins(SAMPLES["robot/cmd"])
+    raw = builtins(SAMPLES["robot/cmd"])
     raw["op"]["position"] = [0.5, bad, 0.3]
     with pytest.raises(msgspec.ValidationError, match=r"\$\.op\.position\[1\]"):
         decode(msgspec.msgpack.encode(raw), schemas.RobotCommand)
 
 
 def test_wrong_bone_count_is_refused():
-    raw = msgspec.to_builtins(SAMPLES["hand/frame"])
+    raw = builtins(SAMPLES["hand/frame"])
     raw["hands"][0]["fingers"][2]["bones"].pop()
     with pytest.raises(msgspec.ValidationError, match="fingers"):
         decode(msgspec.msgpack.encode(raw), schemas.HandFrame)
 
 
 def test_unknown_command_tag_is_refused():
-    raw = msgspec.to_builtins(SAMPLES["robot/cmd"])
+    raw = builtins(SAMPLES["robot/cmd"])
     raw["op"]["type"] = "self_destruct"
     with pytest.raises(msgspec.ValidationError, match="self_destruct"):
         decode(msgspec.msgpack.encode(raw), schemas.RobotCommand)

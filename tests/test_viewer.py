@@ -13,9 +13,10 @@ import msgspec
 import numpy as np
 import pytest
 
-from schemas import (Bone, BtNode, BtStatus, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
+from schemas import (Bone, BtNode, BtStatus, CameraImage, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
                      HandFrame, HandGesture, Intent, Pose, RobotState, SceneObject, SceneObjects, Sentence, SimState,
                      Slot, StaticGesture)
+from schemas.camera import ImageHand
 from schemas.scene import BodyState
 from services.viewer.node import SELECTED, TARGET, Viewer, ViewerConfig, panda_joint_origins
 
@@ -206,6 +207,19 @@ def test_gestures_feedback_intent_and_robot():
     assert arm.shape == (10, 3) and arm[1][2] == pytest.approx(0.333)
 
 
+def test_camera_image_is_drawn_with_its_hands_bones_at_a_bounded_rate():
+    v = Viewer(ViewerConfig(image_hz=10.0))
+    hand = ImageHand(side="right", landmarks=[(float(i), float(2 * i)) for i in range(21)])
+    image = lambda t, hands: CameraImage(stamp=t, frame_seq=0, width=4, height=3, data=b"\xff\xd8jpeg",  # noqa: E731
+                                         hands=hands)
+    d = by_path(v.draw("camera/image", image(0.0, [hand])))
+    assert d["camera/image"].kind == "EncodedImage" and d["camera/image"].data["media_type"] == "image/jpeg"
+    strips = d["camera/hands"].data["strips"]
+    assert len(strips) == 6 and strips[1] == [(0.0, 0.0), (5.0, 10.0), (6.0, 12.0), (7.0, 14.0), (8.0, 16.0)]
+    assert v.draw("camera/image", image(0.05, [hand])) == []             # 20 Hz in: every other one drawn
+    assert by_path(v.draw("camera/image", image(0.1, [])))["camera/hands"].kind == "Clear"
+
+
 def test_panda_forward_kinematics_matches_the_published_zero_pose():
     # all joints at zero: the flange sits at x = 0.0825 - 0.0825 + 0.088 = 0.088, z = 0.333+0.316+0.384-0.107
     flange = panda_joint_origins([0.0] * 7)[-1]
@@ -250,11 +264,26 @@ def session(seconds=2.0):
         if i >= n // 2 and i % 3 == 0:
             yield "deixis", deixis(t)
     t = seconds
+    yield "camera/image", camera_image(t)
     yield "sentence", sentence(t)
     yield "feedback", Feedback(stamp=t, text="put obj1: point at where it should go", missing=["location"])
     yield "bt/status", BtStatus(stamp=t, intent_id="i0", state="running", plan=["open drawer", "pick obj1",
                                                                                    "place obj1"],
                                 plan_index=1, active_node="pick obj1")
+
+
+CAMERA_GREEN = (40, 200, 70)
+
+
+def camera_image(stamp: float) -> CameraImage:
+    """A 160x120 camera frame of one flat colour with a hand's landmarks on it."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (160, 120), CAMERA_GREEN).save(buf, format="JPEG")
+    marks = [(20.0 + 5 * i, 100.0 - 4 * i) for i in range(21)]
+    return CameraImage(stamp=stamp, frame_seq=0, width=160, height=120, data=buf.getvalue(),
+                       hands=[ImageHand(side="right", landmarks=marks)])
 
 
 def write_recording(path: Path) -> None:
@@ -275,7 +304,8 @@ def colour_stats(png: bytes):
     _, counts = np.unique(flat[::7], axis=0, return_counts=True)
     near = lambda c, tol=40: int((np.abs(flat.astype(int) - np.array(c)).max(axis=1) < tol).sum())  # noqa: E731
     return {"distinct": len(counts), "dominant": float(counts.max() / counts.sum()),
-            "std": float(img.std()), "target_px": near(TARGET), "hand_px": near((255, 120, 160))}
+            "std": float(img.std()), "target_px": near(TARGET), "hand_px": near((255, 120, 160)),
+            "camera_px": near(CAMERA_GREEN, 25)}
 
 
 def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
@@ -305,6 +335,7 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     assert stats["std"] > 25, stats
     assert stats["target_px"] > 50, stats          # the highlighted target box is on screen (yellow)
     assert stats["hand_px"] > 20, stats            # and the right hand's skeleton (pink)
+    assert stats["camera_px"] > 2000, stats        # and the camera panel's image (green)
     assert ", 0 to other hosts" in r.stderr, r.stderr[-2000:]  # offline: nothing fetched from the internet
 
 
@@ -365,3 +396,23 @@ def test_live_viewer_service_draws_the_bus_and_serves_the_offline_page(tmp_path,
         err = stop_service(proc)
     assert proc.returncode == 0, err[-3000:]
     assert rrd.stat().st_size > 5_000
+
+
+def test_a_backlog_is_drawn_from_its_newest_frames_and_every_event():
+    from collections import Counter
+
+    from runtime.inbox import Inbox
+
+    inbox = Inbox(Viewer())
+    dropped: Counter = Counter()
+    inbox.on_coalesce = lambda topic: dropped.update([topic])
+    for item in [("hand/frame", b"1"), ("intent", b"a"), ("hand/frame", b"2"), ("sentence", b"s"),
+                 ("robot/state", b"r1"), ("hand/frame", b"3"), ("intent", b"b"), ("robot/state", b"r2")]:
+        inbox.put(*item)
+    kept = []
+    while (item := inbox.get(timeout=0.0)) is not None:
+        kept.append(item[:2])
+    assert kept == [("intent", b"a"), ("sentence", b"s"), ("hand/frame", b"3"), ("intent", b"b"),
+                    ("robot/state", b"r2")]
+    assert dropped == {"hand/frame": 2, "robot/state": 1}
+    assert Viewer(ViewerConfig(keep_up=False)).coalesce_topics == frozenset()

@@ -62,6 +62,13 @@ def run(args) -> int:
         print(f"video of {filmed}: {args.video}")
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
+    if viewer is not None and sys.stdin.isatty():   # someone is watching: the view stays until they close it
+        print("the live viewer stays open: Ctrl-C to close it", flush=True)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
     return 1 if failed else 0
 
 
@@ -69,10 +76,15 @@ def make_sink(folder: str, name: str):
     """An MCAP recorder fed by the closed loop (log time = sim time), or (None, None)."""
     if not folder:
         return None, None
+    from pipelines.compose import default_path
+    from runtime.provenance import provenance
     from services.recorder.node import McapSink
 
+    compose = default_path()
     sink = McapSink(Path(folder) / f"{name}.mcap", namespace="gb",
-                    metadata={"scenario": name, "mode": "in-process closed loop", "compose": "compose.yaml"})
+                    metadata={**provenance(), "scenario": name, "mode": "in-process closed loop",
+                              "compose_file": str(compose), "compose": Path(compose).read_text(),
+                              "profiles": "", "namespace": "gb"})
     return (lambda now, topic, payload: sink.put(f"gb/{topic}", payload, int(now * 1e9))), sink
 
 
