@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from pipelines.bench.robot_fuzz import STILL, Harness
+from pipelines.bench.robot_fuzz import Harness
 from schemas.robot import (Grasp, Home, MoveJoints, MoveTo, Release, RobotTeleop, RotateWrist, SetGripper, Stop,
                            StopRequest, Tilt)
 from services.sim_robot import panda
@@ -78,15 +78,6 @@ def test_a_new_command_preempts_the_running_one_first(h):
     assert run_to_end(h, "second") == "succeeded"
 
 
-def _still_within(h: Harness, seconds: float) -> bool:
-    t0 = h.time
-    while h.speed() >= STILL:
-        if h.time - t0 > seconds:
-            return False
-        h.step(h.node.control_dt)
-    return True
-
-
 @pytest.mark.parametrize("stop_id", ["halt", "m"])  # a used id (the running command's) is still a stop
 def test_stop_preempts_brakes_and_holds(h, stop_id):
     h.command(MoveTo(position=(0.55, 0.25, 0.2), speed=0.5), "m")
@@ -95,7 +86,7 @@ def test_stop_preempts_brakes_and_holds(h, stop_id):
     h.command(Stop(), stop_id)
     h.pump()
     assert h.order[-2:] == [("m", "preempted"), (stop_id, "succeeded")]
-    assert h.node.robot_state().mode == "stopped" and _still_within(h, 0.2)
+    assert h.node.robot_state().mode == "stopped" and h.still_within(0.2)
     q = h.node.arm.q()
     h.command(Stop(), stop_id)  # a repeated stop: still a stop, still succeeded
     h.pump()
@@ -195,7 +186,7 @@ def test_teleop_dead_man_brakes_and_hands_control_back(h):
         h.step(0.033)
     assert h.speed() > 0.01  # moving toward the target
     h.step(h.node.cfg.teleop_timeout_s + 0.25)  # silence: the dead man brakes
-    assert "teleop timed out" in h.node.robot_state().faults[0] and _still_within(h, 0.2)
+    assert "teleop timed out" in h.node.robot_state().faults[0] and h.still_within(0.2)
     q = h.node.arm.q()
     h.step(0.3)
     assert np.abs(h.node.arm.q() - q).max() < 1e-3

@@ -31,15 +31,6 @@ def moving(h: Harness, cmd_id: str = "m", target=(0.55, 0.25, 0.2)) -> None:
     assert h.speed() > 0.1 and h.statuses[cmd_id] == "running"
 
 
-def still_within(h: Harness, seconds: float) -> bool:
-    t0 = h.time
-    while h.speed() >= STILL:
-        if h.time - t0 > seconds:
-            return False
-        h.step(h.node.control_dt)
-    return True
-
-
 def test_a_stop_overtakes_a_flood_and_what_it_overtook_never_runs(h):
     moving(h)
     for i in range(FLOOD):
@@ -54,7 +45,7 @@ def test_a_stop_overtakes_a_flood_and_what_it_overtook_never_runs(h):
     assert all(h.statuses[c] == "rejected" for c in overtaken)  # they arrived before the stop
     assert all(h.statuses[f"f{i}"] == "rejected" for i in range(queued, FLOOD))  # refused at once: queue full
     assert h.inbox.counts["overtaken"] == queued and h.inbox.counts["overflow"] == FLOOD - queued
-    assert still_within(h, 0.2)
+    assert h.still_within(0.2)
     q = h.node.arm.q()
     h.step(0.5)
     assert np.abs(h.node.arm.q() - q).max() < 1e-3 and not h.unanswered()
@@ -70,7 +61,7 @@ def test_a_stop_from_any_station_overtakes_queued_commands(h):
     assert h.node.mode == "stopped" and h.node.status.id.startswith("stop:viewer@")
     assert h.statuses["m"] == "preempted" and all(h.statuses[f"q{i}"] == "rejected" for i in range(5))
     assert all("overtaken by a stop" in h.reasons[f"q{i}"] for i in range(5))
-    assert still_within(h, 0.2)
+    assert h.still_within(0.2)
 
 
 def test_a_stop_with_a_reused_id_is_still_a_stop(h):
@@ -81,7 +72,7 @@ def test_a_stop_with_a_reused_id_is_still_a_stop(h):
     h.pump()
     assert h.node.status.id == "same" and h.node.status.state == "succeeded" and h.node.mode == "stopped"
     assert h.statuses["m2"] == "preempted"
-    assert still_within(h, 0.2)
+    assert h.still_within(0.2)
     h.command(Stop(), "same")  # and again
     h.pump()
     assert h.node.mode == "stopped" and h.node.status.state == "succeeded"
@@ -134,7 +125,7 @@ def test_the_teleop_dead_man_brakes_the_arm(h):
         h.step(h.node.control_dt)
     assert h.speed() > 0.05
     h.step(h.node.cfg.teleop_timeout_s)  # no more teleop messages
-    assert still_within(h, 0.2)
+    assert h.still_within(0.2)
     assert "teleop timed out" in h.node.faults[0]
     h.command(Home(), "after")  # commands are taken again
     h.step(0.05)
@@ -179,7 +170,7 @@ def test_the_controller_stops_a_motion_that_leaves_the_box(h):
     h.step(1.0)
     st = h.node.status
     assert st.id == "m" and st.state == "failed" and "left the workspace" in st.reason
-    assert still_within(h, 0.3)
+    assert h.still_within(0.3)
 
 
 def test_joint_targets_near_a_limit_are_refused_before_moving(h):

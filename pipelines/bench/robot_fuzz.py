@@ -122,6 +122,15 @@ class Harness:
         not moving (implicit integration)."""
         return self.joint_speed
 
+    def still_within(self, seconds: float) -> bool:
+        """Step until every joint is below STILL; whether that took at most ``seconds`` of sim time."""
+        t0 = self.time
+        while self.speed() >= STILL:
+            if self.time - t0 > seconds:
+                return False
+            self.step(self.node.control_dt)
+        return True
+
     def stop(self, cmd_id: str, stream=None) -> dict:
         """Inject a Stop; its ack latency, time to still and whether it stayed still."""
         moving = self.speed()
