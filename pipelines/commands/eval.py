@@ -3,9 +3,11 @@
   gesturebot eval static --leap57 FILE.npz [--model M] [--json] [--plot PNG]
       toolbox-format file (X, y or X_test, y_test; labels 0..7 = grab, pinch, point, two, three,
       four, five, thumbsup) against the shipped leap57 model (trained on generated hands only)
-  gesturebot eval dynamic --trajectories FILE.npz [--templates T] [--json]
-      palm (concatenated, m), offsets (N+1), labels (N), fps; swipe recall, balanced accuracy,
-      false activations on the other motions
+  gesturebot eval dynamic --trajectories FILE.npz [--swipe-model M] [--calibration DEMOS.npz] [--json]
+      palm (concatenated, m), offsets (N+1), labels (N), fps; streamed through the dtw_classifier
+      node: swipe recall, balanced accuracy, false activations on the other motions (and on drawn
+      shapes apart); --calibration: the model first fine-tuned on one person's demonstrations
+      (same format)
   gesturebot eval datasets [--data ../shared/data] [--out out/eval]
       build those files from SFINGE3D and GestureMidAir (kept outside the repository)
 """
@@ -23,7 +25,8 @@ def register(sub) -> None:
     p.add_argument("--leap57", metavar="FILE")
     p.add_argument("--trajectories", metavar="FILE")
     p.add_argument("--model", help="static model .npz (default data/models/static_leap57.npz)")
-    p.add_argument("--templates", help="swipe templates .npz (default data/templates/swipes.npz)")
+    p.add_argument("--swipe-model", help="swipe model .json (default data/models/swipe_detector.json)")
+    p.add_argument("--calibration", metavar="DEMOS", help="dynamic: one person's demonstrations (trajectories .npz)")
     p.add_argument("--plot", help="where to save the confusion-matrix plot (default out/<name>_confusion.png)")
     p.add_argument("--data", default=str(Path(__file__).resolve().parents[3] / "shared" / "data"))
     p.add_argument("--out", default="out/eval")
@@ -41,7 +44,7 @@ def run(args) -> int:
         if not args.trajectories:
             print("gesturebot eval dynamic: --trajectories FILE.npz is required")
             return 2
-        result = eval_dynamic(args.trajectories, args.templates)
+        result = eval_dynamic(args.trajectories, args.swipe_model, args.calibration)
     else:
         result = build_datasets(args.data, args.out)
     report(result, args.json)
@@ -74,15 +77,22 @@ def eval_static(path: str, model_path: str | None = None, plot: str | None = Non
     return result
 
 
-def eval_dynamic(path: str, templates: str | None = None) -> dict:
+def eval_dynamic(path: str, model_path: str | None = None, calibration: str | None = None) -> dict:
     from pipelines.evaluation.datasets import read_trajectories
     from pipelines.evaluation.dynamic import evaluate
-    from services.dtw_classifier.dtw import default_templates_path, load_swipe_model
+    from services.dtw_classifier.model import default_model_path, load_model
 
     trajs, labels, fps = read_trajectories(path)
-    ts = load_swipe_model(templates or default_templates_path())
-    result = evaluate(ts, trajs, labels, fps)
-    result.update(kind="dynamic", file=str(path), templates=str(templates or default_templates_path()))
+    model = load_model(model_path or default_model_path())
+    if calibration:
+        from pipelines.training.dynamic import Recording, personalise
+
+        demos, demo_labels, demo_fps = read_trajectories(calibration)
+        model = personalise(model, [Recording(p, demo_fps, lab, "calibration", "user")
+                                    for p, lab in zip(demos, demo_labels)])
+    result = evaluate(model, trajs, labels, fps)
+    result.update(kind="dynamic", file=str(path), model=str(model_path or default_model_path()),
+                  calibration=calibration, model_trained_on=model.meta.get("sources"))
     return result
 
 
@@ -97,6 +107,9 @@ def build_datasets(data: str, out: str) -> dict:
     files["gesturemidair_trajectories"] = str(DS.write_trajectories(outd / "gesturemidair_trajectories.npz", tr, lab, 60.0, users=np.array(who)))
     tr, lab, who = DS.sfinge_trajectories(data)
     files["sfinge3d_trajectories"] = str(DS.write_trajectories(outd / "sfinge3d_trajectories.npz", tr, lab, 20.0))
+    tr, lab, who, trial = DS.shrec17_trajectories(data)
+    files["shrec17_train_trajectories"] = str(DS.write_trajectories(outd / "shrec17_train_trajectories.npz", tr, lab,
+                                                                    30.0, subjects=np.array(who), trials=np.array(trial)))
     return dict(kind="datasets", files=files, static_frames=int(len(y)))
 
 
@@ -136,7 +149,8 @@ def report(result: dict, as_json: bool) -> None:
         print(f"  balanced accuracy {result['balanced_accuracy']:.4f}")
         if kind == "dynamic":
             print(f"  false activation rate {result['false_activation_rate']:.4f} "
-                  f"({result['n_negatives']} non-swipe motions)")
+                  f"({result['n_negatives']} non-swipe motions; drawn shapes {result['false_activation_rate_drawn']:.4f} "
+                  f"of {result['n_drawn']}, the rest {result['false_activation_rate_other']:.4f})")
         conf = result["confusion"]
         print("  confusion (rows true, cols predicted): " + " ".join(f"{c[:6]:>6s}" for c in conf["cols"]))
         for name, row in zip(conf["rows"], conf["counts"]):

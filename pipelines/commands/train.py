@@ -1,10 +1,12 @@
-"""``gesturebot train static|dynamic``: train the static-gesture models and learn swipe templates.
+"""``gesturebot train static|dynamic``: train the static-gesture models and the swipe detector.
 
   gesturebot train static                      both shipped models (native, leap57) from generated hands
   gesturebot train static --leap57 FILE.npz    a leap57 model on a toolbox-format file (X, y or
                                                X_train, y_train), optionally plus generated hands
-  gesturebot train dynamic [--dtw]             the swipe model (stroke detector; --dtw: DTW templates)
-                                               from generated demonstrations
+  gesturebot train dynamic [--cv] [--data DIR]  the swipe detector (data/models/swipe_detector.json)
+                                               from generated hands and the real sets learned from;
+                                               --cv: first the leave-subjects-out report by subject
+                                               and the personal calibration (out/swipe_cv.json)
 """
 from __future__ import annotations
 
@@ -12,16 +14,19 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("train", help="train static models / learn swipe templates")
+    p = sub.add_parser("train", help="train the static models / the swipe detector")
     p.add_argument("what", choices=["static", "dynamic"])
     p.add_argument("--layout", choices=["native", "leap57", "both"], default="both")
     p.add_argument("--leap57", metavar="FILE", help="toolbox-format .npz to train a leap57 model on")
     p.add_argument("--with-generated", action="store_true", help="with --leap57: add generated hands too")
-    p.add_argument("--out", help="output file (default: data/models/static_<layout>.npz, data/templates/swipes.npz)")
+    p.add_argument("--out", help="output file (default: data/models/static_<layout>.npz, data/models/swipe_detector.json)")
     p.add_argument("--n-per-class", type=int, default=8000)
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--dtw", action="store_true", help="dynamic: the former DTW template matcher instead of the stroke detector")
+    p.add_argument("--cv", action="store_true", help="dynamic: cross-validate by subject first (out/swipe_cv.json)")
+    p.add_argument("--augment", type=int, default=3, help="dynamic: augmented copies of each real recording")
+    p.add_argument("--data", default=str(Path(__file__).resolve().parents[3] / "shared" / "data"),
+                   help="dynamic: the real-hand data folder (absent: generated hands only)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -43,14 +48,10 @@ def run(args) -> int:
 
     progress = not args.no_progress
     if args.what == "dynamic":
-        from pipelines.training.dynamic import learn_strokes, learn_templates
+        from pipelines.training.swipe_report import train_dynamic
 
-        ts = learn_templates(seed=args.seed, progress=progress) if args.dtw else learn_strokes(seed=args.seed, progress=progress)
-        out = Path(args.out or data_dir() / "templates" / "swipes.npz")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        ts.save(out)
-        print(f"wrote {out} ({len(ts.labels)} templates)" if args.dtw else f"wrote {out} (stroke detector)")
-        return 0
+        return train_dynamic(args.data, args.out or data_dir() / "models" / "swipe_detector.json", args.seed,
+                             args.augment, args.cv, progress)
     from pipelines.training import static as T
 
     if args.leap57:

@@ -25,12 +25,13 @@ Dynamic (trajectories .npz: palm (concatenated positions, m, Leap axes), offsets
   SFINGE3D: 10 swipe_left / 11 swipe_right; negatives 6 pinch, 7 grab, 8 expand, 9 tap,
   12 swipe_V, 13 swipe_O (the palm joint, i.e. the wrist, as palm), 20 fps.
 
-Protocol (docs/gestures.md): each real set is split into a development part (looked at, tuned
-on, may be learned from) and a held-out part (evaluated once, at the end):
-  GestureMidAir by subject: dev = the dataset's own train_gestures.txt users (andrea, chiara,
-  claudio, elena, elenaf), held out = the other 9 users.
-  SFINGE3D gives no subject ids; by instance number (recording order, the closest thing to a
-  session): dev = instances 1-18 of every class, held out = 19-36.
+  SHREC'17 (training subjects only, depth camera): SwipeLeft/Right/Up/Down -> swipe_*; the
+  other ten classes are non-swipe motions, the drawn X, V and + named drawn_x, drawn_v, drawn_plus
+  (DRAWN_SHAPES); the palm joint, 30 fps.
+
+Protocol (docs/gestures.md): leave-subjects-out cross-validation over everything learned from
+(SHREC'17's 20 training subjects, GestureMidAir's 14 users, SFINGE3D Dictionary instances 1-18;
+plus generated hands); SFINGE3D instances 19-36 and its Sequences are evaluated once, at the end.
 """
 from __future__ import annotations
 
@@ -132,16 +133,41 @@ def sfinge_trajectories(data: str | Path):
     return trajs, labels, who
 
 
+SHREC_NAMES = {"SwipeRight": "swipe_right", "SwipeLeft": "swipe_left", "SwipeUp": "swipe_up", "SwipeDown": "swipe_down",
+               "SwipeX": "drawn_x", "SwipeV": "drawn_v", "SwipePlus": "drawn_plus", "RotCW": "rotation_cw",
+               "RotCCW": "rotation_ccw"}
+# Shapes drawn with swipe-like strokes (SHREC'17 X, V, +; GestureMidAir x, v; SFINGE3D V): their
+# false activations are reported apart from those on the other motions.
+DRAWN_SHAPES = ("drawn_x", "drawn_v", "drawn_plus", "x", "v", "swipe_V")
+
+
+def shrec17_trajectories(data: str | Path):
+    """(trajectories, labels, subjects, trials) of the SHREC'17 training subjects: the palm joint
+    (m; the depth camera's axes match the Leap's: x the user's right, y up, z toward the user),
+    30 fps; subjects as "s<n>", trials ordered (trial number, then one finger before whole hand)."""
+    root = Path(data)
+    path = root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
+    with np.load(path, allow_pickle=False) as z:
+        frames, off = z["frames"], z["offsets"]
+        names = [str(c) for c in z["class_names"]]
+        gesture, subject, trial, finger = z["gesture"], z["subject"], z["essai"], z["finger"]
+    labels = [SHREC_NAMES.get(names[g - 1], names[g - 1].lower()) for g in gesture]
+    trajs = [frames[off[i]:off[i + 1], 1].astype(np.float64) for i in range(len(labels))]
+    return trajs, labels, [f"s{int(v)}" for v in subject], [int(e) * 2 + int(f) - 1 for e, f in zip(trial, finger)]
+
+
 GMA_DEV_USERS = ("andrea", "chiara", "claudio", "elena", "elenaf")
 SFINGE_DEV_INSTANCES = range(1, 19)
 PARTS = ("dev", "heldout")
+REAL_SETS = ("SHREC17", "GestureMidAir", "SFINGE3D")
 
 
 def part_of(dataset: str, who: str) -> str:
-    """'dev' or 'heldout' for a recording of ``dataset`` ('gesturemidair' or 'sfinge3d') by
-    ``who`` (GestureMidAir user, SFINGE3D instance number)."""
-    if dataset.lower() == "gesturemidair":
-        return "dev" if who in GMA_DEV_USERS else "heldout"
+    """'dev' or 'heldout' for a recording of ``dataset`` by ``who``. The leave-subjects-out
+    protocol (docs/gestures.md) learns from every SHREC'17 training subject and every
+    GestureMidAir user ('dev'); SFINGE3D's Dictionary instances 19-36 are held out."""
+    if dataset.lower() in ("gesturemidair", "shrec17"):
+        return "dev"
     if dataset.lower() == "sfinge3d":
         return "dev" if int(who) in SFINGE_DEV_INSTANCES else "heldout"
     raise ValueError(f"unknown dataset {dataset!r}")
@@ -156,13 +182,20 @@ def select_part(dataset: str, trajs: list, labels: list, who: list, part: str | 
 
 
 def real_trajectories(data: str | Path, dataset: str, part: str | None = None):
-    """(trajectories, labels, who, fps) of one real set ('GestureMidAir' or 'SFINGE3D'), one part."""
-    if dataset.lower() == "gesturemidair":
+    """(trajectories, labels, who, fps) of one real set (REAL_SETS), one part; ``who`` is the
+    subject (SHREC'17 "s<n>", GestureMidAir user, SFINGE3D instance number)."""
+    name = dataset.lower()
+    if name == "gesturemidair":
         tr, lab, who = gesturemidair_trajectories(data)
         fps = 60.0
-    else:
+    elif name == "shrec17":
+        tr, lab, who, _ = shrec17_trajectories(data)
+        fps = 30.0
+    elif name == "sfinge3d":
         tr, lab, who = sfinge_trajectories(data)
         fps = 20.0
+    else:
+        raise ValueError(f"unknown dataset {dataset!r} (one of {', '.join(REAL_SETS)})")
     return (*select_part(dataset, tr, lab, who, part), fps)
 
 

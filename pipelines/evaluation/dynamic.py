@@ -1,59 +1,85 @@
-"""Evaluating the swipe detector on trajectory files (or lists of trajectories).
+"""Evaluating the swipe detector: trajectories are streamed through the dtw_classifier node itself.
 
-Each trajectory is streamed through the same SwipeDetector the dtw_classifier node runs, sample
-by sample at the file's fps, deciding every 0.1 s. Segmented recordings start and end with the
-motion, so each is padded with ``pad_s`` of the hand held still at its first and last position
-(the hand is in view before and after a gesture; 1 s after, so a decision that waits for
-the end of a stroke can be made). A trajectory's outcome is the first swipe the
-detector fires, or ``none``. Swipe recall is per swipe class; balanced accuracy is their mean over
-the swipe classes present; the false-activation rate is the fraction of non-swipe trajectories
-on which any swipe fired.
+``replay`` turns a palm trajectory into HandFrames at its fps (padded with ``pad_s`` of the hand
+held still at its first position before and ``pad_after_s`` at its last after: the hand is in view
+before and after a gesture, and a decision that waits for the end of a stroke can be made) and
+feeds them to the node's ``hand/frame`` handler, collecting its gesture/dynamic outputs. A
+segmented recording's outcome is the first swipe the node fires, or ``none``. Swipe recall is per
+swipe class; balanced accuracy is their mean over the swipe classes present; the false-activation
+rate is the fraction of non-swipe recordings on which any swipe fired.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
-from services.dtw_classifier.dtw import TemplateSet, make_detector
+from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE, DynamicGesture
+from schemas.hand import Bone, Finger, Hand, HandFrame
+from services.dtw_classifier.model import SwipeModel
+from services.dtw_classifier.node import DtwClassifier, DtwClassifierConfig
+
+_BONE = Bone(prev_joint=(0.0, 0.0, 0.0), next_joint=(0.0, 0.0, 0.01))
+_HAND = Hand(side="right", palm_position=(0.0, 0.0, 0.0), palm_normal=(0.0, -1.0, 0.0), direction=(0.0, 0.0, -1.0),
+             wrist=(0.0, 0.0, 0.05), fingers=[Finger(bones=[_BONE] * 4) for _ in range(5)])
 
 
-def detect(ts, pos: np.ndarray, fps: float, pad_s: float = 0.5, decide_hz: float = 10.0,
-           pad_after_s: float = 1.0) -> str:
-    det = make_detector(ts)
+def swipe_node(model: SwipeModel | None = None, record_candidates: bool = False) -> DtwClassifier:
+    """A fresh node (the shipped model unless ``model``)."""
+    return DtwClassifier(DtwClassifierConfig(record_candidates=record_candidates), model=model)
+
+
+def replay(node: DtwClassifier, pos: np.ndarray, fps: float, pad_s: float = 0.5,
+           pad_after_s: float = 1.0) -> list[DynamicGesture]:
+    """Every gesture/dynamic the node publishes while one trajectory (m, sensor axes) streams
+    through it; stamps and window starts in the recording's own clock (padding removed)."""
+    import msgspec
+
     pad = int(round(pad_s * fps))
     path = np.concatenate([np.repeat(pos[:1], pad, 0), pos, np.repeat(pos[-1:], int(round(pad_after_s * fps)), 0)])
-    step = 1.0 / decide_hz
-    next_decision = step
+    out = []
     for i, p in enumerate(path):
-        t = i / fps
-        det.push(t, p)
-        if t + 1e-9 >= next_decision:
-            next_decision += step
-            fired, *_ = det.decide(t)
-            if fired != NO_GESTURE:
-                return fired
-    return NO_GESTURE
+        hand = msgspec.structs.replace(_HAND, palm_position=(float(p[0]), float(p[1]), float(p[2])))
+        for _, msg in node.handle("hand/frame", HandFrame(stamp=i / fps, seq=i, hands=[hand])):
+            out.append(msgspec.structs.replace(msg, stamp=msg.stamp - pad_s, window_start=msg.window_start - pad_s))
+    node.handle("hand/frame", HandFrame(stamp=len(path) / fps, seq=len(path)))     # the hand leaves
+    return out
 
 
-def evaluate(ts, trajs: list[np.ndarray], labels: list[str], fps: float, **kw) -> dict:
-    preds = [detect(ts, p, fps, **kw) for p in trajs]
+def first_swipe(node: DtwClassifier, pos: np.ndarray, fps: float) -> str:
+    return next((g.label for g in replay(node, pos, fps) if g.label != NO_GESTURE), NO_GESTURE)
+
+
+def scores(preds: list[str], labels: list[str]) -> dict:
+    """Recall per swipe class, balanced accuracy over the swipe classes present (and with
+    ``none`` as one more class: 1 - false activations), false activations on the other recordings
+    (overall, on drawn shapes, on the rest, and by motion) and the swipe confusion."""
+    from pipelines.evaluation.datasets import DRAWN_SHAPES
+
     swipes = [c for c in DYNAMIC_GESTURES if c in labels]
-    recall = {}
-    for c in swipes:
-        sel = [p for p, l in zip(preds, labels) if l == c]
-        recall[c] = float(np.mean([p == c for p in sel]))
-    neg = [p for p, l in zip(preds, labels) if l not in DYNAMIC_GESTURES]
-    fa = float(np.mean([p != NO_GESTURE for p in neg])) if neg else 0.0
-    per_motion = {}
+    recall = {c: float(np.mean([p == c for p, l in zip(preds, labels) if l == c])) for c in swipes}
+    neg = [p != NO_GESTURE for p, l in zip(preds, labels) if l not in DYNAMIC_GESTURES]
+    drawn = [p != NO_GESTURE for p, l in zip(preds, labels) if l in DRAWN_SHAPES]
+    other = [p != NO_GESTURE for p, l in zip(preds, labels) if l not in DYNAMIC_GESTURES and l not in DRAWN_SHAPES]
+    rate = lambda v: float(np.mean(v)) if v else 0.0
+    per_motion: dict[str, list[bool]] = {}
     for p, l in zip(preds, labels):
         if l not in DYNAMIC_GESTURES:
             per_motion.setdefault(l, []).append(p != NO_GESTURE)
-    cm_labels = swipes + [NO_GESTURE]
-    cm = np.zeros((len(swipes), len(cm_labels)), int)
+    cols = swipes + [NO_GESTURE]
+    cm = np.zeros((len(swipes), len(cols)), int)
     for p, l in zip(preds, labels):
         if l in swipes:
-            cm[swipes.index(l), cm_labels.index(p) if p in cm_labels else -1] += 1
+            cm[swipes.index(l), cols.index(p) if p in cols else -1] += 1
     return dict(balanced_accuracy=float(np.mean(list(recall.values()))) if recall else 0.0,
-                per_class_recall=recall, false_activation_rate=fa, n_swipes=int(sum(l in swipes for l in labels)),
-                n_negatives=len(neg), false_activations_by_motion={k: float(np.mean(v)) for k, v in per_motion.items()},
-                confusion=dict(rows=swipes, cols=cm_labels, counts=cm.tolist()))
+                balanced_accuracy_with_none=float(np.mean(list(recall.values()) + ([1 - rate(neg)] if neg else [])))
+                if recall or neg else 0.0,
+                per_class_recall=recall, false_activation_rate=rate(neg),
+                false_activation_rate_drawn=rate(drawn), false_activation_rate_other=rate(other), n_drawn=len(drawn),
+                n_swipes=int(sum(l in swipes for l in labels)), n_negatives=len(neg),
+                false_activations_by_motion={k: float(np.mean(v)) for k, v in per_motion.items()},
+                confusion=dict(rows=swipes, cols=cols, counts=cm.tolist()))
+
+
+def evaluate(model: SwipeModel | None, trajs: list[np.ndarray], labels: list[str], fps: float) -> dict:
+    """The node's first swipe on each recording, scored (``model`` None: the shipped one)."""
+    node = swipe_node(model)
+    return scores([first_swipe(node, p, fps) for p in trajs], labels)

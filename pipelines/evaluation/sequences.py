@@ -3,8 +3,8 @@ detector fires while a whole recording streams through it, scored against the an
 
 The rule (fixed before any result was seen; docs/gestures.md "Untouched test"):
 * each sequence (palm = the wrist joint, m, Leap axes, 20 fps) is padded with 0.5 s of the hand
-  held still before and 1 s after and streamed through the node's own detector, deciding every
-  0.1 s; every fired swipe is a detection (direction, decision time, stroke start);
+  held still before and 1 s after and streamed through the dtw_classifier node (evaluation/dynamic.py replay),
+  deciding every 0.1 s; every fired swipe is a detection (direction, decision time, stroke start);
 * a detection of direction D **hits** an annotated swipe of direction D when its stroke starts
   within the annotated interval [start, end], or up to 1.0 s (SFINGE's 20-frame margin) before
   it, and it is fired no later than 1.5 s after the interval ends; each annotated swipe is hit
@@ -21,29 +21,17 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
-from services.dtw_classifier.dtw import make_detector
+
+from .dynamic import replay, swipe_node
 
 EARLY_S = 1.0      # a stroke may start this long before the annotated start (20 frames at 20 fps)
 LATE_S = 1.5       # ... and be fired at most this long after the annotated end
 
 
-def stream(model, pos: np.ndarray, fps: float, pad_s: float = 0.5, pad_after_s: float = 1.0,
-           decide_hz: float = 10.0) -> list[tuple[str, float, float]]:
-    """Every swipe fired on one recording: (label, decision time, stroke start), times in the
-    recording's own clock (the padding removed)."""
-    det = make_detector(model)
-    pad = int(round(pad_s * fps))
-    path = np.concatenate([np.repeat(pos[:1], pad, 0), pos, np.repeat(pos[-1:], int(round(pad_after_s * fps)), 0)])
-    step, nxt, out = 1.0 / decide_hz, 1.0 / decide_hz, []
-    for i, p in enumerate(path):
-        t = i / fps
-        det.push(t, p)
-        if t + 1e-9 >= nxt:
-            nxt += step
-            label, _, _, start = det.decide(t)
-            if label != NO_GESTURE:
-                out.append((label, t - pad / fps, start - pad / fps))
-    return out
+def stream(model, pos: np.ndarray, fps: float) -> list[tuple[str, float, float]]:
+    """Every swipe the node fires on one recording: (label, decision time, stroke start), times
+    in the recording's own clock."""
+    return [(g.label, g.stamp, g.window_start) for g in replay(swipe_node(model), pos, fps) if g.label != NO_GESTURE]
 
 
 def score(detections: list[tuple[str, float, float]], truth: list[tuple[str, float, float]]):

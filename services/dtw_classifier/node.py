@@ -1,11 +1,9 @@
 """dtw_classifier: hand/frame -> gesture/dynamic, swipe decisions per visible hand.
 
 Keeps the palm trajectory of each hand (by side); every ``1 / decide_hz`` s of frame time (10 Hz
-by default) it decides on it with the swipe model in data/templates/swipes.npz: by default the
-stroke detector (strokes.py: the dominant fast straight stroke, judged with its context once it
-has ended), or a DTW template set (dtw.py, ``gesturebot train dynamic --dtw``). One DynamicGesture
-per visible hand per decision with the scores; ``label`` is a swipe only on the decision that
-fires it. A hand that leaves the field has its history dropped.
+by default) its StrokeDetector (strokes.py) decides on it with the swipe model
+(data/models/swipe_detector.json). One DynamicGesture per visible hand per decision; ``label`` is
+a swipe only on the decision that fires it. A hand that leaves the field has its history dropped.
 """
 from __future__ import annotations
 
@@ -17,14 +15,14 @@ from runtime.node import Node, on
 from schemas.gesture import DynamicGesture
 from schemas.hand import HandFrame
 
-from .dtw import default_templates_path, load_swipe_model, make_detector
+from .model import SwipeModel, default_model_path, load_model
+from .strokes import Candidate, ContextNet, StrokeDetector
 
 
 class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    templates: Optional[str] = None     # path of a templates .npz; default: the shipped swipes
+    model: Optional[str] = None         # swipe model .json; default: the shipped one
     decide_hz: float = 10.0
-    confirm: int = 2                    # DTW templates only: agreeing decisions to fire
-    refractory_s: float = 0.8           # DTW templates only (the stroke detector judges each stroke once)
+    record_candidates: bool = False     # keep every judged stroke in ``candidates`` (training, diagnostics)
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.decide_hz <= 200.0:
@@ -35,16 +33,18 @@ class DtwClassifier(Node):
     name = "dtw_classifier"
     publishes = ("gesture/dynamic",)
 
-    def __init__(self, config: DtwClassifierConfig | None = None) -> None:
+    def __init__(self, config: DtwClassifierConfig | None = None, model: SwipeModel | None = None) -> None:
+        """``model``: an in-memory model (training, evaluation) instead of the file in the config."""
         self.config = config or DtwClassifierConfig()
-        self.templates = load_swipe_model(self.config.templates or default_templates_path())
-        self.detectors: dict = {}
+        self.model = model or load_model(self.config.model or default_model_path())
+        self.net = ContextNet(self.model.net)
+        self.candidates: Optional[list[Candidate]] = [] if self.config.record_candidates else None
+        self.detectors: dict[str, StrokeDetector] = {}
         self.next_decision: dict[str, float] = {}
 
-    def _detector(self, side: str):
+    def _detector(self, side: str) -> StrokeDetector:
         if side not in self.detectors:
-            c = self.config
-            self.detectors[side] = make_detector(self.templates, c.confirm, c.refractory_s)
+            self.detectors[side] = StrokeDetector(self.model.params, self.net, self.candidates)
         return self.detectors[side]
 
     @on("hand/frame")
@@ -65,11 +65,10 @@ class DtwClassifier(Node):
             due = self.next_decision.setdefault(hand.side, frame.stamp)
             if frame.stamp + 1e-9 >= due:
                 self.next_decision[hand.side] = max(due + period, frame.stamp)
-                label, scores, dist, start = det.decide(frame.stamp)
-                conf = scores.get(label, 0.0)
+                d = det.decide(frame.stamp)
                 out.append(("gesture/dynamic", DynamicGesture(
-                    stamp=frame.stamp, side=hand.side, label=label, confidence=float(conf), scores=scores,
-                    window_start=float(start), distance=float(min(dist, 1e6)))))
+                    stamp=frame.stamp, side=hand.side, label=d.label, confidence=float(d.scores.get(d.label, 0.0)),
+                    scores=d.scores, window_start=float(d.window_start), distance=float(min(d.distance, 1e6)))))
         return out
 
 

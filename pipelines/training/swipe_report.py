@@ -1,0 +1,46 @@
+"""``gesturebot train dynamic``: learn the swipe detector; with ``--cv`` first measure it by
+subject (leave-subjects-out folds, then personal calibration with k = 1, 2, 3 demonstrations of
+each class) into out/swipe_cv.json and a printed summary."""
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+from services.dtw_classifier.model import save_model
+
+from . import dynamic as D
+
+def _line(name: str, r: dict) -> str:
+    return (f"  {name:28s} BA {r['balanced_accuracy']:.3f}  BA+none {r['balanced_accuracy_with_none']:.3f}  "
+            f"FA {r['false_activation_rate']:.3f} (other {r['false_activation_rate_other']:.3f}, "
+            f"drawn {r['false_activation_rate_drawn']:.3f})  swipes {r['n_swipes']}, others {r['n_negatives']}")
+
+
+def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False, progress: bool = True) -> int:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    t0 = time.perf_counter()
+    recs, rows = D.learning_set(data, seed, n_augment=n_augment, progress=progress)
+    print(f"{len(recs)} recordings, {sum(len(x.labels) for x in rows)} candidates ({time.perf_counter() - t0:.0f} s)")
+    if cv:
+        fold, preds, nets = D.cross_validate(recs, rows, seed, progress=progress)
+        report = dict(protocol=f"leave-subjects-out, {D.FOLDS} folds over every source", by_source=D.by_subject(recs, preds))
+        if any(r.source == "SHREC17" for r in recs):
+            report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, nets)
+        print("cross-validated (subjects never seen by the net that scored them):")
+        for src, r in report["by_source"].items():
+            print(_line(src, r["all"]))
+            worst = sorted(r["subjects"].items(), key=lambda kv: kv[1]["balanced_accuracy"])[:3]
+            print("    worst subjects: " + ", ".join(f"{w} {v['balanced_accuracy']:.2f}/{v['false_activation_rate']:.2f}"
+                                                    for w, v in worst))
+        for k, r in report.get("calibration_SHREC17", {}).items():
+            print(_line(f"SHREC17 calibrated {k}", r["all"]))
+        Path("out").mkdir(exist_ok=True)
+        Path("out/swipe_cv.json").write_text(json.dumps(report, indent=1, sort_keys=True))
+        print("wrote out/swipe_cv.json")
+    model = D.train(recs, rows, seed)
+    model.meta["trained_in_s"] = round(time.perf_counter() - t0, 1)
+    save_model(model, out)
+    print(f"wrote {out} ({Path(out).stat().st_size // 1024} KiB)")
+    return 0

@@ -1,0 +1,80 @@
+"""The swipe detector's model file: one JSON document, versioned.
+
+    {"format": "gesturebot.swipe_detector", "version": 2, "features": [...CONTEXT_FEATURES],
+     "params": {StrokeParams}, "net": [{NetMember}, ...], "meta": {...}}
+
+A file of another format, of an unknown version, with other feature names (a model trained on a
+different feature layout) or without a fitted net is refused with the reason and the path.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from .strokes import CONTEXT_FEATURES, NetMember, StrokeParams
+
+FORMAT = "gesturebot.swipe_detector"
+VERSION = 2
+
+
+class ModelError(ValueError):
+    """A swipe model file that cannot be used (the message names the file and the reason)."""
+
+
+class SwipeModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    format: str = FORMAT
+    version: int = VERSION
+    features: list[str] = msgspec.field(default_factory=lambda: list(CONTEXT_FEATURES))
+    params: StrokeParams = msgspec.field(default_factory=StrokeParams)
+    net: list[NetMember] = []
+    meta: dict[str, Any] = {}
+
+
+class _Header(msgspec.Struct):
+    format: str = ""
+    version: int = 0
+
+
+def default_model_path() -> Path:
+    from runtime.service import data_dir
+
+    return data_dir() / "models" / "swipe_detector.json"
+
+
+def load_model(path: str | Path) -> SwipeModel:
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        head = msgspec.json.decode(raw, type=_Header)
+    except (OSError, msgspec.DecodeError) as e:
+        raise ModelError(f"swipe model {path}: cannot read it ({e})") from e
+    if head.format != FORMAT:
+        raise ModelError(f"swipe model {path}: format {head.format!r} is not {FORMAT!r} (a swipe detector model, "
+                         f"written by 'gesturebot train dynamic')")
+    if head.version != VERSION:
+        raise ModelError(f"swipe model {path}: version {head.version} is not supported (this code reads version "
+                         f"{VERSION}; retrain with 'gesturebot train dynamic')")
+    try:
+        model = msgspec.json.decode(raw, type=SwipeModel)
+    except (msgspec.ValidationError, ValueError) as e:
+        raise ModelError(f"swipe model {path}: {e}") from e
+    if tuple(model.features) != CONTEXT_FEATURES:
+        raise ModelError(f"swipe model {path}: trained on other features ({len(model.features)}, this code computes "
+                         f"{len(CONTEXT_FEATURES)}); retrain with 'gesturebot train dynamic'")
+    if not model.net:
+        raise ModelError(f"swipe model {path}: no fitted net")
+    n = len(CONTEXT_FEATURES)
+    for m in model.net:
+        if len(m.mu) != n or len(m.sd) != n or len(m.W1) != n or any(len(r) != len(m.b1) for r in m.W1) \
+                or len(m.W2) != len(m.b1):
+            raise ModelError(f"swipe model {path}: a net member's arrays do not fit {n} features")
+    return model
+
+
+def save_model(model: SwipeModel, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(msgspec.json.encode(model))
+    return path
