@@ -8,7 +8,7 @@ import sys
 
 COMMANDS = [
     "service", "schema", "up", "ps", "record", "replay", "echo", "export",
-    "train", "eval", "bench", "scenarios", "demo", "view", "stop", "certs",
+    "train", "eval", "calibrate", "bench", "scenarios", "demo", "view", "stop", "certs",
 ]
 
 

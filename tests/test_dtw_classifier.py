@@ -2,9 +2,12 @@
 swipes (direction in the sensor frame), the node, and real recordings."""
 import numpy as np
 
-from pipelines.evaluation.dynamic import evaluate
-from services.dtw_classifier.dtw import (TemplateSet, default_templates_path, dtw_distance, load_swipe_model,
-                                         make_detector)
+import msgspec
+import pytest
+
+from pipelines.evaluation.dynamic import evaluate, replay, swipe_node
+from services.dtw_classifier.dtw import dtw_distance
+from services.dtw_classifier.model import ModelError, default_model_path, load_model, save_model
 from services.dtw_classifier.node import DtwClassifier
 from services.hand_source.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
 
@@ -35,9 +38,8 @@ def _generated(seed, users=6):
 
 
 def test_detects_generated_swipes_and_rejects_others():
-    model = load_swipe_model(default_templates_path())
     trajs, labels = _generated(777)
-    r = evaluate(model, trajs, labels, 60.0)
+    r = evaluate(None, trajs, labels, 60.0)
     # Measured with the shipped model (users never seen in training): 0.967 balanced accuracy,
     # 0.033 false activations (star 0.17, scratch 0.17; taps, grabs, rolls, shakes, circles 0).
     assert r["balanced_accuracy"] >= 0.9, r["per_class_recall"]
@@ -47,24 +49,12 @@ def test_detects_generated_swipes_and_rejects_others():
 
 
 def _operator_swipes(direction, seeds):
-    from services.hand_source.operator import Operator
-    from services.hand_source.script import parse
-    model = load_swipe_model(default_templates_path())
+    from pipelines.training.dynamic import operator_recordings
+    node = swipe_node()
     out = []
     for seed in seeds:
-        op, det = Operator(parse(f"swipe {direction}"), seed=seed), make_detector(model)
-        t, due, fired = 0.0, 0.0, []
-        while t < 8.0 and not op.done:
-            k = op.state(t)
-            if k is not None:
-                det.push(t, k.palm)
-                if t >= due:
-                    due += 0.1
-                    f = det.decide(t)[0]
-                    if f != "none":
-                        fired.append(f)
-            t += 1 / 120
-        out.append(fired)
+        rec, = operator_recordings([seed], scripts=[(f"swipe {direction}", f"swipe_{direction}")])
+        out.append([g.label for g in replay(node, rec.pos, rec.fps) if g.label != "none"])
     return out
 
 
@@ -78,13 +68,35 @@ def test_operator_swipe_direction_in_sensor_frame():
         assert sum(f"swipe_{d}" not in f for f in fired) <= 1, fired
 
 
-def test_dtw_template_sets_still_load():
-    q = np.linspace(0, 1, 20)[:, None] * np.array([1.0, 0, 0])
-    ts = TemplateSet(np.stack([q - 0.5, 0.5 - q]), ["swipe_right", "swipe_left"], threshold=0.5, temperature=0.05)
-    det = make_detector(ts)
-    for i in range(200):
-        det.push(i / 100, (0.15 * min(max(i - 60, 0), 40) / 40, 0.2, 0.0))
-    assert det.decide(2.0)[0] in ("swipe_right", "none")
+def test_model_file_is_versioned(tmp_path):
+    model = load_model(default_model_path())
+    assert model.version == 2 and model.net
+    bad = msgspec.json.decode(msgspec.json.encode(model))
+    bad["version"] = 3
+    (tmp_path / "v3.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="version 3 is not supported"):
+        load_model(tmp_path / "v3.json")
+    (tmp_path / "other.json").write_bytes(b'{"format": "something else", "version": 2}')
+    with pytest.raises(ModelError, match="is not 'gesturebot.swipe_detector'"):
+        load_model(tmp_path / "other.json")
+    bad["version"], bad["features"] = 2, bad["features"][:-1]
+    (tmp_path / "feat.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="other features"):
+        load_model(tmp_path / "feat.json")
+    save_model(model, tmp_path / "same.json")
+    assert load_model(tmp_path / "same.json") == model
+
+
+def test_node_records_what_it_judges():
+    # training reads the very candidates the node judges: every one past the gates, in order
+    from pipelines.training.dynamic import extraction_model
+    rng = np.random.default_rng(5)
+    pos = demo_trajectory("swipe_left", rng, Style.sample(rng), fps=60.0)[1]
+    node = swipe_node(extraction_model(), record_candidates=True)
+    fired = [g.label for g in replay(node, pos, 60.0) if g.label != "none"]
+    assert fired == [] and node.candidates                  # no net: judged, never fired
+    assert any(c.label == "swipe_left" for c in node.candidates)
+    assert all(c.probability == 0.0 and c.features.shape == (50,) for c in node.candidates)
 
 
 def test_node_rate_and_empty_frames():
@@ -134,15 +146,14 @@ def _bracket(rng, hook=0.04, down=0.15, fps=60.0):
 
 def test_drawn_bracket_is_not_a_swipe():
     # the hook leading into the vertical stroke is a corner of a drawing (18 % of its length counts)
-    model = load_swipe_model(default_templates_path())
     rng = np.random.default_rng(3)
-    r = evaluate(model, [_bracket(rng) for _ in range(5)], ["bracket"] * 5, 60.0)
+    r = evaluate(None, [_bracket(rng) for _ in range(5)], ["bracket"] * 5, 60.0)
     assert r["false_activation_rate"] == 0.0
 
 
 def test_real_swipes(shared_data):
     from pipelines.evaluation.datasets import real_trajectories, select_part
-    model = load_swipe_model(default_templates_path())
+    model = None                       # the shipped model
     # Measured (docs/gestures.md; development part = GestureMidAir users andrea chiara claudio
     # elena elenaf, SFINGE3D instances 1-18: the context net learned from it, so "dev" here is
     # its training data; 6-fold cross-validated 1.000 / 0.008 and 0.944 / 0.009):
@@ -164,7 +175,7 @@ def test_real_sequences(shared_data):
     # minute; rule in pipelines/evaluation/sequences.py). A regression guard only.
     from pipelines.evaluation.datasets import sfinge_sequences
     from pipelines.evaluation.sequences import evaluate_sequences
-    r = evaluate_sequences(load_swipe_model(default_templates_path()), sfinge_sequences(shared_data))
+    r = evaluate_sequences(None, sfinge_sequences(shared_data))
     assert r["n_other_gestures"] == 240 and r["n_swipes"] == {"swipe_left": 23, "swipe_right": 15}
     assert r["balanced_accuracy"] >= 0.40 and r["false_activation_rate"] <= 0.22, r["false_by_context"]
 
@@ -179,3 +190,54 @@ def test_sequence_scoring_rule():
     hit, false = score(det, truth)
     assert hit == [True, False, False]
     assert [f[1] for f in false] == [3.8, 5.5, 9.5, 11.0]
+
+
+def test_calibration_fine_tunes_the_model_on_demonstrations():
+    # a person's demonstrations: their swipe strokes become positives, every other stroke negative
+    from pipelines.training.dynamic import Recording, first_trials, personalise
+    base = load_model(default_model_path())
+    rng = np.random.default_rng(11)
+    style = Style.sample(rng)
+    demos = [Recording(demo_trajectory(k, rng, style, fps=60.0)[1], 60.0, k, "calibration", "me", trial=i)
+             for k in ("swipe_left", "swipe_up", "shake") for i in range(2)]
+    personal = personalise(base, demos)
+    assert personal.meta["personalised"]["recordings"] == 6 and personal.meta["personalised"]["positives"] >= 3
+    assert len(personal.net) == len(base.net) and personal.net != base.net
+    assert personal.params == base.params
+    with pytest.raises(ValueError, match="no swipe stroke"):
+        personalise(base, [d for d in demos if d.label == "shake"])
+    demo, rest = first_trials(demos, 1)
+    assert [demos[i].trial for i in demo] == [0, 0, 0] and len(rest) == 3
+
+
+def test_shrec17_reader(shared_data):
+    from pipelines.evaluation.datasets import real_trajectories, shrec17_trajectories
+    tr, lab, who, trial = shrec17_trajectories(shared_data)
+    assert len(tr) == 1960 and len(set(who)) == 20
+    assert {"swipe_left", "swipe_right", "swipe_up", "swipe_down", "drawn_x", "drawn_v", "drawn_plus"} <= set(lab)
+    # axes as the Leap's: a swipe left moves -x, a swipe up +y (palm joint, metres)
+    left = [t for t, l in zip(tr, lab) if l == "swipe_left"]
+    up = [t for t, l in zip(tr, lab) if l == "swipe_up"]
+    assert np.median([t[:, 0].argmin() > t[:, 0].argmax() for t in left]) == 1.0
+    assert np.median([t[:, 1].argmax() > t[:, 1].argmin() for t in up]) == 1.0
+    assert 0.05 < np.median([np.ptp(t, axis=0).max() for t in left]) < 0.5
+    assert real_trajectories(shared_data, "SHREC17")[3] == 30.0
+
+
+def test_profile_applies_to_its_sensor_only(tmp_path, caplog):
+    from services.dtw_classifier.model import load_profile
+    from services.dtw_classifier.node import DtwClassifierConfig
+    from schemas.hand import HandFrame
+    from pipelines.evaluation.dynamic import _HAND
+    base = load_model(default_model_path())
+    with pytest.raises(ModelError, match="not a personal profile"):
+        load_profile(default_model_path())
+    personal = msgspec.structs.replace(base, sensor="leap", net=base.net[:1])
+    save_model(personal, tmp_path / "me.json")
+    node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
+    with caplog.at_level("WARNING"):
+        node.handle("hand/frame", HandFrame(stamp=0.0, seq=0, hands=[_HAND], source="sim"))
+    assert node.detectors["right"].net is node.net and "calibrated on sensor 'leap'" in caplog.text
+    node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
+    node.handle("hand/frame", HandFrame(stamp=0.0, seq=0, hands=[_HAND], source="leap"))
+    assert node.detectors["right"].net is node.profile_net

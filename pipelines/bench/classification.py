@@ -3,13 +3,14 @@ system's simpler baselines, on data no model here was trained on.
 
 Data (../shared/data; cite when reporting): static = SFINGE3D held-pose frames (Caputo, Giachetti
 et al., "SFINGE 3D", Computers & Graphics 2020), class mapping in pipelines/evaluation/datasets.py;
-dynamic = GestureMidAir (Caputo, Giachetti et al.; 14 users, index-fingertip trajectories) and
-SFINGE3D swipes, and online detection on SFINGE3D's unsegmented Sequences (pipelines/evaluation/
-sequences.py). The static models are trained on generated hands only, the swipe detector's context
-net on generated hands and the development parts only; recall is per class,
-averaged (balanced accuracy). Swipes are also reported per part of the protocol in
-docs/gestures.md (pipelines/evaluation/datasets.py: GestureMidAir by user, SFINGE3D by instance;
-the development part was looked at while tuning the detector's rules, the held-out part was not).
+dynamic = SHREC'17 training subjects (De Smedt et al. 2017; depth camera), GestureMidAir (Caputo,
+Giachetti et al.; 14 users, index-fingertip trajectories) and SFINGE3D swipes, and online
+detection on SFINGE3D's unsegmented Sequences (pipelines/evaluation/sequences.py). The static
+models are trained on generated hands only; the swipe detector's net learned from generated hands,
+SHREC'17, GestureMidAir and SFINGE3D instances 1-18, so its figures here on those are on its own
+training data (the figures on unseen people are the leave-subjects-out ones of ``gesturebot train
+dynamic --cv``, docs/gestures.md); SFINGE3D instances 19-36 and the Sequences were never learned
+from. Recall is per class, averaged (balanced accuracy).
 
 Baselines, as in the research system: static = hand-tuned finger thresholds (a finger is extended
 when its tip is far from the palm, the pinch is a thumb-index gap), dynamic = a plain Euclidean
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
     from pipelines.commands.eval import static_metrics
     from pipelines.evaluation import datasets as DS
     from pipelines.evaluation.dynamic import evaluate
-    from services.dtw_classifier.dtw import default_templates_path, load_swipe_model
+    from services.dtw_classifier.model import default_model_path, load_model
     from services.static_classifier.model import StaticModel, default_model_path
 
     t0 = time.perf_counter()
@@ -104,16 +105,18 @@ def main(argv=None) -> int:
     n_true = len(STATIC_GESTURES)
     static = {"ours": static_metrics(y, model.predict(X), classes, n_true),
               "baseline": static_metrics(y, threshold_classifier(X), list(STATIC_GESTURES) + [NO_GESTURE], n_true)}
-    swipe_model = load_swipe_model(default_templates_path())
+    swipe_model = load_model(default_model_path())
     dynamic = {}
-    for name in ("GestureMidAir", "SFINGE3D"):
+    for name in DS.REAL_SETS:
         trajs, labels, who, fps = DS.real_trajectories(args.data, name)
         ours = evaluate(swipe_model, trajs, labels, fps)
         base = dynamic_scores([euclidean_detector(t, fps) for t in trajs], labels)
         keep = ("balanced_accuracy", "per_class_recall", "false_activation_rate")
         dynamic[name] = {"ours": {k: ours[k] for k in keep}, "baseline": base, "n": len(trajs)}
-        for part in DS.PARTS:       # the development part (tuned on) and the held-out part, apart
+        for part in DS.PARTS:       # the part learned from and the held-out part (SFINGE3D 19-36), apart
             tr, lab, _ = DS.select_part(name, trajs, labels, who, part)
+            if not tr:
+                continue
             r = evaluate(swipe_model, tr, lab, fps)
             dynamic[name][part] = {**{k: r[k] for k in keep}, "n": len(tr),
                                    "false_activations_by_motion": r["false_activations_by_motion"]}
@@ -129,7 +132,7 @@ def main(argv=None) -> int:
                      r["baseline"]["balanced_accuracy"],
                      f"{r['ours']['false_activation_rate']:.3f} / {r['baseline']['false_activation_rate']:.3f}",
                      f"{PAPER['dynamic']['ours']} / {PAPER['dynamic']['baseline']}"))
-        for part in DS.PARTS:
+        for part in (p for p in DS.PARTS if p in r):
             q = r[part]
             rows.append((f"  {name}, {part} part", f"{q['n']} recordings", q["balanced_accuracy"], "",
                          f"{q['false_activation_rate']:.3f}", ""))

@@ -1,7 +1,8 @@
 """``gesturebot bench classifiers [--json] [--seconds S] [--data DIR]``: per-frame latency of the
 static classifier and the swipe detector (dtw_classifier node) (node.handle on decoded frames, one core), throughput with two hands
-at 120 Hz, and, with real data present, the accuracy tables (SFINGE3D static, GestureMidAir and
-SFINGE3D swipes)."""
+at 120 Hz, and, with real data present, the accuracy tables (SFINGE3D static; SHREC'17, GestureMidAir and
+SFINGE3D swipes with the shipped model: figures on unseen people are the cross-validated ones of
+``gesturebot train dynamic --cv``, docs/gestures.md)."""
 from __future__ import annotations
 
 import argparse
@@ -32,14 +33,11 @@ def _frames(seconds: float, rate: float, two_hands: bool):
 
 
 def _warm(node, frames) -> None:
-    """Compile and cache before timing (numba JIT on the first DTW decision)."""
-    if hasattr(node, "templates"):
-        from services.dtw_classifier.dtw import dtw_distance
+    """Compile and cache before timing (numba JIT of the DTW distance a fired stroke reports)."""
+    from services.dtw_classifier.dtw import dtw_distance
 
-        if hasattr(node.templates, "decide"):
-            node.templates.decide(np.cumsum(np.full((20, 3), 0.01), axis=0))
-        a = np.cumsum(np.full((20, 3), 0.01), axis=0)
-        dtw_distance(a, a, 6)
+    a = np.cumsum(np.full((20, 3), 0.01), axis=0)
+    dtw_distance(a, a, 6)
     node.handle("hand/frame", frames[0])
 
 
@@ -108,7 +106,6 @@ def _accuracy(data: str, result: dict) -> str:
     from pipelines.evaluation import datasets as DS
     from pipelines.evaluation.dynamic import evaluate
     from schemas.gesture import STATIC_GESTURES
-    from services.dtw_classifier.dtw import default_templates_path, load_swipe_model
     from services.static_classifier.model import StaticModel, default_model_path
 
     rows = []
@@ -118,13 +115,11 @@ def _accuracy(data: str, result: dict) -> str:
         r = static_metrics(y, m.predict(X), m.classes, len(STATIC_GESTURES))
         result[f"static_sfinge3d_{layout}"] = r
         rows.append([f"static {layout}", "SFINGE3D held poses", r["n"], r["balanced_accuracy"], "-"])
-    ts = load_swipe_model(default_templates_path())
-    for name in ("GestureMidAir", "SFINGE3D"):
-        for part in (None,) + DS.PARTS:          # all, then the development and held-out parts
-            tr, lab, _, fps = DS.real_trajectories(data, name, part)
-            r = evaluate(ts, tr, lab, fps)
-            result[f"dynamic_{name.lower()}" + (f"_{part}" if part else "")] = r
-            rows.append(["swipes", f"{name}, {part or 'all'}", len(lab), r["balanced_accuracy"],
-                         r["false_activation_rate"]])
+    for name in DS.REAL_SETS:
+        tr, lab, _, fps = DS.real_trajectories(data, name)
+        r = evaluate(None, tr, lab, fps)
+        result[f"dynamic_{name.lower()}"] = r
+        rows.append(["swipes", f"{name}, all (learned from, except SFINGE3D 19-36)", len(lab), r["balanced_accuracy"],
+                     r["false_activation_rate"]])
     return table(["model", "data", "n", "balanced acc", "false act."], rows,
-                 "accuracy on real hands never used for training (SFINGE3D: Caputo, Giachetti et al. 2020; GestureMidAir)")
+                 "accuracy on real hands (SFINGE3D: Caputo, Giachetti et al. 2020; GestureMidAir; SHREC'17: De Smedt et al. 2017)")

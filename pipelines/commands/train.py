@@ -24,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cv", action="store_true", help="dynamic: cross-validate by subject first (out/swipe_cv.json)")
+    p.add_argument("--cache", help="dynamic: candidates pickle to reuse between runs (written when absent)")
     p.add_argument("--augment", type=int, default=3, help="dynamic: augmented copies of each real recording")
     p.add_argument("--data", default=str(Path(__file__).resolve().parents[3] / "shared" / "data"),
                    help="dynamic: the real-hand data folder (absent: generated hands only)")
@@ -51,7 +52,7 @@ def run(args) -> int:
         from pipelines.training.swipe_report import train_dynamic
 
         return train_dynamic(args.data, args.out or data_dir() / "models" / "swipe_detector.json", args.seed,
-                             args.augment, args.cv, progress)
+                             args.augment, args.cv, progress, args.cache)
     from pipelines.training import static as T
 
     if args.leap57:

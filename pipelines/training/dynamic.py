@@ -87,14 +87,19 @@ OPERATOR_OTHERS = ("grab", "five; three", "point 0.55,0,0; grab", "pinch 0.05; r
                    "two; four", "tap", "shake", "circle", "wave", "push")
 
 
-def operator_recordings(seeds, fps: float = 120.0) -> list[Recording]:
-    """The simulated operator's own sentences (services/hand_source/operator.py), one episode
-    each (it winds up half a stroke the other way before a swipe)."""
+def operator_scripts() -> list[tuple[str, str]]:
+    """(sentence, label) of the operator's swipes and other sentences."""
+    swipes = [(s.format(d=d), f"swipe_{d}") for s in OPERATOR_SWIPES for d in ("left", "right", "up", "down")]
+    return swipes + [(s, s.split()[0]) for s in OPERATOR_OTHERS]
+
+
+def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recording]:
+    """The simulated operator's own sentences (services/hand_source/operator.py; default
+    operator_scripts), one episode each (it winds up half a stroke the other way before a swipe)."""
     from services.hand_source.operator import Operator
     from services.hand_source.script import parse
 
-    scripts = [(s.format(d=d), f"swipe_{d}") for s in OPERATOR_SWIPES for d in ("left", "right", "up", "down")]
-    scripts += [(s, s.split()[0]) for s in OPERATOR_OTHERS]
+    scripts = scripts or operator_scripts()
     out = []
     for seed in seeds:
         for i, (text, label) in enumerate(scripts):
@@ -183,10 +188,17 @@ def candidate_rows(rec: Recording, params: StrokeParams | None = None) -> Rows:
     return Rows(feats, labels, positive)
 
 
-def extract(recs: list[Recording], progress: bool = False, desc: str = "candidates") -> list[Rows]:
+def extract(recs: list[Recording], progress: bool = False, desc: str = "candidates", workers: int = 2) -> list[Rows]:
+    """Candidate rows of every recording (``workers`` processes: the machine has two cores)."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from tqdm import tqdm
 
-    return [candidate_rows(r) for r in tqdm(recs, desc=desc, disable=not progress, leave=False)]
+    if workers <= 1 or len(recs) < 50:
+        return [candidate_rows(r) for r in tqdm(recs, desc=desc, disable=not progress, leave=False)]
+    with ProcessPoolExecutor(workers) as pool:
+        return list(tqdm(pool.map(candidate_rows, recs, chunksize=16), total=len(recs), desc=desc,
+                         disable=not progress, leave=False))
 
 
 # ----------------------------------------------------------------------------- fitting

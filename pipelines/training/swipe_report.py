@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import time
 from pathlib import Path
 
@@ -18,10 +19,20 @@ def _line(name: str, r: dict) -> str:
             f"drawn {r['false_activation_rate_drawn']:.3f})  swipes {r['n_swipes']}, others {r['n_negatives']}")
 
 
-def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False, progress: bool = True) -> int:
+def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False, progress: bool = True,
+                  cache: str | None = None) -> int:
+    """``cache``: a pickle of the extracted candidates (written when absent, read when present;
+    only for re-fitting with the same data and stroke parameters)."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.perf_counter()
-    recs, rows = D.learning_set(data, seed, n_augment=n_augment, progress=progress)
+    if cache and Path(cache).is_file():
+        with open(cache, "rb") as f:
+            recs, rows = pickle.load(f)
+    else:
+        recs, rows = D.learning_set(data, seed, n_augment=n_augment, progress=progress)
+        if cache:
+            with open(cache, "wb") as f:
+                pickle.dump((recs, rows), f)
     print(f"{len(recs)} recordings, {sum(len(x.labels) for x in rows)} candidates ({time.perf_counter() - t0:.0f} s)")
     if cv:
         fold, preds, nets = D.cross_validate(recs, rows, seed, progress=progress)

@@ -5,6 +5,9 @@
 
 A file of another format, of an unknown version, with other feature names (a model trained on a
 different feature layout) or without a fitted net is refused with the reason and the path.
+
+A personal profile (``gesturebot calibrate``) is the same document with ``sensor`` set: the
+HandFrame ``source`` its demonstrations came from; it applies to frames of that source only.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ class SwipeModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     params: StrokeParams = msgspec.field(default_factory=StrokeParams)
     net: list[NetMember] = []
     meta: dict[str, Any] = {}
+    sensor: str = ""                    # a personal profile: the frame source it was calibrated on
 
 
 class _Header(msgspec.Struct):
@@ -70,6 +74,14 @@ def load_model(path: str | Path) -> SwipeModel:
         if len(m.mu) != n or len(m.sd) != n or len(m.W1) != n or any(len(r) != len(m.b1) for r in m.W1) \
                 or len(m.W2) != len(m.b1):
             raise ModelError(f"swipe model {path}: a net member's arrays do not fit {n} features")
+    return model
+
+
+def load_profile(path: str | Path) -> SwipeModel:
+    """A personal profile: a model file calibrated on one sensor (``sensor`` set)."""
+    model = load_model(path)
+    if not model.sensor:
+        raise ModelError(f"swipe profile {path}: not a personal profile (no sensor; written by 'gesturebot calibrate')")
     return model
 
 

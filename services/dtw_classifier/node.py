@@ -7,6 +7,7 @@ a swipe only on the decision that fires it. A hand that leaves the field has its
 """
 from __future__ import annotations
 
+import logging
 from typing import Optional
 
 import msgspec
@@ -15,12 +16,15 @@ from runtime.node import Node, on
 from schemas.gesture import DynamicGesture
 from schemas.hand import HandFrame
 
-from .model import SwipeModel, default_model_path, load_model
+from .model import SwipeModel, default_model_path, load_model, load_profile
 from .strokes import Candidate, ContextNet, StrokeDetector
+
+log = logging.getLogger("gesturebot.dtw_classifier")
 
 
 class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     model: Optional[str] = None         # swipe model .json; default: the shipped one
+    profile: Optional[str] = None       # a personal profile (gesturebot calibrate), for frames of its sensor
     decide_hz: float = 10.0
     record_candidates: bool = False     # keep every judged stroke in ``candidates`` (training, diagnostics)
 
@@ -38,14 +42,30 @@ class DtwClassifier(Node):
         self.config = config or DtwClassifierConfig()
         self.model = model or load_model(self.config.model or default_model_path())
         self.net = ContextNet(self.model.net)
+        self.profile = load_profile(self.config.profile) if self.config.profile else None
+        self.profile_net = ContextNet(self.profile.net) if self.profile else None
+        self.refused_sources: set[str] = set()
         self.candidates: Optional[list[Candidate]] = [] if self.config.record_candidates else None
         self.detectors: dict[str, StrokeDetector] = {}
         self.next_decision: dict[str, float] = {}
 
-    def _detector(self, side: str) -> StrokeDetector:
+    def _detector(self, side: str, source: str) -> StrokeDetector:
         if side not in self.detectors:
-            self.detectors[side] = StrokeDetector(self.model.params, self.net, self.candidates)
+            self.detectors[side] = StrokeDetector(*self._model_for(source), self.candidates)
         return self.detectors[side]
+
+    def _model_for(self, source: str):
+        """The profile's parameters and net for frames of its sensor, else the shipped model's
+        (said once per other source: a profile never silently applies to another sensor)."""
+        if self.profile is None:
+            return self.model.params, self.net
+        if source == self.profile.sensor:
+            return self.profile.params, self.profile_net
+        if source not in self.refused_sources:
+            self.refused_sources.add(source)
+            log.warning("dtw_classifier: profile %s was calibrated on sensor %r; frames from %r use the shipped model",
+                        self.config.profile, self.profile.sensor, source)
+        return self.model.params, self.net
 
     @on("hand/frame")
     def on_frame(self, frame: HandFrame):
@@ -57,7 +77,7 @@ class DtwClassifier(Node):
         out = []
         period = 1.0 / self.config.decide_hz
         for hand in frame.hands:
-            det = self._detector(hand.side)
+            det = self._detector(hand.side, frame.source)
             if det.times and frame.stamp + period < det.times[-1]:
                 det.reset()                          # time went backwards (a new run): start over
                 self.next_decision.pop(hand.side, None)
