@@ -19,6 +19,24 @@ def _line(name: str, r: dict) -> str:
             f"drawn {r['false_activation_rate_drawn']:.3f})  swipes {r['n_swipes']}, others {r['n_negatives']}")
 
 
+def markdown(report: dict) -> str:
+    """The report as markdown tables: one row per subject, then the whole source."""
+    def row(name, r):
+        rec = r["per_class_recall"]
+        cells = [f"{rec[c]:.2f}" if c in rec else "-" for c in ("swipe_left", "swipe_right", "swipe_up", "swipe_down")]
+        return (f"| {name} | " + " | ".join(cells) + f" | {r['balanced_accuracy']:.3f} | {r['balanced_accuracy_with_none']:.3f} | "
+                f"{r['false_activation_rate_other']:.3f} | {r['false_activation_rate_drawn']:.3f} |")
+    head = ("| subject | left | right | up | down | BA | BA + none | FA other motions | FA drawn shapes |\n"
+            "|---|---|---|---|---|---|---|---|---|")
+    out = []
+    for title, block in [(f"cross-validated, {src}", r) for src, r in report["by_source"].items()] + \
+            [(f"SHREC17, calibrated with {k}", r) for k, r in report.get("calibration_SHREC17", {}).items()]:
+        out += [f"#### {title}", "", head]
+        out += [row(w, v) for w, v in block["subjects"].items()]
+        out += [row("**all**", block["all"]), ""]
+    return "\n".join(out)
+
+
 def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False, progress: bool = True,
                   cache: str | None = None) -> int:
     """``cache``: a pickle of the extracted candidates (written when absent, read when present;
@@ -49,7 +67,8 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
             print(_line(f"SHREC17 calibrated {k}", r["all"]))
         Path("out").mkdir(exist_ok=True)
         Path("out/swipe_cv.json").write_text(json.dumps(report, indent=1, sort_keys=True))
-        print("wrote out/swipe_cv.json")
+        Path("out/swipe_cv.md").write_text(markdown(report))
+        print("wrote out/swipe_cv.json, out/swipe_cv.md")
     model = D.train(recs, rows, seed)
     model.meta["trained_in_s"] = round(time.perf_counter() - t0, 1)
     save_model(model, out)

@@ -45,10 +45,12 @@ class StrokeParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     v_rest: float = 0.07           # m/s: slower is rest
     straight_tol: float = 1.12     # a stroke's path may be this much longer than its chord
     straight_slack: float = 0.006  # m of path allowed on top (noise at slow ends)
-    min_len: float = 0.07          # m: gate
+    min_len: float = 0.05          # m: gate
     min_peak: float = 0.12         # m/s: gate
     max_duration: float = 1.6      # s: gate
-    max_axis_deg: float = 40.0     # gate
+    max_axis_deg: float = 40.0     # gate: in the sensor's x-y plane ...
+    min_in_plane: float = 0.5      # ... with at least this fraction of the stroke in that plane (a depth
+                                   # camera sees swipes that also move toward or away from it)
     sig_frac: float = 0.3          # strokes shorter than this fraction of a stroke do not hold its judgement
     sig_min: float = 0.03          # m: shorter strokes are no context at all
     windup_s: float = 0.6          # a stroke starting this soon after the previous one ends is linked to it
@@ -217,6 +219,15 @@ def nearest_axis(S: Stroke) -> tuple[str, float]:
     cos = _AX @ S.direction
     k = int(cos.argmax())
     return _AX_NAMES[k], float(cos[k])
+
+
+def passes_gates(S: Stroke, prm: StrokeParams) -> bool:
+    """Long, fast and short enough, within ``max_axis_deg`` of a swipe axis in the sensor's x-y
+    plane, and mostly in that plane."""
+    in_plane = float(np.hypot(S.direction[0], S.direction[1]))
+    return (S.length >= prm.min_len and S.peak >= prm.min_peak and S.duration <= prm.max_duration
+            and in_plane >= prm.min_in_plane
+            and nearest_axis(S)[1] >= in_plane * np.cos(np.radians(prm.max_axis_deg)))
 
 
 def ideal_distance(S: Stroke, t: np.ndarray, p: np.ndarray, label: str) -> float:
@@ -419,9 +430,7 @@ class StrokeDetector:
             if self._must_wait(k, strokes, now):
                 break                                   # judge strokes in order
             self.judged_until = S.t1
-            label, axis_cos = nearest_axis(S)
-            if not (S.peak >= prm.min_peak and S.duration <= prm.max_duration
-                    and axis_cos >= np.cos(np.radians(prm.max_axis_deg))):
+            if not passes_gates(S, prm):
                 continue                                # gated out: not a swipe, nothing to learn
             label, dist, f = context_features(k, strokes, t, p, speed, prm)
             prob = self.net(f)
