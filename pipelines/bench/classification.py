@@ -95,7 +95,7 @@ def main(argv=None) -> int:
     from pipelines.commands.eval import static_metrics
     from pipelines.evaluation import datasets as DS
     from pipelines.evaluation.dynamic import evaluate
-    from services.dtw_classifier.model import default_model_path, load_model
+    from services.dtw_classifier.model import default_model_path as swipe_model_path, load_model as load_swipe_model
     from services.static_classifier.model import StaticModel, default_model_path
 
     t0 = time.perf_counter()
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     n_true = len(STATIC_GESTURES)
     static = {"ours": static_metrics(y, model.predict(X), classes, n_true),
               "baseline": static_metrics(y, threshold_classifier(X), list(STATIC_GESTURES) + [NO_GESTURE], n_true)}
-    swipe_model = load_model(default_model_path())
+    swipe_model = load_swipe_model(swipe_model_path())
     dynamic = {}
     for name in DS.REAL_SETS:
         trajs, labels, who, fps = DS.real_trajectories(args.data, name)
