@@ -139,9 +139,11 @@ def main(argv=None) -> int:
     rows.append(("swipes, SFINGE3D Sequences (online)", f"{len(seq['per_sequence'])} sequences, {seq['minutes']:.1f} min",
                  seq["balanced_accuracy"], "", f"{seq['false_activation_rate']:.3f} ({seq['false_activations']} / "
                  f"{seq['n_other_gestures']}; {seq['false_per_minute']:.2f}/min)", ""))
-    text = table(("task, real data (held out)", "size", "ours BA", "baseline BA", "false act. ours / base",
+    text = table(("task, real data", "size", "ours BA", "baseline BA", "false act. ours / base",
                   "research system (own data)"), rows,
-                 title="Gesture classification on real hands (models trained on generated hands only)")
+                 title="Gesture classification on real hands (static: trained on generated hands only; swipes: "
+                       "'dev part' rows are the swipe net's own training data, its figures on unseen people are "
+                       "the cross-validated ones of 'gesturebot train dynamic --cv')")
     text += "\n" + table(("static class", "ours", "thresholds"),
                          [(c, static["ours"]["per_class_recall"].get(c, float("nan")),
                            static["baseline"]["per_class_recall"].get(c, float("nan"))) for c in STATIC_GESTURES])
