@@ -6,7 +6,7 @@
 A file of another format, of an unknown version, with other feature names (a model trained on a
 different feature layout) or without a fitted net is refused with the reason and the path.
 
-A personal profile (``gesturebot calibrate``) is the same document with ``sensor`` set: the
+A personal profile (``gesturebot calibrate swipes``) is the same document with ``sensor`` set: the
 HandFrame ``source`` its demonstrations came from; it applies to frames of that source only.
 """
 from __future__ import annotations
@@ -81,7 +81,7 @@ def load_profile(path: str | Path) -> SwipeModel:
     """A personal profile: a model file calibrated on one sensor (``sensor`` set)."""
     model = load_model(path)
     if not model.sensor:
-        raise ModelError(f"swipe profile {path}: not a personal profile (no sensor; written by 'gesturebot calibrate')")
+        raise ModelError(f"swipe profile {path}: not a personal profile (no sensor; written by 'gesturebot calibrate swipes')")
     return model
 
 

@@ -24,7 +24,7 @@ log = logging.getLogger("gesturebot.dtw_classifier")
 
 class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     model: Optional[str] = None         # swipe model .json; default: the shipped one
-    profile: Optional[str] = None       # a personal profile (gesturebot calibrate), for frames of its sensor
+    profile: Optional[str] = None       # a personal profile (gesturebot calibrate swipes), for frames of its sensor
     decide_hz: float = 10.0
     record_candidates: bool = False     # keep every judged stroke in ``candidates`` (training, diagnostics)
 
