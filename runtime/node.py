@@ -39,6 +39,10 @@ class Node:
     name: ClassVar[str] = "node"
     publishes: ClassVar[tuple[str, ...]] = ()
     handlers: ClassVar[dict[str, str]] = {}
+    exit_code: Optional[int] = None      # a source that is done (a video ended, a camera lost) sets it: the service stops
+    # topics of which the live adapter may drop older pending messages when the node falls behind
+    # (a display needs only the newest); empty for every node whose outputs must be reproducible
+    coalesce_topics: frozenset[str] = frozenset()
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -63,6 +67,11 @@ class Node:
     def tick(self, now: float) -> list[Output]:
         """Called with the run's clock; sources emit what is due up to ``now``."""
         return []
+
+    def service_status(self) -> dict:
+        """The node's own state for the service's stats (``gesturebot ps``); empty: nothing to say.
+        (Not ``status``: nodes keep their own state under that name.)"""
+        return {}
 
     def close(self) -> None:
         """Release resources (files, renderers) at shutdown."""
@@ -89,6 +98,7 @@ class Dispatcher:
         self.rejected: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
         self.errors: Counter[str] = Counter()
+        self.coalesced: Counter[str] = Counter()     # dropped by the adapter: a newer one was pending
         self.last_rejection: Optional[str] = None
         self.last_error: Optional[str] = None
 
@@ -118,6 +128,11 @@ class Dispatcher:
         if topic == "sim/state" and self.clock == "sim" and self.node.ticks:
             out += self._call("tick", msg, lambda: self.node.tick(msg.stamp))
         return self._encode(out)
+
+    def coalesce(self, topic: str) -> None:
+        """A message that arrived but was not delivered: a newer one of its topic was pending."""
+        self.received[topic] += 1
+        self.coalesced[topic] += 1
 
     def tick(self, now: float) -> list[tuple[str, bytes]]:
         return self._encode(self._call("tick", now, lambda: self.node.tick(now)))
@@ -158,4 +173,6 @@ class Dispatcher:
             "errors": dict(self.errors),
             "last_rejection": self.last_rejection,
             "last_error": self.last_error,
+            **({"coalesced": dict(self.coalesced)} if self.coalesced else {}),
+            **({"status": status} if (status := self.node.service_status()) else {}),
         }

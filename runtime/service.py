@@ -1,14 +1,15 @@
 """The thin Zenoh adapter around a pure node, and the command line every service shares.
 
-One thread runs the node: Zenoh callbacks only enqueue wire bytes, so node state needs no locks.
-SIGTERM and SIGINT stop the loop; the session is closed before exit.
+One thread runs the node: Zenoh callbacks only enqueue wire bytes (runtime/inbox.py: arrival order,
+urgent messages such as the robot's Stop first), so node state needs no locks. With its config the
+node also publishes its input log (runtime/input_log.py) for replay. SIGTERM and SIGINT stop the
+loop; the session is closed before exit.
 """
 from __future__ import annotations
 
 import argparse
 import logging
 import os
-import queue
 import signal
 import sys
 import threading
@@ -18,11 +19,20 @@ from typing import Optional, Sequence
 
 import yaml
 
+from schemas.keys import INPUT_LOG
+
 from .bus import Bus
+from .codec import encode
 from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
+from .inbox import Inbox, Item
+from .input_log import LoggedDispatcher
 from .node import Dispatcher, Node
 
 log = logging.getLogger("gesturebot")
+URGENT_SWITCH_S = 0.0005  # thread switch interval of a service with urgent messages
+LOG_FLUSH_S = 0.25  # an input log batch without outputs waits at most this long (wall time)
+AWAIT_HEALTHY_ENV = "GB_AWAIT_HEALTHY"  # set by the runner: tokens to see before publishing
+AWAIT_HEALTHY_S = 10.0
 
 
 def setup_logging(level: str | None = None) -> None:
@@ -34,20 +44,47 @@ def setup_logging(level: str | None = None) -> None:
 
 
 def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100.0,
-        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None) -> Dispatcher:
-    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread)."""
+        stop: Optional[threading.Event] = None, ready: Optional[threading.Event] = None,
+        config=None) -> Dispatcher:
+    """Run ``node`` on the bus until ``stop`` is set (or SIGTERM / SIGINT in the main thread).
+    With its ``config`` the node also publishes its input log (runtime/input_log.py), which makes
+    the run replayable; a wall-clock node is a source and logs only its start."""
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: stop.set())
-    inbox: queue.SimpleQueue = queue.SimpleQueue()
-    dispatcher = Dispatcher(node, clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes,
-                            namespace=bus_cfg.namespace)
+    inbox = Inbox(node)
+    if hasattr(node, "urgent_waiting"):
+        node.urgent_waiting = inbox.urgent_waiting
+    switch_s = sys.getswitchinterval()
+    if hasattr(node, "urgent"):
+        # urgent messages are sorted on the bus's callback thread: it must not wait Python's default
+        # 5 ms for the node's thread at every message of a flood before it reaches the stop
+        sys.setswitchinterval(URGENT_SWITCH_S)
+    common = dict(clock=clock, max_payload_bytes=bus_cfg.max_payload_bytes, namespace=bus_cfg.namespace)
+    dispatcher = Dispatcher(node, **common) if config is None else LoggedDispatcher(
+        node, config, service=os.environ.get("GB_SERVICE") or node.name, source=clock == "wall", **common)
+    try:
+        return _serve(node, bus_cfg, inbox, dispatcher, tick_hz, stop, ready)
+    finally:
+        sys.setswitchinterval(switch_s)
+
+
+def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher, tick_hz: float,
+           stop: threading.Event, ready: Optional[threading.Event]) -> Dispatcher:
+    clock = dispatcher.clock
+    flush = getattr(dispatcher, "flush", None)
+    next_flush = time.monotonic() + LOG_FLUSH_S
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
         for topic in dispatcher.inputs:
-            bus.subscribe_topic(topic, lambda t, payload: inbox.put((t, payload)))
+            bus.subscribe_topic(topic, inbox.put)
+        awaited = [t for t in os.environ.get(AWAIT_HEALTHY_ENV, "").split(",") if t]
+        missing = bus.await_health(awaited, AWAIT_HEALTHY_S)
+        if missing:
+            log.warning("%s: no health token of %s after %.0f s: starting anyway", node.name,
+                        ", ".join(missing), AWAIT_HEALTHY_S)
         bus.serve_stats(node.name, dispatcher.stats)
         bus.declare_health(node.name)
         log.info("%s up: in %s, out %s, clock %s, namespace %s", node.name,
@@ -57,21 +94,51 @@ def run(node: Node, bus_cfg: BusConfig, clock: str = "sim", tick_hz: float = 100
         period = 1.0 / tick_hz
         next_tick = time.monotonic()
         wall_ticks = clock == "wall" and node.ticks
-        while not stop.is_set():
+        inbox.on_coalesce = dispatcher.coalesce
+        while not stop.is_set() and node.exit_code is None:
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
-            try:
-                topic, payload = inbox.get(timeout=min(timeout, 0.1))
-                outputs = dispatcher.deliver(topic, payload)
-            except queue.Empty:
-                outputs = []
+            item = inbox.get(timeout=min(timeout, 0.1))
+            outputs = [] if item is None else deliver(dispatcher, item)
             if wall_ticks and time.monotonic() >= next_tick:
                 next_tick += period
                 outputs += dispatcher.tick(time.time())
-            for out_topic, wire in outputs:
-                bus.put(out_topic, wire)
+            if flush is not None and time.monotonic() >= next_flush:
+                next_flush = time.monotonic() + LOG_FLUSH_S
+                outputs += flush()
+            publish(bus, outputs)
+        if flush is not None:
+            publish(bus, flush(end=True))
         node.close()
         log.info("%s down: %s", node.name, dispatcher.stats())
     return dispatcher
+
+
+def deliver(dispatcher: Dispatcher, item: Item) -> list[tuple[str, bytes]]:
+    """Hand one inbox item to the node: a message to its handler, a refused one to its ``refuse``;
+    a node with ``refuse`` also answers a message the dispatcher could not decode (the robot
+    reports the command id of a command with NaN in it as rejected)."""
+    topic, payload, refusal = item
+    refuse = getattr(dispatcher.node, "refuse", None)
+    if refusal is None:
+        before = dispatcher.rejected[topic]
+        outputs = dispatcher.deliver(topic, payload)
+        if refuse is None or dispatcher.rejected[topic] == before:
+            return outputs
+        refusal = dispatcher.last_rejection or "undecodable"
+    if refuse is None:
+        return []
+    return [(t, encode(m)) for t, m in dispatcher._call("refuse", (topic, refusal),
+                                                                lambda: refuse(topic, payload, refusal))]
+
+
+def publish(bus: Bus, outputs) -> None:
+    for topic, wire in outputs:
+        if topic.startswith(INPUT_LOG + "/"):
+            # no wait for a subscriber: without a recorder nobody reads the log, and the recorder
+            # is listening before any service starts (compose.yaml)
+            bus.publisher(topic).put(wire)
+        else:
+            bus.put(topic, wire)
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:
@@ -131,8 +198,8 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
     if callable(serve):  # a service that is not plain dispatch (recorder, viewer) brings its own adapter
         return int(serve(bus_cfg) or 0)
     clock = args.clock or getattr(node_cls, "default_clock", "sim")
-    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz)
-    return 0
+    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz, config=config)
+    return node.exit_code or 0
 
 
 def data_dir() -> Path:

@@ -8,16 +8,20 @@ from __future__ import annotations
 import re
 
 from .bt import BtStatus
+from .camera import CameraImage
 from .gesture import DynamicGesture, StaticGesture
 from .hand import HandFrame
 from .intent import Deixis, Feedback, Intent, Sentence
 from .robot import RobotCommand, RobotState, RobotTeleop, StopRequest
+from .replay import InputLog
 from .scene import SceneObjects, SimState
 
 DEFAULT_NAMESPACE = "gb"
+INPUT_LOG = "input_log"  # the topic of every service's input log (schemas/replay.py)
 
 TOPICS: dict[str, type] = {
     "hand/frame": HandFrame,
+    "camera/image": CameraImage,
     "gesture/static": StaticGesture,
     "gesture/dynamic": DynamicGesture,
     "scene/objects": SceneObjects,
@@ -31,6 +35,7 @@ TOPICS: dict[str, type] = {
     "robot/teleop": RobotTeleop,
     "robot/stop": StopRequest,
     "sim/state": SimState,
+    INPUT_LOG: InputLog,
 }
 
 # The largest payload each key may carry (bytes), checked before decoding. A two-hand frame is
@@ -38,6 +43,7 @@ TOPICS: dict[str, type] = {
 # payload that could only be an attack is refused without being read.
 MAX_PAYLOAD_BYTES: dict[str, int] = {
     "hand/frame": 64 << 10,
+    "camera/image": 512 << 10,          # a JPEG of image_width px (480: ~30 kB; 1280 wide: ~150 kB)
     "gesture/static": 16 << 10,
     "gesture/dynamic": 16 << 10,
     "scene/objects": 256 << 10,
@@ -51,6 +57,7 @@ MAX_PAYLOAD_BYTES: dict[str, int] = {
     "robot/teleop": 4 << 10,
     "robot/stop": 4 << 10,
     "sim/state": 256 << 10,
+    INPUT_LOG: 1 << 20,                 # a batch of a node's consumed inputs, or its start record
 }
 
 _NAMESPACE_RE = re.compile(r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
@@ -70,12 +77,21 @@ def key(topic: str, namespace: str = DEFAULT_NAMESPACE) -> str:
     return f"{namespace}/{topic}"
 
 
+def input_log_topic(service: str) -> str:
+    """Each service's input log has a key of its own (``<ns>/input_log/<service>``), so access
+    control can grant each service its own, as it does its health token."""
+    return f"{INPUT_LOG}/{service}"
+
+
 def topic_of(key_expr: str, namespace: str = DEFAULT_NAMESPACE) -> str | None:
-    """The topic of a concrete key, or None when it is outside the namespace or unregistered."""
+    """The topic of a concrete key, or None when it is outside the namespace or unregistered
+    (``<ns>/input_log/<service>`` is topic ``input_log``)."""
     prefix = namespace + "/"
     if not key_expr.startswith(prefix):
         return None
     topic = key_expr[len(prefix):]
+    if topic.startswith(INPUT_LOG + "/") and "/" not in topic[len(INPUT_LOG) + 1:]:
+        return INPUT_LOG
     return topic if topic in TOPICS else None
 
 

@@ -41,7 +41,7 @@ from pipelines.scenarios import evaluate
 from runtime.bus import Bus
 from runtime.codec import decode
 from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, Sentence, SimState, StaticGesture
-from tests.test_security import wait_for
+from tests.waits import wait_for
 
 pytestmark = pytest.mark.reliability
 
@@ -234,8 +234,12 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
             assert later == [f"{iid}/abort"], f"{iid}: resumed by a second executor lifetime: {later}"
     final = {i.id: tap.status.get(i.id) for i in tap.intents}
     assert len({i.id for i in tap.intents}) == len(tap.intents), "an intent id was published twice"
+    # an intent published while no executor lived (between its kill and its restart) reached nobody
+    # who could run it; the operator's script goes on, so a sentence may land in that outage
+    outage = (ex["killed_at"], ex["killed_at"] + ex["restart_s"])
+    unheard = {i.id for i, t in zip(tap.intents, tap.arrivals["intent"]) if outage[0] <= t <= outage[1]}
     for iid, st in final.items():
-        if st is None or st.state not in TERMINAL:   # only the one the operator was making at the end
+        if (st is None or st.state not in TERMINAL) and iid not in unheard:  # only the one the operator was making at the end
             assert iid == tap.intents[-1].id, f"intent {iid} never ended: {st}"
     aborted = [s for _, s in tap.statuses if s.reason.startswith("executor restarted during")]
     # the intent the executor was killed during: running then, never resumed, ended by the abort
@@ -255,7 +259,8 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
 
     # ---- the recording covers the run ------------------------------------------------------------------
     rec = Recording(mcap_path)
-    times = sorted(r.log_time / 1e9 for r in rec)
+    # data messages: the input logs' start records come as each service starts, before the run does
+    times = sorted(r.log_time / 1e9 for r in rec if r.topic != "input_log")
     assert times, rec.error
     gaps = [(a, b - a) for a, b in zip(times, times[1:]) if b - a > 0.5]
     assert not gaps, f"recording gaps over 0.5 s: {[(round(a - wall0, 2), round(g, 2)) for a, g in gaps]}"

@@ -22,8 +22,9 @@ zenoh = pytest.importorskip("zenoh")
 
 from runtime.bus import Bus  # noqa: E402
 from runtime.config import BusConfig, load_bus_config, zenoh_config  # noqa: E402
-from schemas.keys import TOPICS  # noqa: E402
+from schemas.keys import INPUT_LOG, TOPICS  # noqa: E402
 from services.router.node import AclPolicy, RouterConfig, acl_config, load_policy  # noqa: E402
+from tests.waits import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.reliability
 
@@ -54,15 +55,6 @@ def client_config(user: str | None, port: int, namespace: str, password: str | N
         return load_bus_config(str(SECURE / "bus" / f"{user}.yaml"), namespace=namespace, connect=endpoint, **over)
     who = {"user": user} if user is not None else {}
     return load_bus_config(namespace=namespace, connect=endpoint, tls=OUTSIDER_TLS, **{"mode": "client", **who, **over})
-
-
-def wait_for(pred, timeout: float, step: float = 0.02) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(step)
-    return pred()
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +128,7 @@ def test_shipped_policy_grants_each_topic_to_one_publisher_only(shipped_certs):
     assert owners["hand/frame"] == ["hand_source"]
     assert sorted(owners.pop("robot/stop")) == ["bt_executor", "operator", "viewer"]  # the stations
     assert all(len(v) == 1 for v in owners.values()), owners
-    assert set(owners) | {"robot/stop"} == set(TOPICS)
+    assert set(owners) | {"robot/stop"} == set(TOPICS) - {INPUT_LOG}  # a service's own log key goes with its health token
     acl = acl_config(policy, "gb")
     assert acl["default_permission"] == "deny"
     puts = [r for r in acl["rules"] if "put" in r["messages"] and r["flows"] == ["ingress"]]
@@ -264,13 +256,14 @@ def test_secure_compose_file_puts_every_service_behind_the_router(shipped_certs)
         assert secure == spec.depends_on, name
     for name, spec in compose.services.items():
         inv = service_invocation(spec.command)
-        assert inv is not None and inv[0] == name, spec.command
+        # a profile's service may play another's part (the webcam is the hand source), as that principal
+        assert inv is not None and (inv[0] == name or spec.profiles), spec.command
         opts = inv[1]
-        assert opts[opts.index("--bus") + 1] == f"data/secure/bus/{name}.yaml"
-        assert (SECURE / "bus" / f"{name}.yaml").exists()
+        assert opts[opts.index("--bus") + 1] == f"data/secure/bus/{inv[0]}.yaml"
+        assert (SECURE / "bus" / f"{inv[0]}.yaml").exists()
         if name != "router":
             assert spec.depends_on["router"] == "service_healthy", name
-            assert load_bus_config(str(SECURE / "bus" / f"{name}.yaml")).mode == "client"
+            assert load_bus_config(str(SECURE / "bus" / f"{inv[0]}.yaml")).mode == "client"
 
 
 def test_runner_starts_the_secure_router_and_sees_health_through_the_acl(bus_config, tmp_path, shipped_certs):

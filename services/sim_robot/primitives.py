@@ -1,9 +1,14 @@
 """The arm controller and the motion primitives (small state machines run every control cycle).
 
-``Arm`` wraps the MuJoCo model/data: joint servo targets (with velocity feed-forward), the gripper
-servo, pad contacts and the grasp weld. A ``Motion`` is planned when its command arrives (IK over
-the whole path, so an unreachable target fails before the arm moves) and then stepped each control
-cycle until it returns a terminal (state, reason).
+``Arm`` is the arm as a motion sees it: a backend (mujoco_backend.py, kinematic_backend.py) gives
+joint servo targets (with velocity feed-forward), the gripper, pad contacts and the grasp; the
+planning here is shared. A ``Motion`` is planned before it moves (IK over the whole
+path, so an unreachable target fails before the arm moves; the planned path then goes through the
+arm's ``path_check``, the workspace and joint limits) and then stepped each control cycle until it
+returns a terminal (state, reason). ``start`` is cheap (it runs when the command arrives: the
+gripper acts at once); a trajectory is planned at its first step, so a command preempted before
+its first control cycle is never planned, and planning gives way to a waiting stop
+(``arm.interrupted``).
 
 Trajectories: Cartesian moves sample the straight line (5 mm / 3 deg per sample), solve IK along
 it warm-started, then time the joint path with a minimum-jerk profile whose duration makes the peak
@@ -14,7 +19,6 @@ from __future__ import annotations
 import math
 from typing import Callable, Optional
 
-import mujoco
 import numpy as np
 
 from . import panda
@@ -33,101 +37,84 @@ class PlanError(Exception):
     """A command that cannot be executed (the reason goes into CommandStatus.reason)."""
 
 
-class Arm:
-    """Low-level access to the simulated arm, gripper and grasp weld."""
+class Refused(PlanError):
+    """A planned path outside the limits: the command is refused before the arm moves."""
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, graspable: list[str],
-                 vel_scale: float = 0.8) -> None:
-        self.m, self.d = model, data
+
+class Interrupted(Exception):
+    """Planning abandoned because a stop is waiting (the stop preempts the command anyway)."""
+
+
+def _never() -> bool:
+    return False
+
+
+def _any_path(qs: np.ndarray, joint_space: bool) -> str:
+    return ""
+
+
+class Arm:
+    """The arm as the motions see it. A backend provides the state and actuation below (joint
+    servo targets, the gripper, pad contacts, attaching a held object); the planning on top of
+    them (IK along a path, timing, limits) is the same for every backend."""
+
+    def __init__(self, vel_scale: float = 0.8) -> None:
         self.ik = ArmIK()
         self.vel_scale = vel_scale
-        self.jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in panda.JOINTS])
-        self.jv = np.array([model.jnt_dofadr[model.joint(j).id] for j in panda.JOINTS])
-        self.fq = np.array([model.jnt_qposadr[model.joint(f).id] for f in panda.FINGERS])
-        self.fv = np.array([model.jnt_dofadr[model.joint(f).id] for f in panda.FINGERS])
-        self.act = np.array([model.actuator(f"act{i + 1}").id for i in range(7)])
-        self.fact = np.array([model.actuator(f).id for f in panda.FINGERS])
-        self.kv_over_kp = np.array(panda.KV, float) / np.array(panda.KP, float)
-        self.site = model.site("ee").id
-        self.hand = model.body("hand").id
-        self.pads = {model.geom(f"{f}_pad").id: i for i, f in enumerate(panda.FINGERS)}
-        self.graspable = {model.body(n).id: n for n in graspable}
-        self.welds = {n: model.equality(f"grip_{n}").id for n in graspable}
-        self.default_force = float(model.actuator_forcerange[self.fact[0], 1])
         self.held: Optional[str] = None
+        self.interrupted: Callable[[], bool] = _never  # true while a stop waits: planning gives way
+        self.path_check: Callable[[np.ndarray, bool], str] = _any_path  # why a planned path may not run
+
+    def _ready(self) -> None:
+        """Commanded state = measured state (a backend calls this once its world exists)."""
         self.q_des = self.q().copy()
         self.dq_des = np.zeros(7)
         self.grip_target = self.width()
 
-    # --- state -------------------------------------------------------------------------------
+    # --- state (the backend's) ---------------------------------------------------------------
     def q(self) -> np.ndarray:
-        return self.d.qpos[self.jq].copy()
+        raise NotImplementedError
 
     def dq(self) -> np.ndarray:
-        return self.d.qvel[self.jv].copy()
+        raise NotImplementedError
 
     def width(self) -> float:
-        return float(self.d.qpos[self.fq].sum())
+        raise NotImplementedError
 
     def finger_speed(self) -> float:
-        return float(np.abs(self.d.qvel[self.fv]).max())
+        raise NotImplementedError
 
     def ee(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.d.site_xpos[self.site].copy(), self.d.site_xmat[self.site].reshape(3, 3).copy()
+        """(position, 3x3 rotation) of the EE point, measured."""
+        raise NotImplementedError
+
+    def pad_contacts(self) -> tuple[set[str], set[str]]:
+        """Names of graspable bodies touching the left and the right pad."""
+        raise NotImplementedError
 
     # --- commands ----------------------------------------------------------------------------
     def set_arm(self, q: np.ndarray, dq: Optional[np.ndarray] = None) -> None:
         self.q_des = np.clip(q, panda.Q_MIN, panda.Q_MAX)
         self.dq_des = np.zeros(7) if dq is None else dq
-        self.d.ctrl[self.act] = self.q_des + self.kv_over_kp * self.dq_des
+        self._servo(self.q_des, self.dq_des)
+
+    def _servo(self, q: np.ndarray, dq: np.ndarray) -> None:
+        """Drive the joints toward ``q`` with velocity feed-forward ``dq`` (the backend's)."""
+        raise NotImplementedError
 
     def hold(self) -> None:
         """Hold the arm where it is now (Stop, failures)."""
         self.set_arm(self.q())
 
     def set_gripper(self, width: float, force: Optional[float] = None) -> None:
-        self.grip_target = float(np.clip(width, 0.0, panda.MAX_WIDTH))
-        f = self.default_force if force is None else float(force)
-        self.m.actuator_forcerange[self.fact] = (-f, f)
-        self.d.ctrl[self.fact] = self.grip_target / 2
-
-    def pad_contacts(self) -> tuple[set[str], set[str]]:
-        """Names of graspable bodies touching the left and the right pad."""
-        left, right = set(), set()
-        d, gb = self.d, self.m.geom_bodyid
-        for i in range(d.ncon):
-            c = d.contact[i]
-            for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                side = self.pads.get(a)
-                if side is not None:
-                    name = self.graspable.get(int(gb[b]))
-                    if name:
-                        (left if side == 0 else right).add(name)
-        return left, right
+        raise NotImplementedError
 
     def weld(self, name: str) -> None:
         """Attach ``name`` rigidly to the hand at their current relative pose."""
-        m, d = self.m, self.d
-        eq = self.welds[name]
-        b1, b2 = self.hand, m.body(name).id
-        # relpose = pose of body2 in body1's frame; anchor at body2's origin (in body2's frame)
-        R1 = d.xmat[b1].reshape(3, 3)
-        relpos = R1.T @ (d.xpos[b2] - d.xpos[b1])
-        q1inv = np.zeros(4)
-        mujoco.mju_negQuat(q1inv, d.xquat[b1])
-        relq = np.zeros(4)
-        mujoco.mju_mulQuat(relq, q1inv, d.xquat[b2])
-        m.eq_data[eq, 0:3] = 0.0
-        m.eq_data[eq, 3:6] = relpos
-        m.eq_data[eq, 6:10] = relq
-        m.eq_data[eq, 10] = 1.0
-        d.eq_active[eq] = 1
-        self.held = name
+        raise NotImplementedError
 
     def unweld(self) -> None:
-        if self.held is not None:
-            self.d.eq_active[self.welds[self.held]] = 0
-        self.held = None
+        raise NotImplementedError
 
     # --- planning ----------------------------------------------------------------------------
     def plan_line(self, pose_fn: Callable[[float], tuple[np.ndarray, np.ndarray]], length: float,
@@ -136,6 +123,8 @@ class Arm:
         n = max(2, int(math.ceil(max(length / 0.005, angle / 0.05))))
         qs = [self.q_des.copy()]
         for i in range(1, n + 1):
+            if self.interrupted():
+                raise Interrupted()
             p, R = pose_fn(i / n)
             q, ok, ep, er = self.ik.solve(p, R, qs[-1], iters=40)
             if not ok and (ep > 1e-3 or er > 1e-2):
@@ -158,7 +147,7 @@ class Arm:
             bad = [i + 1 for i in range(7) if not panda.Q_MIN[i] <= q_goal[i] <= panda.Q_MAX[i]]
             raise PlanError(f"joint limit: joint(s) {bad} outside their range")
         qs = np.array([self.q_des.copy(), q_goal])
-        return Trajectory(qs, self._time_for(qs, 0.05, speed_scale))
+        return Trajectory(qs, self._time_for(qs, 0.05, speed_scale), joint_space=True)
 
     def _time_for(self, qs: np.ndarray, T: float, scale: Optional[float] = None) -> float:
         """Stretch T so no joint's peak speed exceeds scale x its velocity limit."""
@@ -176,8 +165,9 @@ def _at_limit(q: np.ndarray) -> bool:
 class Trajectory:
     """A joint path sampled uniformly in path parameter s, timed by minimum jerk over ``duration``."""
 
-    def __init__(self, qs: np.ndarray, duration: float) -> None:
+    def __init__(self, qs: np.ndarray, duration: float, joint_space: bool = False) -> None:
         self.qs, self.duration = qs, duration
+        self.joint_space = joint_space  # straight in joint space between its two samples
         self.n = len(qs) - 1
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -215,12 +205,21 @@ class FollowTrajectory(Motion):
 
     def start(self, arm: Arm, t: float) -> None:
         super().start(arm, t)
-        self.traj = self.plan(arm)  # may raise PlanError
-        self.goal = self.traj.qs[-1]
-        self.goal_pos, _ = arm.ik.fk(self.goal)
+        self.traj = None  # planned at the first step: a command preempted before it costs nothing
         self.blocked_since: Optional[float] = None
 
+    def _plan(self, arm: Arm) -> Trajectory:
+        traj = self.plan(arm)  # may raise PlanError or Interrupted
+        reason = arm.path_check(traj.qs, traj.joint_space)
+        if reason:
+            raise Refused(reason)
+        self.goal = traj.qs[-1]
+        self.goal_pos, _ = arm.ik.fk(self.goal)
+        return traj
+
     def step(self, arm: Arm, t: float) -> Result:
+        if self.traj is None:
+            self.traj = self._plan(arm)
         traj = self.traj
         el = t - self.t0
         q_des, dq_des = traj.at(el)
@@ -291,6 +290,34 @@ def rotate_wrist(angle: float, relative: bool, speed_scale: float = 0.8) -> Foll
         return arm.plan_joints(q, speed_scale)
 
     return FollowTrajectory(plan, block_tol=0.2)
+
+
+class Brake(Motion):
+    """Stop: bring the commanded joint velocity to 0 at up to ``decel_scale`` x the Panda's
+    published joint accelerations (a controlled stop; freezing the targets instead makes the servos
+    overshoot and creep back for ~0.3 s),
+    then hold there. Starts from the measured pose and velocity: a stop never pushes on toward a
+    target the arm did not reach (a blocked arm just holds where it is)."""
+
+    A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # rad/s^2, the Panda's limits
+
+    def __init__(self, decel_scale: float = 2.0) -> None:
+        self.a_max = self.A_MAX * decel_scale
+
+    def start(self, arm: Arm, t: float) -> None:
+        super().start(arm, t)
+        self.q0, self.v0 = arm.q(), arm.dq()
+        self.T = max(float(np.max(np.abs(self.v0) / self.a_max)), 1e-6)
+
+    def step(self, arm: Arm, t: float) -> Result:
+        el = min(t - self.t0, self.T)
+        frac = el / self.T
+        q = self.q0 + self.v0 * (el - el * frac / 2)
+        if el >= self.T:
+            arm.hold()  # where it is: the servo's lag would otherwise creep on for ~0.1 s
+            return "succeeded", ""
+        arm.set_arm(q, self.v0 * (1 - frac))
+        return None
 
 
 class GripperMove(Motion):
@@ -383,7 +410,7 @@ class Sequence(Motion):
         if state != "succeeded" or self.i == len(self.motions) - 1:
             return res
         self.i += 1
-        self.motions[self.i].start(arm, t)  # may raise PlanError
+        self.motions[self.i].start(arm, t)
         return None
 
 

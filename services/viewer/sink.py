@@ -2,6 +2,8 @@
 offline web viewer in front of it, the operator's layout as a blueprint."""
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from typing import Iterable, Optional
 
 from .node import KINDS, Draw
@@ -10,7 +12,8 @@ WALL_CLOCK_EPOCH = 1e8  # stamps above this are seconds since 1970 (wall clock),
 
 
 def blueprint():
-    """3D scene left; gesture probabilities, sentence, plan and event log right; timeline below."""
+    """3D scene left; camera image (when a camera is the source) and gesture probabilities,
+    sentence, plan and event log right; timeline below."""
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(
@@ -19,7 +22,8 @@ def blueprint():
                               eye_controls=rrb.EyeControls3D(position=(1.45, -0.75, 0.75), look_target=(0.6, 0.0, 0.1),
                                                              eye_up=(0.0, 0.0, 1.0))),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="gestures/static", name="static gestures"),
+                rrb.Horizontal(rrb.Spatial2DView(origin="camera", name="camera"),
+                               rrb.TimeSeriesView(origin="gestures/static", name="static gestures")),
                 rrb.Horizontal(rrb.TextDocumentView(origin="sentence", name="sentence"),
                                rrb.TextDocumentView(origin="plan", name="plan")),
                 rrb.TextLogView(origin="/", contents=["feedback", "intent", "gestures/dynamic"], name="events"),
@@ -32,6 +36,20 @@ def blueprint():
         rrb.SelectionPanel(state="collapsed"),
         collapse_panels=True,
     )
+
+
+@dataclass
+class Lag:
+    """Wall clock at drawing minus the drawn message's stamp (live runs, wall-clock stamps)."""
+
+    last: float = 0.0
+    max: float = 0.0
+    n: int = 0
+
+    def add(self, stamp: float) -> None:
+        self.last = time.time() - stamp
+        self.max = max(self.max, self.last)
+        self.n += 1
 
 
 def archetype(d: Draw):
@@ -70,6 +88,7 @@ class RerunSink:
 
             self.web = OfflineWebViewer(port=web_port, grpc_port=grpc_port, bind=bind)
         self.logged = 0
+        self.lag: Optional[Lag] = Lag() if web else None
 
     @property
     def url(self) -> Optional[str]:
@@ -83,6 +102,8 @@ class RerunSink:
 
     def log(self, stamp: float, draws: Iterable[Draw]) -> None:
         self.set_time(stamp)
+        if self.lag is not None and stamp >= WALL_CLOCK_EPOCH:
+            self.lag.add(stamp)
         for d in draws:
             self.rec.log(d.path, archetype(d), static=d.static)
             self.logged += 1
