@@ -9,6 +9,7 @@ from .keys import DEFAULT_NAMESPACE, TOPICS, health_key, key, topic_of
 from .robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release, RobotCommand,
                     RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest, Tilt)
 from .replay import InputLog, NodeStart, Published, Step
-from .scene import BodyState, ObjectState, SceneObject, SceneObjects, SimState
+from .scene import (BodyGeometry, BodyState, Geom, ObjectState, SceneObject, SceneObjects, SimGeometry, SimLinks,
+                    SimState)
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -39,6 +39,11 @@ SAMPLES = {
     "robot/stop": schemas.StopRequest(station="viewer", reason="stop button"),
     "sim/state": schemas.SimState(step=10, bodies=[schemas.BodyState(
         name="can", kind="soup_can", pose=schemas.Pose(), size=(0.07, 0.07, 0.1))], joints={"drawer": 0.1}),
+    "sim/geometry": schemas.SimGeometry(bodies=[
+        schemas.BodyGeometry(name="link1", frame="link", geoms=[schemas.Geom(shape="capsule", size=(0.06, 0.1, 0.0))]),
+        schemas.BodyGeometry(name="table", frame="fixed", pose=schemas.Pose(position=(0.4, 0.0, -0.025)),
+                             geoms=[schemas.Geom(shape="box", size=(0.75, 0.8, 0.025), rgba=(0.5, 0.4, 0.3, 1.0))])]),
+    "sim/links": schemas.SimLinks(step=10, poses={"link1": schemas.Pose(position=(0.0, 0.0, 0.333))}),
     "input_log": schemas.InputLog(service="intent_fuser", instance="a1", batch=0, start=schemas.NodeStart(
         node="services.intent_fuser.node:IntentFuser", config_type="services.intent_fuser.node:FuserConfig",
         config="{}", clock="sim", source=False, code_version="v1", data={"scenes/default.yaml": "ab12"}),

@@ -14,7 +14,7 @@ from .hand import HandFrame
 from .intent import Deixis, Feedback, Intent, Sentence
 from .robot import RobotCommand, RobotState, RobotTeleop, StopRequest
 from .replay import InputLog
-from .scene import SceneObjects, SimState
+from .scene import SceneObjects, SimGeometry, SimLinks, SimState
 
 DEFAULT_NAMESPACE = "gb"
 INPUT_LOG = "input_log"  # the topic of every service's input log (schemas/replay.py)
@@ -35,6 +35,8 @@ TOPICS: dict[str, type] = {
     "robot/teleop": RobotTeleop,
     "robot/stop": StopRequest,
     "sim/state": SimState,
+    "sim/geometry": SimGeometry,
+    "sim/links": SimLinks,
     INPUT_LOG: InputLog,
 }
 
@@ -57,6 +59,8 @@ MAX_PAYLOAD_BYTES: dict[str, int] = {
     "robot/teleop": 4 << 10,
     "robot/stop": 4 << 10,
     "sim/state": 256 << 10,
+    "sim/geometry": 256 << 10,         # ~40 geoms of the arm and a scene: ~10 kB
+    "sim/links": 16 << 10,             # 11 link poses: ~1 kB
     INPUT_LOG: 1 << 20,                 # a batch of a node's consumed inputs, or its start record
 }
 

@@ -1,7 +1,7 @@
 """The world as simulated (sim/state) and as perceived (scene/objects)."""
 from __future__ import annotations
 
-from typing import Optional
+from typing import Literal, Optional
 
 import msgspec
 
@@ -31,6 +31,41 @@ class SimState(Message, kw_only=True):
     real_time_factor: Finite = 0.0
     seed: int = 0
 
+
+class Geom(Record):
+    """One primitive of a body's geometry, in the body's frame: ``size`` is MuJoCo's (box: half
+    extents; sphere: radius; capsule and cylinder: radius and half length along the local z axis;
+    unused entries 0); a mesh is sent as the box that bounds it. ``rgba`` 0..1."""
+
+    shape: Literal["box", "sphere", "capsule", "cylinder"]
+    size: Vec3
+    pose: Pose = msgspec.field(default_factory=Pose)
+    rgba: tuple[Finite, Finite, Finite, Finite] = (0.7, 0.7, 0.7, 1.0)
+
+
+class BodyGeometry(Record):
+    """The geoms of one body and where its pose comes from: ``link`` an arm link (sim/links),
+    ``object`` a scene object (its pose in sim/state or scene/objects, by name), ``fixed`` a body
+    that never moves (the table, a drawer's housing: ``pose`` is its world pose)."""
+
+    name: str
+    frame: Literal["link", "object", "fixed"]
+    geoms: list[Geom] = []
+    pose: Pose = msgspec.field(default_factory=Pose)
+
+
+class SimGeometry(Message, kw_only=True):
+    """What the simulated world looks like (sim/geometry): every body's geoms. It never changes
+    during a run; the simulator repeats it every few seconds so that a viewer opened later has it."""
+
+    bodies: list[BodyGeometry] = []
+
+
+class SimLinks(Message, kw_only=True):
+    """Where each arm link is (sim/links): world poses by link name, at ``stamp`` (sim time)."""
+
+    step: int = 0
+    poses: dict[str, Pose] = {}
 
 class ObjectState(Record):
     """Semantic state of an object. Fields that do not apply keep their defaults.

@@ -63,17 +63,21 @@ def world():
     robot = [m for t, m in out if t == "robot/state"][-1]
     state = [m for t, m in out if t == "sim/state"][-1]
     objects = make_node("pose_source").handle("sim/state", state)[0][1]
-    return robot, state, objects
+    geometry = next(m for t, m in out if t == "sim/geometry")
+    links = [m for t, m in out if t == "sim/links"][-1]
+    return robot, state, objects, geometry, links
 
 
 def corpus() -> dict[str, list[msgspec.Struct]]:
-    robot, state, objects = world()
+    robot, state, objects, geometry, links = world()
     hand = hand_pointing((0.9, 0.0, 0.25), (-1.0, -0.4, -0.5))
     valid = {t: [m] for t, m in SAMPLES.items()}
     valid["hand/frame"] += [frame(2.0, 10, [hand]), frame(2.1, 11, [hand, hand_pointing((0.9, 0.2, 0.25), (-1, 0, -0.3),
                                                                                         side="left")])]
     valid["robot/state"].append(robot)
     valid["sim/state"].append(state)
+    valid["sim/geometry"].append(geometry)
+    valid["sim/links"].append(links)
     valid["scene/objects"] += [objects, SCENE]
     valid["intent"] += [schemas.Intent(stamp=1.0, id="i-put", action="put", objects=["can", "bowl"]),
                         schemas.Intent(stamp=1.0, id="i-pick", action="pick", objects=["can"])]
@@ -349,6 +353,10 @@ def check_recovery(name, d: Dispatcher, valid, sink):
         sink.records.clear()
         via.handle("scene/objects", after(SCENE))
         assert {r.path for r in sink.records} >= {"world/objects/can", "world/objects/bowl"}
+        via.handle("sim/geometry", after(valid["sim/geometry"][-1]))  # the real arm, drawn where sim/links puts it
+        via.handle("sim/links", after(valid["sim/links"][-1]))
+        hand = [r for r in sink.records if r.path == "world/robot/links/hand" and r.kind == "Transform3D"]
+        assert hand and hand[-1].data["translation"] == valid["sim/links"][-1].poses["hand"].position
     else:
         raise AssertionError(f"no recovery check for {name}: write one")
 

@@ -18,7 +18,8 @@ from schemas import (Bone, BtNode, BtStatus, CameraImage, Deixis, DeixisCandidat
                      Slot, StaticGesture)
 from schemas.camera import ImageHand
 from schemas.scene import BodyState
-from services.viewer.node import SELECTED, TARGET, Viewer, ViewerConfig, panda_joint_origins
+from services.viewer.node import OBJECT, SELECTED, TARGET, Viewer, ViewerConfig
+from services.viewer.shapes import rgba8
 
 ROOT = Path(__file__).resolve().parent.parent
 SENSOR = Pose(position=(1.05, 0.0, 0.0), orientation=(0.5, 0.5, 0.5, 0.5))
@@ -112,17 +113,17 @@ def test_deixis_gives_a_ray_and_highlights_the_target():
     assert math.isclose(np.linalg.norm(by_path(far)["world/hand/left/ray"].data["vectors"][0]), 0.8)
     assert vec[0] < 0 and vec[2] < 0  # toward the robot and down to the table
     assert draws["world/hand/right/table_point"].data["positions"] == [(0.55, 0.0, 0.0)]
-    target = draws["world/objects/obj4"]
+    target = draws["world/objects/obj4/box"]
     assert target.kind == "Boxes3D" and tuple(target.data["colors"][0]) == TARGET
-    assert "world/objects/obj3" in draws  # a candidate is tinted
-    assert "world/objects/obj0" not in draws  # unchanged boxes are not re-sent
+    assert "world/objects/obj3/box" in draws  # a candidate is tinted
+    assert "world/objects/obj0/box" not in draws  # unchanged boxes are not re-sent
     # pointing elsewhere: the old target goes back to its plain colour
     draws = by_path(v.draw("deixis", deixis(0.2, target="obj7")))
-    assert tuple(draws["world/objects/obj7"].data["colors"][0]) == TARGET
-    assert tuple(draws["world/objects/obj4"].data["colors"][0]) != TARGET
+    assert tuple(draws["world/objects/obj7/box"].data["colors"][0]) == TARGET
+    assert tuple(draws["world/objects/obj4/box"].data["colors"][0]) != TARGET
     # pointed at long enough to count: shown as taken, so the user may move on
     draws = by_path(v.draw("deixis", msgspec.structs.replace(deixis(0.3, target="obj7"), dwelt=True)))
-    assert tuple(draws["world/objects/obj7"].data["colors"][0]) == SELECTED
+    assert tuple(draws["world/objects/obj7/box"].data["colors"][0]) == SELECTED
     assert draws["world/hand/right/ray"].data["labels"] == ["-> obj7 (counts)"]
     # no deixis for longer than ray_hold_s: the ray is cleared at the next hand frame
     out = v.draw("hand/frame", HandFrame(stamp=1.0, seq=1, hands=[make_hand()], sensor_pose=SENSOR))
@@ -137,12 +138,12 @@ def test_sim_state_gives_boxes_for_bodies_until_perception_speaks():
         BodyState(name="drawer", kind="drawer", pose=Pose(position=(0.6, -0.3, 0.1)), size=(0.3, 0.2, 0.2),
                   open_fraction=0.5)])
     draws = by_path(v.draw("sim/state", sim))
-    mug = draws["world/objects/mug"]
-    assert mug.kind == "Boxes3D"
-    assert mug.data["centers"] == [(0.5, 0.1, 0.05)]
+    # no sim/geometry yet: each body a box of its size, placed by its body's transform
+    place, mug = draws["world/objects/mug"], draws["world/objects/mug/box"]
+    assert place.kind == "Transform3D" and place.data == {"translation": (0.5, 0.1, 0.05), "quaternion": q}
+    assert mug.kind == "Boxes3D" and mug.data["centers"] == [(0.0, 0.0, 0.0)]
     np.testing.assert_allclose(mug.data["half_sizes"][0], (0.04, 0.04, 0.05))
-    assert mug.data["quaternions"] == [q]
-    assert "open 50%" in draws["world/objects/drawer"].data["labels"][0]
+    assert "open 50%" in draws["world/objects/drawer/label"].data["labels"][0]
     assert not v.draw("sim/state", SimState(stamp=0.01, step=2, bodies=sim.bodies))  # 10 Hz throttle
     v.draw("scene/objects", scene(0.2))
     assert not v.draw("sim/state", SimState(stamp=0.5, step=50, bodies=sim.bodies))
@@ -162,7 +163,7 @@ def test_sentence_gives_text_with_filled_and_missing_slots_and_selects_objects()
     assert "[x] **object**" in text and "obj1" in text
     assert "[ ] **location**" in text and "*missing*" in text
     assert "**missing:** location" in text
-    assert tuple(draws["world/objects/obj1"].data["colors"][0]) == SELECTED
+    assert tuple(draws["world/objects/obj1/box"].data["colors"][0]) == SELECTED
     assert not v.draw("sentence", sentence(0.3))  # unchanged text is not re-sent
 
 
@@ -203,8 +204,7 @@ def test_gestures_feedback_intent_and_robot():
     assert draws["world/robot/ee"].data["positions"] == [(0.31, 0.0, 0.49)]
     assert "holding obj1" in draws["world/robot/ee"].data["labels"][0]
     assert len(draws["world/robot/ee_axes"].data["vectors"]) == 3
-    arm = np.asarray(draws["world/robot/arm"].data["strips"][0])
-    assert arm.shape == (10, 3) and arm[1][2] == pytest.approx(0.333)
+    assert not any(p.startswith("world/robot/links") for p in draws)  # the arm comes from the simulator
 
 
 def test_camera_image_is_drawn_with_its_hands_bones_at_a_bounded_rate():
@@ -220,10 +220,35 @@ def test_camera_image_is_drawn_with_its_hands_bones_at_a_bounded_rate():
     assert by_path(v.draw("camera/image", image(0.1, [])))["camera/hands"].kind == "Clear"
 
 
-def test_panda_forward_kinematics_matches_the_published_zero_pose():
-    # all joints at zero: the flange sits at x = 0.0825 - 0.0825 + 0.088 = 0.088, z = 0.333+0.316+0.384-0.107
-    flange = panda_joint_origins([0.0] * 7)[-1]
-    np.testing.assert_allclose(flange, (0.088, 0.0, 0.926), atol=1e-9)
+@pytest.mark.parametrize("backend", ["mujoco", "kinematic"])
+def test_the_arm_and_objects_are_drawn_from_the_simulators_geometry(backend):
+    from services.sim_robot.node import SimRobotConfig, SimRobotNode
+
+    sim = SimRobotNode(SimRobotConfig(backend=backend, snapshot=""))
+    out = sim.tick(0.0) + sim.advance(0.05)
+    geometry = next(m for t, m in out if t == "sim/geometry")
+    links = [m for t, m in out if t == "sim/links"][-1]
+    v = Viewer()
+    draws = by_path(d for t, m in out for d in v.draw(t, m))
+    bodies = {b.name: b for b in geometry.bodies}
+    # every arm link: its geoms in its own frame, placed where the simulator has the link now
+    for link in ("link0", "link4", "hand", "finger_left"):
+        assert bodies[link].frame == "link"
+        shapes = [d for p, d in draws.items() if p.startswith(f"world/robot/links/{link}/")]
+        assert sum(len(d.data["colors"]) for d in shapes) == len(bodies[link].geoms)
+        assert draws[f"world/robot/links/{link}"].data["translation"] == links.poses[link].position
+    capsule = draws["world/robot/links/link4/capsule"]
+    assert capsule.kind == "Capsules3D" and capsule.data["radii"] == [pytest.approx(0.055)]
+    # the mug: its simulated cylinder bottom and wall boxes, in its own colours, at its pose
+    mug = next(b for b in sim.sim_state().bodies if b.name == "mug")
+    assert draws["world/objects/mug"].data["translation"] == pytest.approx(mug.pose.position, abs=1e-3)
+    assert draws["world/objects/mug/cylinder"].kind == "Cylinders3D"
+    assert tuple(draws["world/objects/mug/box"].data["colors"][0]) == rgba8(bodies["mug"].geoms[1].rgba) != OBJECT
+    assert draws["world/fixed/world/box"].data["half_sizes"] == [pytest.approx((0.75, 0.8, 0.025))]  # the table
+    # the repeated geometry is not drawn again; pointing at the mug tints all of its geoms
+    assert v.draw("sim/geometry", msgspec.structs.replace(geometry, stamp=2.0)) == []
+    tinted = by_path(v.draw("deixis", deixis(0.2, target="mug")))
+    assert {tuple(c) for c in tinted["world/objects/mug/box"].data["colors"]} == {TARGET}
 
 
 def test_rerun_sink_writes_an_rrd(tmp_path):
@@ -243,10 +268,16 @@ def test_rerun_sink_writes_an_rrd(tmp_path):
 # ----------------------------------------------------------------------------- end to end
 
 
+TARGET_OBJECT = "bowl"
+
+
 def session(seconds=2.0):
-    """A small scripted session: scene, robot, a right hand pointing at obj4, gestures, sentence, plan."""
-    yield "scene/objects", scene(0.0)
-    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    """A small scripted session in the simulated default scene (sim_robot's real outputs: its geometry,
+    link poses, states): a right hand pointing at the bowl, gestures, sentence, plan."""
+    from services.sim_robot.node import SimRobotConfig, SimRobotNode
+
+    sim = SimRobotNode(SimRobotConfig(snapshot=""))
+    yield from sim.tick(0.0)
     n = int(seconds * 60)
     for i in range(n):
         t = i / 60
@@ -258,11 +289,9 @@ def session(seconds=2.0):
             side="right", label="point", confidence=p,
             probabilities={"point": p, "grab": (1 - p) * 0.6, "none": (1 - p) * 0.4})])
         if i % 6 == 0:
-            yield "robot/state", RobotState(stamp=t, q=[a + 0.2 * math.sin(t) for a in ready],
-                                            ee_pose=Pose(position=(0.31, 0.0, 0.49), orientation=(1.0, 0.0, 0.0, 0.0)),
-                                            gripper_width=0.08)
+            yield from sim.advance_to(t)
         if i >= n // 2 and i % 3 == 0:
-            yield "deixis", deixis(t)
+            yield "deixis", deixis(t, target=TARGET_OBJECT)
     t = seconds
     yield "camera/image", camera_image(t)
     yield "sentence", sentence(t)

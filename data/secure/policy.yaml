@@ -15,7 +15,7 @@ principals:
   dtw_classifier:    {publish: [gesture/dynamic]}
   intent_fuser:      {publish: [deixis, sentence, intent, feedback, robot/teleop]}
   bt_executor:       {publish: [robot/cmd, bt/status, robot/stop]}  # the only one that may command the robot
-  sim_robot:         {publish: [robot/state, sim/state]}
+  sim_robot:         {publish: [robot/state, sim/state, sim/geometry, sim/links]}
   pose_source:       {publish: [scene/objects]}
   recorder:          {}                                # read-only
   viewer:            {publish: [robot/stop]}           # otherwise read-only (also for echo / ps by hand)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from schemas.scene import BodyState
+from schemas.scene import BodyState, SimGeometry, SimLinks
 
 from . import primitives as prim
 
@@ -35,6 +35,12 @@ class Backend(Protocol):
 
     def joints(self) -> dict[str, float]:
         """Arm, finger and drawer joint positions by name (sim/state)."""
+
+    def geometry(self) -> SimGeometry:
+        """Every body's geoms (sim/geometry): the arm's links, the objects, the fixed world."""
+
+    def links(self) -> SimLinks:
+        """The arm links' world poses now (sim/links)."""
 
     def body_pose(self, name: str):
         """(position, 3x3 rotation) of an object in the world."""

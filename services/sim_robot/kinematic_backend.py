@@ -23,12 +23,14 @@ from __future__ import annotations
 import math
 from typing import Optional
 
+import msgspec
+import mujoco
 import numpy as np
 
 from schemas.base import Pose
-from schemas.scene import BodyState
+from schemas.scene import BodyState, SimGeometry, SimLinks
 
-from . import panda
+from . import geometry, panda
 from . import primitives as prim
 from .ik import mat_to_quat
 from .scene_builder import DRAWER_TRAVEL, HANDLE_DROP, HANDLE_STANDOFF, KINDS, WALL, Scene
@@ -163,6 +165,8 @@ class KinematicBackend:
         self._grip_rel: Optional[tuple[np.ndarray, np.ndarray]] = None  # held body in the EE frame
         self._grip_x0 = 0.0  # EE x and drawer opening when a drawer's handle was grasped
         self._open0 = 0.0
+        self._geometry: Optional[SimGeometry] = None
+        self._poser = geometry.ArmPoser()
 
     @property
     def time(self) -> float:
@@ -321,6 +325,19 @@ class KinematicBackend:
                                  linear_velocity=tuple(b.velocity.tolist()),
                                  open_fraction=None if d is None else d["open"] / d["travel"]))
         return out
+
+    def geometry(self) -> SimGeometry:
+        """The scene's MuJoCo model's geoms (built once, never stepped): the same shapes the MuJoCo
+        backend simulates, drawn here at this world's poses."""
+        if self._geometry is None:
+            m = mujoco.MjModel.from_xml_string(self.scene.xml)
+            d = mujoco.MjData(m)
+            mujoco.mj_kinematics(m, d)
+            self._geometry = geometry.sim_geometry(m, d, list(self.bodies_by_name))
+        return msgspec.structs.replace(self._geometry, stamp=self._time)
+
+    def links(self) -> SimLinks:
+        return self._poser.links(self.arm.q(), self.arm.width(), self._time, self.step_count)
 
     def joints(self) -> dict[str, float]:
         joints = {j: float(v) for j, v in zip(panda.JOINTS, self.arm.q())}

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 
 from schemas.base import Pose
-from schemas.scene import BodyState
+from schemas.scene import BodyState, SimGeometry, SimLinks
 
-from . import panda
+from . import geometry, panda
 from . import primitives as prim
 from .scene_builder import DRAWER_TRAVEL, KINDS, Scene
 
@@ -165,6 +165,12 @@ class MujocoBackend:
                                  open_fraction=(float(d.qpos[self._drawers[name][0]]) / self._drawers[name][1]
                                                 if name in self._drawers else None)))
         return out
+
+    def geometry(self) -> SimGeometry:
+        return geometry.sim_geometry(self.model, self.data, [o.id for o in self.scene.objects], self.time)
+
+    def links(self) -> SimLinks:
+        return geometry.link_poses(self.model, self.data, self.time, self.step_count)
 
     def joints(self) -> dict[str, float]:
         d = self.data

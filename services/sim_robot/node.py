@@ -8,7 +8,9 @@ tests/test_robot_conformance.py.
 
 In: robot/cmd (RobotCommand), robot/teleop (RobotTeleop), robot/stop (StopRequest, from any
 authorised station). Out: robot/state (RobotState),
-sim/state (SimState, also the run's clock: its stamp is sim time).
+sim/state (SimState, also the run's clock: its stamp is sim time), sim/links (SimLinks: the arm
+links' poses, at ``links_hz``) and sim/geometry (SimGeometry: every body's geoms, at the first tick
+and every ``geometry_period_s``), which viewers draw the world from.
 
 The node is its own clock. ``tick(now)`` advances the physics by the time elapsed since the last
 tick times ``speed`` (``speed: max`` advances a fixed ``max_chunk_s`` per tick, as fast as the
@@ -74,6 +76,8 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     control_hz: float = 100.0
     robot_state_hz: float = 100.0
     sim_state_hz: float = 100.0
+    links_hz: float = 30.0  # sim/links: arm link poses for viewers
+    geometry_period_s: float = 2.0  # sim/geometry is repeated this often (sim s), for viewers opened later
     vel_scale: float = 0.8  # fraction of the joint velocity limits trajectories may use
     grip_force: float = 70.0  # N, finger force for SetGripper / Release
     teleop_speed: float = 0.5  # m/s, EE speed limit under teleoperation
@@ -99,7 +103,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     def __post_init__(self) -> None:
         if isinstance(self.speed, (int, float)) and not self.speed > 0:
             raise ValueError(f"speed must be > 0 or 'max', got {self.speed}")
-        if self.control_hz <= 0 or self.robot_state_hz <= 0 or self.sim_state_hz <= 0:
+        if min(self.control_hz, self.robot_state_hz, self.sim_state_hz, self.links_hz, self.geometry_period_s) <= 0:
             raise ValueError("rates must be > 0")
         if any(a >= b for a, b in zip(self.workspace_min, self.workspace_max)):
             raise ValueError(f"workspace_min {self.workspace_min} must be below workspace_max {self.workspace_max}")
@@ -116,7 +120,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
 class SimRobotNode(Node):
     name = "sim_robot"
-    publishes = ("robot/state", "sim/state")
+    publishes = ("robot/state", "sim/state", "sim/geometry", "sim/links")
     default_clock = "wall"  # the simulator is the clock: it must not wait for sim/state
 
     def __init__(self, config: Optional[SimRobotConfig] = None) -> None:
@@ -149,6 +153,8 @@ class SimRobotNode(Node):
         self.world_wall_s = 0.0  # of wall_s, the backend's steps alone
         self._next_robot = 0.0
         self._next_sim = 0.0
+        self._next_links = 0.0
+        self._next_geometry = 0.0
         self.snapshot_path = run_state_path("sim_robot.snapshot.json", cfg.snapshot)
         self._next_snapshot = 0.0
         self.restored_from: Optional[float] = None  # sim time of the snapshot this node carried on from
@@ -233,6 +239,12 @@ class SimRobotNode(Node):
         if force or t + 1e-9 >= self._next_sim:
             out.append(("sim/state", self.sim_state()))
             self._next_sim = t + 1.0 / self.cfg.sim_state_hz - 1e-9
+        if force or t + 1e-9 >= self._next_links:
+            out.append(("sim/links", self.backend.links()))
+            self._next_links = t + 1.0 / self.cfg.links_hz - 1e-9
+        if force or t + 1e-9 >= self._next_geometry:
+            out.append(("sim/geometry", self.backend.geometry()))
+            self._next_geometry = t + self.cfg.geometry_period_s - 1e-9
         return out
 
     # --- commands ------------------------------------------------------------------------------

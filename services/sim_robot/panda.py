@@ -37,6 +37,7 @@ PAD_HALF_HEIGHT = 0.018  # pads reach this far below the EE point (m)
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 FINGERS = ["finger_left", "finger_right"]
+LINKS = [f"link{i}" for i in range(8)] + ["hand"] + FINGERS  # the arm's bodies, base to fingers
 # Servo gains per joint (N m / rad, N m s / rad); wrist gains are low enough that its 12 N m
 # limit rarely saturates (a saturated servo creeps under implicit damping).
 KP = [4500, 4500, 3500, 3500, 600, 600, 600]

@@ -8,11 +8,17 @@ live on the bus through the shared Zenoh adapter and serves Rerun's web viewer; 
 feeds a recording through the same node.
 
 What is drawn (entity paths):
-  world/table, world/sensor                      the table plane z=0 and the hand sensor
-  world/objects/<id>                             Boxes3D from scene/objects (or sim/state until
-                                                 perception speaks): yellow = pointed-at target,
-                                                 orange = other candidates, green = in the sentence
-  world/robot/arm, world/robot/ee(_axes)         the arm from RobotState.q, the end effector pose
+  world/table, world/sensor                      a placeholder table (until sim/geometry) and the hand sensor
+  world/fixed/<body>/<shape>                     the world's fixed bodies (table, drawer housings) from
+                                                 sim/geometry
+  world/objects/<id>[/<shape>|/label]            a Transform3D at the pose from scene/objects (or sim/state
+                                                 until perception speaks), under it the object's geoms
+                                                 from sim/geometry (a box of its size without them):
+                                                 yellow = pointed-at target, orange = other candidates,
+                                                 green = in the sentence
+  world/robot/links/<link>/<shape>               the arm: each link's geoms from sim/geometry, placed by
+                                                 a Transform3D per sim/links message (rate robot_hz)
+  world/robot/ee(_axes)                          the end effector pose from robot/state
   world/hand/<side>/fingers|palm                 5 finger line strips (+ palm) moved into the world
                                                  by HandFrame.sensor_pose, throttled to hand_hz
   world/hand/<side>/ray|table_point              the deixis ray (Arrows3D) and where it meets z=0
@@ -24,7 +30,6 @@ What is drawn (entity paths):
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal, Optional
 
@@ -34,10 +39,11 @@ import numpy as np
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from schemas import (BtStatus, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
-                     SceneObjects, Sentence, SimState, StaticGesture)
+                     SceneObjects, Sentence, SimGeometry, SimLinks, SimState, StaticGesture)
+from schemas.scene import Geom
 
-KINDS = ("Boxes3D", "LineStrips3D", "Points3D", "Arrows3D", "Scalars", "SeriesLines", "TextDocument", "TextLog",
-         "EncodedImage", "LineStrips2D", "Points2D", "Clear")
+from .draw import Draw
+from .shapes import geom_draws, transform
 
 # colours (RGB)
 OBJECT = (120, 150, 190)
@@ -53,14 +59,9 @@ GESTURE = {"grab": (228, 26, 28), "pinch": (55, 126, 184), "point": (77, 175, 74
            "three": (255, 127, 0), "four": (166, 86, 40), "five": (247, 129, 191), "thumbsup": (0, 170, 170),
            "none": (150, 150, 150)}
 
-# Franka Panda modified-DH rows (a_{i-1}, d_i, alpha_{i-1}) for joints 1..7 and the flange, from
-# Franka's published kinematics: enough to draw the arm's centre line from RobotState.q.
 # MediaPipe's 21 landmarks as bone chains: each finger from the wrist, and the palm's knuckle line
 LANDMARK_CHAINS = ((0, 1, 2, 3, 4), (0, 5, 6, 7, 8), (0, 9, 10, 11, 12), (0, 13, 14, 15, 16), (0, 17, 18, 19, 20),
                    (5, 9, 13, 17))
-PANDA_MDH = np.array([[0, .333, 0], [0, 0, -math.pi / 2], [0, .316, math.pi / 2], [.0825, 0, math.pi / 2],
-                      [-.0825, .384, -math.pi / 2], [0, 0, math.pi / 2], [.088, 0, math.pi / 2], [0, .107, 0]])
-
 
 class ViewerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Rates are upper bounds by message stamp (a 120 Hz two-hand stream is drawn at ``hand_hz``).
@@ -90,34 +91,10 @@ class ViewerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
 
-@dataclass(frozen=True)
-class Draw:
-    """One thing to log: ``kind`` names a rerun archetype (or Clear), ``data`` its keyword args."""
-
-    path: str
-    kind: str
-    data: dict
-    static: bool = False
-
-
 def to_world(pose, points) -> np.ndarray:
     """Points (N x 3, in the frame ``pose`` places) moved into the world."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     return pts @ quat_to_matrix(pose.orientation).T + np.asarray(pose.position, dtype=float)
-
-
-def panda_joint_origins(q) -> np.ndarray:
-    """World positions of the base, the 7 joint origins and the flange for joint angles ``q``."""
-    T = np.eye(4)
-    out = [T[:3, 3].copy()]
-    for i, (a, d, alpha) in enumerate(PANDA_MDH):
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        theta = float(q[i]) if i < 7 and i < len(q) else 0.0
-        ct, st = math.cos(theta), math.sin(theta)
-        T = T @ np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -d * sa],
-                          [st * sa, ct * sa, ca, d * ca], [0, 0, 0, 1]])
-        out.append(T[:3, 3].copy())
-    return np.array(out)
 
 
 def _text(path: str, text: str) -> Draw:
@@ -174,6 +151,10 @@ class Viewer(Node):
         self._gesture = Throttle(c.gesture_hz)
         self._scene = Throttle(c.scene_hz)
         self._robot = Throttle(c.robot_hz)
+        self._links = Throttle(c.robot_hz)
+        self._geometry: Optional[list] = None        # SimGeometry.bodies last drawn
+        self._object_geoms: dict[str, list[Geom]] = {}
+        self._link_names: set[str] = set()
         self._started = False
         self._sensor: Optional[tuple] = None
         self._hands_drawn: set[str] = set()
@@ -190,7 +171,7 @@ class Viewer(Node):
 
     # hands, images, poses and probabilities are redrawn by the next message anyway; events are not
     KEEP_UP_TOPICS = frozenset({"hand/frame", "camera/image", "gesture/static", "scene/objects", "sim/state",
-                                "robot/state"})
+                                "sim/links", "robot/state"})
 
     @property
     def coalesce_topics(self) -> frozenset[str]:
@@ -355,7 +336,7 @@ class Viewer(Node):
     def _set_boxes(self, boxes: dict[str, _Box]) -> list[Draw]:
         gone = sorted(set(self._boxes) - set(boxes))
         self._boxes = boxes
-        out = [Draw(f"world/objects/{oid}", "Clear", {"recursive": False}) for oid in gone]
+        out = [Draw(f"world/objects/{oid}", "Clear", {"recursive": True}) for oid in gone]
         for oid in gone:
             self._box_colours.pop(oid, None)
         return out + self._draw_boxes(force=True)
@@ -371,18 +352,59 @@ class Viewer(Node):
         return OBJECT
 
     def _draw_boxes(self, force: bool = False) -> list[Draw]:
-        """Boxes whose pose was refreshed (``force``) or whose highlight colour changed."""
+        """Objects whose pose was refreshed (``force``: their transform) or whose look changed (highlight
+        colour, label, size, geometry: their shapes). An object the simulator's geometry names is drawn
+        as its geoms, in their own colours unless highlighted; any other as a box of its size."""
         out = []
         for oid, box in self._boxes.items():
+            path = f"world/objects/{oid}"
+            if force:
+                out.append(Draw(path, "Transform3D", {"translation": box.center, "quaternion": box.quat}))
             colour = self.colour_of(oid)
-            if not force and self._box_colours.get(oid) == colour:
+            look = (colour, box.label, box.half)
+            if self._box_colours.get(oid) == look:
                 continue
-            self._box_colours[oid] = colour
-            out.append(Draw(f"world/objects/{oid}", "Boxes3D",
-                            {"centers": [box.center], "half_sizes": [box.half], "quaternions": [box.quat],
-                             "colors": [colour], "labels": [box.label], "show_labels": colour != OBJECT,
-                             "fill_mode": "solid"}))
+            self._box_colours[oid] = look
+            geoms = self._object_geoms.get(oid)
+            own = geoms is not None and colour == OBJECT  # not highlighted: the simulator's own colours
+            out += geom_draws(path, geoms or [Geom(shape="box", size=box.half)], None if own else colour)
+            out.append(Draw(f"{path}/label", "Points3D", {"positions": [(0.0, 0.0, box.half[2])], "radii": [0.002],
+                                                          "colors": [colour], "labels": [box.label],
+                                                          "show_labels": colour != OBJECT}))
         return out
+
+    # ------------------------------------------------------------------ the simulator's geometry
+    @on("sim/geometry")
+    def on_geometry(self, msg: SimGeometry) -> list[Draw]:
+        """The world's shapes: drawn when they first come or change (the simulator repeats them)."""
+        if msg.bodies == self._geometry:
+            return []
+        first = self._geometry is None
+        self._geometry = msg.bodies
+        out = [] if first else [Draw("world/fixed", "Clear", {"recursive": True}),
+                                Draw("world/robot/links", "Clear", {"recursive": True})]
+        out.append(Draw("world/table", "Clear", {"recursive": False}, static=True))  # the placeholder (static)
+        self._object_geoms = {}
+        self._link_names = set()
+        for body in msg.bodies:
+            if body.frame == "object":
+                self._object_geoms[body.name] = body.geoms
+            elif body.frame == "link":
+                self._link_names.add(body.name)
+                out += geom_draws(f"world/robot/links/{body.name}", body.geoms)
+            else:
+                out += [transform(f"world/fixed/{body.name}", body.pose)]
+                out += geom_draws(f"world/fixed/{body.name}", body.geoms)
+        self._box_colours.clear()  # every object's shapes again, from the new geometry
+        return out + self._draw_boxes()
+
+    @on("sim/links")
+    def on_links(self, msg: SimLinks) -> list[Draw]:
+        """The arm: each link's geoms (sim/geometry) placed where the simulator has the link."""
+        if not self._link_names or not self._links(msg.stamp):
+            return []
+        return [transform(f"world/robot/links/{name}", pose) for name, pose in sorted(msg.poses.items())
+                if name in self._link_names]
 
     # ------------------------------------------------------------------ robot
     @on("robot/state")
@@ -398,10 +420,6 @@ class Viewer(Node):
                Draw("world/robot/ee_axes", "Arrows3D",
                     {"origins": [ee.position] * 3, "vectors": [tuple(R[:, i] * 0.08) for i in range(3)],
                      "radii": [0.003], "colors": list(AXES)})]
-        if len(msg.q) >= 7:
-            line = np.vstack([panda_joint_origins(msg.q), np.asarray(ee.position, float)])
-            out.append(Draw("world/robot/arm", "LineStrips3D", {"strips": [line], "radii": [0.02],
-                                                                "colors": [ROBOT]}))
         return out
 
     # ------------------------------------------------------------------ language and plan

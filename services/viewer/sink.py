@@ -6,7 +6,7 @@ import time
 from dataclasses import dataclass
 from typing import Iterable, Optional
 
-from .node import KINDS, Draw
+from .draw import KINDS, Draw
 
 WALL_CLOCK_EPOCH = 1e8  # stamps above this are seconds since 1970 (wall clock), below: sim time
 
