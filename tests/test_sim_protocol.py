@@ -44,6 +44,26 @@ def test_lifecycle_accepted_running_succeeded_and_state_rates():
         assert decode(encode(m), type(m)) == m
 
 
+@pytest.mark.parametrize("backend", ["mujoco", "kinematic"])
+def test_geometry_is_repeated_for_late_viewers_and_links_follow_the_arm(backend):
+    n = node(backend=backend, snapshot="")
+    out = n.tick(0.0)
+    n.handle("robot/cmd", RobotCommand(id="a", op=MoveTo(position=(0.5, 0.2, 0.25))))
+    for _ in range(41):  # 4.1 s sim
+        out += n.advance(0.1)
+    geometry, links = states(out, "sim/geometry"), states(out, "sim/links")
+    assert [round(g.stamp, 6) for g in geometry] == [0.0, 2.0, 4.0]  # geometry_period_s 2
+    assert geometry[0].bodies == geometry[-1].bodies and decode(encode(geometry[0]), type(geometry[0])) == geometry[0]
+    assert len(links) == 103  # links_hz 25 over 4.1 s, from t = 0
+    # the hand link carries the end effector: the EE is HAND_OFFSET below the hand's origin along its z
+    from runtime.geometry import quat_to_matrix
+
+    hand = links[-1].poses["hand"]
+    ee = np.add(hand.position, quat_to_matrix(hand.orientation)[:, 2] * panda.HAND_OFFSET)
+    assert np.linalg.norm(ee - np.array(states(out)[-1].ee_pose.position)) < 0.01
+    assert {b.name for b in geometry[0].bodies if b.frame == "link"} == set(panda.LINKS)
+
+
 def test_cartesian_line_is_straight_and_within_limits():
     n = node()
     start = np.array(n.robot_state().ee_pose.position)

@@ -37,7 +37,8 @@ class Backend(Protocol):
         """Arm, finger and drawer joint positions by name (sim/state)."""
 
     def geometry(self) -> SimGeometry:
-        """Every body's geoms (sim/geometry): the arm's links, the objects, the fixed world."""
+        """Every body's geoms (sim/geometry): the arm's links, the objects, the fixed world (asked
+        once per lifetime: the shapes do not change)."""
 
     def links(self) -> SimLinks:
         """The arm links' world poses now (sim/links)."""

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-import msgspec
 import mujoco
 import numpy as np
 
@@ -165,7 +164,6 @@ class KinematicBackend:
         self._grip_rel: Optional[tuple[np.ndarray, np.ndarray]] = None  # held body in the EE frame
         self._grip_x0 = 0.0  # EE x and drawer opening when a drawer's handle was grasped
         self._open0 = 0.0
-        self._geometry: Optional[SimGeometry] = None
         self._poser = geometry.ArmPoser()
 
     @property
@@ -327,14 +325,12 @@ class KinematicBackend:
         return out
 
     def geometry(self) -> SimGeometry:
-        """The scene's MuJoCo model's geoms (built once, never stepped): the same shapes the MuJoCo
-        backend simulates, drawn here at this world's poses."""
-        if self._geometry is None:
-            m = mujoco.MjModel.from_xml_string(self.scene.xml)
-            d = mujoco.MjData(m)
-            mujoco.mj_kinematics(m, d)
-            self._geometry = geometry.sim_geometry(m, d, list(self.bodies_by_name))
-        return msgspec.structs.replace(self._geometry, stamp=self._time)
+        """The geoms of the scene's MuJoCo model (built for this, never stepped): the same shapes the
+        MuJoCo backend simulates, drawn at this world's poses."""
+        m = mujoco.MjModel.from_xml_string(self.scene.xml)
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        return geometry.sim_geometry(m, d, list(self.bodies_by_name), self._time)
 
     def links(self) -> SimLinks:
         return self._poser.links(self.arm.q(), self.arm.width(), self._time, self.step_count)

@@ -55,7 +55,7 @@ from schemas.base import Pose
 from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release,
                            RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest,
                            Tilt)
-from schemas.scene import SimState
+from schemas.scene import SimGeometry, SimState
 
 from . import panda, primitives as prim
 from .backend import Backend, make_backend
@@ -76,7 +76,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     control_hz: float = 100.0
     robot_state_hz: float = 100.0
     sim_state_hz: float = 100.0
-    links_hz: float = 30.0  # sim/links: arm link poses for viewers
+    links_hz: float = 25.0  # sim/links: arm link poses for viewers (a divisor of control_hz: exact)
     geometry_period_s: float = 2.0  # sim/geometry is repeated this often (sim s), for viewers opened later
     vel_scale: float = 0.8  # fraction of the joint velocity limits trajectories may use
     grip_force: float = 70.0  # N, finger force for SetGripper / Release
@@ -155,6 +155,7 @@ class SimRobotNode(Node):
         self._next_sim = 0.0
         self._next_links = 0.0
         self._next_geometry = 0.0
+        self._geometry: Optional[SimGeometry] = None  # the backend's, read once: it never changes
         self.snapshot_path = run_state_path("sim_robot.snapshot.json", cfg.snapshot)
         self._next_snapshot = 0.0
         self.restored_from: Optional[float] = None  # sim time of the snapshot this node carried on from
@@ -243,7 +244,8 @@ class SimRobotNode(Node):
             out.append(("sim/links", self.backend.links()))
             self._next_links = t + 1.0 / self.cfg.links_hz - 1e-9
         if force or t + 1e-9 >= self._next_geometry:
-            out.append(("sim/geometry", self.backend.geometry()))
+            self._geometry = self._geometry or self.backend.geometry()
+            out.append(("sim/geometry", msgspec.structs.replace(self._geometry, stamp=t)))
             self._next_geometry = t + self.cfg.geometry_period_s - 1e-9
         return out
 
