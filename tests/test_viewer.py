@@ -243,6 +243,8 @@ def test_the_arm_and_objects_are_drawn_from_the_simulators_geometry(backend):
     mug = next(b for b in sim.sim_state().bodies if b.name == "mug")
     assert draws["world/objects/mug"].data["translation"] == pytest.approx(mug.pose.position, abs=1e-3)
     assert draws["world/objects/mug/cylinder"].kind == "Cylinders3D"
+    # the can was a box of its size until the geometry came (sim/state first): now its cylinder only
+    assert draws["world/objects/can/cylinder"].kind == "Cylinders3D" and draws["world/objects/can/box"].kind == "Clear"
     assert tuple(draws["world/objects/mug/box"].data["colors"][0]) == rgba8(bodies["mug"].geoms[1].rgba) != OBJECT
     assert draws["world/fixed/world/box"].data["half_sizes"] == [pytest.approx((0.75, 0.8, 0.025))]  # the table
     # the repeated geometry is not drawn again; pointing at the mug tints all of its geoms

@@ -160,7 +160,7 @@ class Viewer(Node):
         self._hands_drawn: set[str] = set()
         self._rays: dict[str, float] = {}            # side -> stamp of its last deixis
         self._boxes: dict[str, _Box] = {}
-        self._box_colours: dict[str, tuple] = {}
+        self._object_looks: dict[str, tuple] = {}
         self._scene_seen = False
         self._target: Optional[str] = None
         self._target_dwelt = False
@@ -338,7 +338,7 @@ class Viewer(Node):
         self._boxes = boxes
         out = [Draw(f"world/objects/{oid}", "Clear", {"recursive": True}) for oid in gone]
         for oid in gone:
-            self._box_colours.pop(oid, None)
+            self._object_looks.pop(oid, None)
         return out + self._draw_boxes(force=True)
 
     def colour_of(self, oid: str) -> tuple:
@@ -359,15 +359,18 @@ class Viewer(Node):
         for oid, box in self._boxes.items():
             path = f"world/objects/{oid}"
             if force:
-                out.append(Draw(path, "Transform3D", {"translation": box.center, "quaternion": box.quat}))
+                out.append(transform(path, box.center, box.quat))
             colour = self.colour_of(oid)
             look = (colour, box.label, box.half)
-            if self._box_colours.get(oid) == look:
+            drawn_look, drawn_shapes = self._object_looks.get(oid, (None, set()))
+            if drawn_look == look:
                 continue
-            self._box_colours[oid] = look
-            geoms = self._object_geoms.get(oid)
-            own = geoms is not None and colour == OBJECT  # not highlighted: the simulator's own colours
-            out += geom_draws(path, geoms or [Geom(shape="box", size=box.half)], None if own else colour)
+            own = oid in self._object_geoms and colour == OBJECT  # not highlighted: the simulator's own colours
+            geoms = self._object_geoms.get(oid) or [Geom(shape="box", size=box.half)]
+            shapes = {g.shape for g in geoms}
+            out += [Draw(f"{path}/{shape}", "Clear", {"recursive": False}) for shape in sorted(drawn_shapes - shapes)]
+            out += geom_draws(path, geoms, None if own else colour)
+            self._object_looks[oid] = (look, shapes)
             out.append(Draw(f"{path}/label", "Points3D", {"positions": [(0.0, 0.0, box.half[2])], "radii": [0.002],
                                                           "colors": [colour], "labels": [box.label],
                                                           "show_labels": colour != OBJECT}))
@@ -393,9 +396,11 @@ class Viewer(Node):
                 self._link_names.add(body.name)
                 out += geom_draws(f"world/robot/links/{body.name}", body.geoms)
             else:
-                out += [transform(f"world/fixed/{body.name}", body.pose)]
+                out.append(transform(f"world/fixed/{body.name}", body.pose.position, body.pose.orientation))
                 out += geom_draws(f"world/fixed/{body.name}", body.geoms)
-        self._box_colours.clear()  # every object's shapes again, from the new geometry
+        # every object's shapes again, from the new geometry (what they were drawn as is kept: the
+        # shapes an object no longer has are cleared)
+        self._object_looks = {oid: (None, shapes) for oid, (_, shapes) in self._object_looks.items()}
         return out + self._draw_boxes()
 
     @on("sim/links")
@@ -403,8 +408,8 @@ class Viewer(Node):
         """The arm: each link's geoms (sim/geometry) placed where the simulator has the link."""
         if not self._link_names or not self._links(msg.stamp):
             return []
-        return [transform(f"world/robot/links/{name}", pose) for name, pose in sorted(msg.poses.items())
-                if name in self._link_names]
+        return [transform(f"world/robot/links/{name}", pose.position, pose.orientation)
+                for name, pose in sorted(msg.poses.items()) if name in self._link_names]
 
     # ------------------------------------------------------------------ robot
     @on("robot/state")

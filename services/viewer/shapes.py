@@ -45,6 +45,6 @@ def geom_draws(path: str, geoms: list[Geom], colour=None) -> list[Draw]:
     return out
 
 
-def transform(path: str, pose) -> Draw:
-    """Place the entity ``path`` (and the geoms under it) at ``pose``."""
-    return Draw(path, "Transform3D", {"translation": pose.position, "quaternion": pose.orientation})
+def transform(path: str, position, orientation) -> Draw:
+    """Place the entity ``path`` (and the geoms under it) at a pose (position, quaternion x y z w)."""
+    return Draw(path, "Transform3D", {"translation": position, "quaternion": orientation})
