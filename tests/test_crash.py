@@ -270,7 +270,7 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
     print(f"FIGURE crash faults_injected={len(faults)} survived={sum(1 for f in faults if f['new'] != f['old'])} "
           f"restart_s={ {f['service']: round(f['restart_s'], 2) for f in faults} } "
           f"executor_killed_mid_intent={ex['executing']} aborted={[s.intent_id for s in aborted]} abort_stop={stop_sent} "
-          f"intents={[(i.action, i.objects, final[i.id].state) for i in tap.intents]} "
+          f"intents={[(i.action, i.objects, getattr(final[i.id], 'state', 'unheard')) for i in tap.intents]} "
           f"duplicate_commands={duplicates} static_unanswered={len(unanswered)} (outside outage {len(outside)}) "
           f"recording_max_gap_s={max((b - a for a, b in zip(times, times[1:])), default=0):.3f} "
           f"recorder_missed_frames={rec_lost} run_s={time.time() - wall0:.1f}")
