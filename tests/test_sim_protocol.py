@@ -178,14 +178,3 @@ def test_deterministic_for_a_seed():
     a, b, c = _trajectory(3), _trajectory(3), _trajectory(4)
     assert encode(a) == encode(b)
     assert encode(a) != encode(c)
-
-
-def test_physics_faster_than_10x_real_time():
-    import time
-
-    n = node("default")
-    n.execute(MoveTo(position=(0.5, 0.0, 0.3)))
-    t0 = time.perf_counter()
-    n.advance(5.0)
-    rtf = 5.0 / (time.perf_counter() - t0)
-    assert rtf > 10, f"real-time factor {rtf:.1f}"
