@@ -14,14 +14,16 @@ from typing import Iterator, Optional
 
 import msgspec
 
+from runtime.config import ConfigError
 from schemas.keys import TOPICS
 
 REORDER_WINDOW = 4096  # messages held back to restore log-time order
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
-class RecordingError(Exception):
-    """A file that is no recording to read (one line naming the problem)."""
+class RecordingError(ConfigError):
+    """A file that is no recording to read (one line naming the problem). A ConfigError, so a
+    command given one is refused before it starts, like any other bad file (pipelines/cli.py)."""
 
 
 def check_file(path: str | Path) -> Path:

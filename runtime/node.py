@@ -129,6 +129,15 @@ class Dispatcher:
             out += self._call("tick", msg, lambda: self.node.tick(msg.stamp))
         return self._encode(out)
 
+    def refuse(self, topic: str, payload: bytes, reason: str) -> list[tuple[str, bytes]]:
+        """The node's answer to an input it will not handle (the adapter refused it, or it did not
+        decode): its ``refuse(topic, payload, reason)`` outputs (the robot reports the command id
+        as rejected), encoded; nothing for a node without ``refuse``."""
+        answer = getattr(self.node, "refuse", None)
+        if answer is None:
+            return []
+        return self._encode(self._call("refuse", (topic, reason), lambda: answer(topic, payload, reason)))
+
     def coalesce(self, topic: str) -> None:
         """A message that arrived but was not delivered: a newer one of its topic was pending."""
         self.received[topic] += 1

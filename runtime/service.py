@@ -22,7 +22,6 @@ import yaml
 from schemas.keys import INPUT_LOG
 
 from .bus import Bus
-from .codec import encode
 from .config import BusConfig, ConfigError, load_bus_config, load_struct, read_yaml
 from .inbox import Inbox, Item
 from .input_log import LoggedDispatcher
@@ -118,17 +117,13 @@ def deliver(dispatcher: Dispatcher, item: Item) -> list[tuple[str, bytes]]:
     a node with ``refuse`` also answers a message the dispatcher could not decode (the robot
     reports the command id of a command with NaN in it as rejected)."""
     topic, payload, refusal = item
-    refuse = getattr(dispatcher.node, "refuse", None)
     if refusal is None:
         before = dispatcher.rejected[topic]
         outputs = dispatcher.deliver(topic, payload)
-        if refuse is None or dispatcher.rejected[topic] == before:
+        if dispatcher.rejected[topic] == before:
             return outputs
         refusal = dispatcher.last_rejection or "undecodable"
-    if refuse is None:
-        return []
-    return [(t, encode(m)) for t, m in dispatcher._call("refuse", (topic, refusal),
-                                                                lambda: refuse(topic, payload, refusal))]
+    return dispatcher.refuse(topic, payload, refusal)
 
 
 def publish(bus: Bus, outputs) -> None:

@@ -55,11 +55,9 @@ def export_json(src: str, dst: str) -> dict:
 
 
 def run(args) -> int:
-    from pipelines.recording import RecordingError
-
     try:
-        stats = export_json(args.input, args.output)
-    except (OSError, RecordingError) as exc:
+        stats = export_json(args.input, args.output)  # a bad recording: ConfigError, refused by the CLI
+    except OSError as exc:
         print(f"gesturebot export: {exc}", file=sys.stderr)
         return 2
     for line in stats["bad"][:BAD_SHOWN]:

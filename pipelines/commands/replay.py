@@ -47,7 +47,7 @@ def run(args) -> int:
 
 def check_command(args) -> int:
     from pipelines.compose import ComposeError, load
-    from pipelines.recording import RecordingError, read_checked
+    from pipelines.recording import read_checked
     from pipelines.replay_check import CheckError, node_from_compose, node_from_start, run_check
     from runtime.config import ConfigError
 
@@ -58,7 +58,7 @@ def check_command(args) -> int:
     try:
         build = node_from_compose(load(args.file)) if args.file else node_from_start
         rec, messages = read_checked(args.input)
-    except (ComposeError, ConfigError, RecordingError) as exc:
+    except (ComposeError, ConfigError) as exc:  # a bad recording is a ConfigError too
         return fail(str(exc))
     if rec.truncated:
         print(f"recording truncated (a recorder killed mid-write?): {rec.error}; checking the "
@@ -198,23 +198,15 @@ def replay(path: str, bus, speed: float | None = 1.0, only=None, wait: float = 2
 
 
 def replay_command(args) -> int:
-    from pipelines.recording import RecordingError, check_file
+    from pipelines.recording import check_file
     from runtime.bus import Bus
-    from runtime.config import ConfigError, load_bus_config
+    from runtime.config import load_bus_config
 
-    try:
-        bus_cfg = load_bus_config()
-    except ConfigError as exc:
-        print(f"gesturebot replay: {exc}", file=sys.stderr)
-        return 2
+    bus_cfg = load_bus_config()  # a bad bus config or file: ConfigError, refused by the CLI
     if not args.max and args.speed <= 0:
         print("gesturebot replay: --speed must be > 0", file=sys.stderr)
         return 2
-    try:
-        check_file(args.input)
-    except RecordingError as exc:
-        print(f"gesturebot replay: {exc}", file=sys.stderr)
-        return 2
+    check_file(args.input)
     with Bus(bus_cfg) as bus:
         stats = replay(args.input, bus, speed=None if args.max else args.speed, only=args.only, wait=args.wait)
         time.sleep(0.2)  # let the last reliable samples leave before the session closes

@@ -65,13 +65,9 @@ def run(args) -> int:
     if not args.input:
         print("gesturebot view: give a recording (FILE.mcap) or --live", file=sys.stderr)
         return 2
-    from pipelines.recording import RecordingError, check_file
+    from pipelines.recording import check_file
 
-    try:
-        check_file(args.input)
-    except RecordingError as exc:
-        print(f"gesturebot view: {exc}", file=sys.stderr)
-        return 2
+    check_file(args.input)
     web = args.web or not args.save or bool(args.screenshot)
     try:
         config = ViewerConfig(hand_hz=args.hand_hz)
