@@ -51,8 +51,9 @@ class Admission:
 
     def admit(self, key: str, size: int, t_ns: int) -> bool:
         with self._lock:
-            if size > self.size_cap(key):
-                return self._drop(key, "size", f"{size} bytes > {self.size_cap(key)}")
+            cap = self.size_cap(key)
+            if size > cap:
+                return self._drop(key, "size", f"{size} bytes > {cap}")
             burst = self.caps.max_rate_hz * self.caps.burst_s
             last = self._last_ns.get(key)
             tokens = burst if last is None else min(
@@ -75,9 +76,6 @@ class Admission:
     def report(self) -> dict[str, dict[str, int]]:
         with self._lock:
             return {k: dict(v) for k, v in self.dropped.items()}
-
-    def total(self) -> int:
-        return sum(sum(v.values()) for v in self.report().values())
 
 
 def drop_metadata(report: dict[str, dict[str, int]]) -> Optional[dict[str, str]]:
