@@ -27,7 +27,7 @@ import msgspec
 from runtime.codec import decode
 from runtime.input_log import digest
 from runtime.node import Dispatcher, Node
-from schemas.keys import INPUT_LOG, TOPICS
+from schemas.keys import INPUT_LOG
 from schemas.replay import InputLog, NodeStart
 
 from .recording import Recorded, describe, problem, to_builtins

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from typing import Literal, Optional
 
-import msgspec
-
 from .base import Message, Record
 
 

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from typing import Literal
 
-import msgspec
-
 from .base import Finite, Message, Record
 
 STATIC_GESTURES = ("grab", "pinch", "point", "two", "three", "four", "five", "thumbsup")

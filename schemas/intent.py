@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from typing import Literal, Optional, Union
 
-import msgspec
-
 from .base import Finite, Message, Record, Vec3
 
 ACTIONS = ("move", "rotate", "place", "pick", "put", "pour", "push", "open", "close", "swap",

@@ -11,7 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 from tests.waits import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent

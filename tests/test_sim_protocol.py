@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 
 from runtime.codec import decode, encode
-from schemas.robot import (Grasp, Home, MoveJoints, MoveTo, RobotCommand, RobotState, RobotTeleop,
-                           RotateWrist, SetGripper, Stop)
-from schemas.scene import SimState
+from schemas.robot import Grasp, Home, MoveJoints, MoveTo, RobotCommand, RobotTeleop, RotateWrist, SetGripper, Stop
 from services.sim_robot import panda
 from services.sim_robot.node import SimRobotConfig, SimRobotNode
 

@@ -16,7 +16,6 @@ import sys
 import os
 import threading
 import time
-from collections import defaultdict
 
 import numpy as np
 

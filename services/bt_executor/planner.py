@@ -10,9 +10,8 @@ because a later step moved its object on purpose.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Optional
 
-import numpy as np
 import py_trees
 from py_trees.behaviour import Behaviour
 

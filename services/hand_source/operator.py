@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import hand_model as hm
-from .motion import Style, motion_path, stroke, tremor
+from .motion import Style, motion_path, tremor
 from .script import Sentence, Step
 from .skeleton import to_hand
 
