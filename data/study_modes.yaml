@@ -1,7 +1,7 @@
 # The user-study tasks (data/scenarios/{put_into_bowl,swap,put_into_occupied_bowl}.yaml: scene and
 # success checks) performed three ways, for `gesturebot bench scenarios`:
 #   teleop     direct teleoperation: a task plan for the simulated teleoperator
-#              (services/hand_source/teleoperator.py, source "teleop"; grammar in its README)
+#              (people/teleoperator.py, source "teleop"; grammar in its README)
 #   low_level  one simple action sentence per manipulation (pick X; put held into a container;
 #              place held at a pointed table point), waiting for the robot between sentences
 #   high_level the scenario's own sentence (the executor works out the steps)

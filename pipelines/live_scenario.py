@@ -10,8 +10,8 @@ import threading
 import time
 from typing import Optional
 
-from pipelines.compose import default_path, load
-from pipelines.runner import Runner
+from pipelines.engines.compose import default_path, load
+from pipelines.engines.runner import Runner
 from pipelines.scenario_run import TERMINAL, Outcome, describe
 from pipelines.scenarios import evaluate, load_scenario
 from runtime.bus import Bus

@@ -200,7 +200,7 @@ def node_from_start(service: str, start: NodeStart) -> Node:
 def node_from_compose(compose) -> NodeFactory:
     """Nodes built from a compose file's command lines instead (``-f``: check a changed pipeline
     against the recording)."""
-    from .lockstep import nodes_from_compose
+    from .engines.lockstep import nodes_from_compose
 
     def build(service: str, start: NodeStart) -> Node:
         plan = nodes_from_compose(compose, only=[service])

@@ -7,8 +7,8 @@ from typing import Callable, Optional
 
 import msgspec
 
-from pipelines.catalog import load_service, make_config
-from pipelines.closed_loop import ClosedLoop
+from pipelines.engines.catalog import load_service, make_config
+from pipelines.engines.closed_loop import ClosedLoop
 from pipelines.scenarios import Scenario, evaluate, load_scenario
 from runtime.codec import decode
 from schemas import BtStatus, Intent, RobotState, SimState
@@ -83,8 +83,8 @@ class Trace:
 def pipeline_plan():
     """The default dataflow's nodes (compose.yaml, default profile, with its settings), less the
     simulator and the hand source, which every scenario configures itself."""
-    from pipelines.compose import default_path, load
-    from pipelines.lockstep import nodes_from_compose
+    from pipelines.engines.compose import default_path, load
+    from pipelines.engines.lockstep import nodes_from_compose
 
     compose = load(default_path())
     return nodes_from_compose(compose, sources=("sim_robot", "hand_source"), only=compose.select()).nodes

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from pipelines.catalog import make_node
-from pipelines.closed_loop import ClosedLoop
+from pipelines.engines.catalog import make_node
+from pipelines.engines.closed_loop import ClosedLoop
 from pipelines.scenarios import inside_box
 from runtime.codec import decode
 from schemas import BtStatus, Intent, RobotCommand

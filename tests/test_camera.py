@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipelines.catalog import make_node
+from pipelines.engines.catalog import make_node
 from pipelines.evaluation.camera_views import errors, make_views
 from runtime.codec import decode
 from runtime.config import ConfigError

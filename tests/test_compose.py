@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.compose import ComposeError, load, loads, parse_duration, service_invocation
+from pipelines.engines.compose import ComposeError, load, loads, parse_duration, service_invocation
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -32,10 +32,10 @@ from typing import Optional
 
 import pytest
 
-from pipelines.compose import Service
+from pipelines.engines.compose import Service
 from pipelines.live_scenario import Watch, scenario_compose
 from pipelines.recording import Recording
-from pipelines.runner import Runner
+from pipelines.engines.runner import Runner
 from pipelines.scenario_run import TERMINAL
 from pipelines.scenarios import evaluate
 from runtime.bus import Bus
@@ -283,7 +283,7 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
 
 def test_fresh_executor_aborts_an_intent_left_running_once():
     """In-process: what the crash test relies on, on a fresh executor."""
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
     from schemas import CommandStatus
 
     ex = make_node("bt_executor")

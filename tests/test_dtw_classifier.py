@@ -9,7 +9,7 @@ from pipelines.evaluation.dynamic import evaluate, replay, swipe_node
 from services.dtw_classifier.dtw import dtw_distance
 from services.dtw_classifier.model import ModelError, default_model_path, load_model, save_model
 from services.dtw_classifier.node import DtwClassifier
-from services.hand_source.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
+from people.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
 
 
 def test_dtw_distance_basics():

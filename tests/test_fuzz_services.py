@@ -10,7 +10,7 @@ its key and reason (``last_rejection``, and the log lines the dispatcher's rate 
 handler raised (``dispatcher.errors == {}``), and the node still answers a valid input correctly
 afterwards.
 
-Covered: every service in pipelines.catalog.service_names() that is a dispatch node, plus the
+Covered: every service in pipelines.engines.catalog.service_names() that is a dispatch node, plus the
 viewer (it has its own serve() for the web viewer, but its handlers are plain Dispatcher handlers
 whose ``handle`` calls the pure ``draw()``; it is fuzzed through the Dispatcher with a list sink).
 Not covered here: recorder and router (no message handlers: they store or route bytes; the
@@ -27,7 +27,7 @@ import msgspec
 import pytest
 
 import schemas
-from pipelines.catalog import load_service, make_node, service_names
+from pipelines.engines.catalog import load_service, make_node, service_names
 from pipelines.hostile import hostile
 from runtime.codec import decode, encode
 from runtime.node import Dispatcher

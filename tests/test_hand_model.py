@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from schemas.hand import HandFrame
-from services.hand_source import hand_model as hm
+from people import hand_model as hm
 from services.hand_source.node import HandSource, HandSourceConfig
-from services.hand_source.script import ScriptError, parse
+from people.script import ScriptError, parse
 
 
 def _ext(gesture, n=200, seed=0):

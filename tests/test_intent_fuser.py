@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from pipelines.catalog import make_node
+from pipelines.engines.catalog import make_node
 from runtime.config import ConfigError
 from schemas import BtStatus, RobotState
 from tests.fuser_kit import of, perform, scene

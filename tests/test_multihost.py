@@ -10,7 +10,7 @@ Two tests:
 
 * ``test_real_services_on_three_hosts_survive_a_link_cut``: the REAL services of compose.yaml on
   the put_into_bowl scenario (the simulated operator performing its sentence), each started by
-  the runner (pipelines/runner.py, as in pipelines/live_scenario.py) with ``ip netns exec <host>``
+  the runner (pipelines/engines/runner.py, as in pipelines/live_scenario.py) with ``ip netns exec <host>``
   and its own bus file (a client of the router's address on its link). The robot host's link is
   cut for 2 s while the arm moves; the test asserts from the simulator's ground truth that the
   can still ends in the bowl, that the one intent and every robot command ran once, and reports
@@ -219,9 +219,9 @@ SCENARIO = "put_into_bowl"
 def multihost_compose(names: dict[str, str], tmp: Path, seed: int, speed: float):
     """compose.yaml with the scenario's settings (live_scenario.scenario_compose), the router first,
     and each service run in its host's namespace as a client of the router's address on its link."""
-    from pipelines.compose import Compose, loads
+    from pipelines.engines.compose import Compose, loads
     from pipelines.live_scenario import scenario_compose
-    from pipelines.runner import resolve_command
+    from pipelines.engines.runner import resolve_command
 
     scenario, base = scenario_compose(SCENARIO, seed, speed)
     router = loads(yaml.safe_dump({"services": {"router": router_service(tmp)}})).services["router"]

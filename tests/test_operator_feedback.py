@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.hand_source.operator import Operator
-from services.hand_source.script import parse
+from people.operator import Operator
+from people.script import parse
 
 
 def _at(op: Operator, label: str, t: float = 0.0, step: float = 0.01) -> float:

@@ -17,7 +17,7 @@ import pytest
 from mcap.reader import make_reader
 
 from pipelines.bench.frames import hand_frame, sim_state
-from pipelines.lockstep import run_lockstep
+from pipelines.engines.lockstep import run_lockstep
 from pipelines.recording import Recording, read
 from runtime.bus import Bus
 from runtime.codec import encode
@@ -206,7 +206,7 @@ def test_replay_paces_by_log_time_and_filters(tmp_path, bus_config):
 
 
 def _catalog():
-    from pipelines.catalog import service_names
+    from pipelines.engines.catalog import service_names
 
     return [n for n in service_names() if n != "recorder"]
 
@@ -215,7 +215,7 @@ def _catalog():
 def test_catalog_node_is_deterministic_in_lockstep(service):
     """Every shipped node, on the same synthetic inputs twice, emits the same bytes (grows with
     the pipeline: a node that reads the wall clock or an unseeded RNG fails here)."""
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
 
     def once():
         try:

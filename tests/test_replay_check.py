@@ -9,7 +9,7 @@ import pytest
 
 from pipelines.bench.frames import hand_frame, sim_state
 from pipelines.cli import main
-from pipelines.lockstep import Router
+from pipelines.engines.lockstep import Router
 from pipelines.recording import Recording, describe, read
 from pipelines.replay_check import first_difference, run_check
 from runtime.codec import encode

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipelines.catalog import make_node
+from pipelines.engines.catalog import make_node
 from runtime.run_state import run_state_path
 from schemas import CommandStatus, Intent, MoveTo, RobotCommand, RobotState
 

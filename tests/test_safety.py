@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from pipelines.catalog import make_node
+from pipelines.engines.catalog import make_node
 from runtime.bus import Bus
 from runtime.codec import decode
 from runtime.service import run

@@ -244,7 +244,7 @@ def test_router_stops_on_sigterm(router):
 
 
 def test_secure_compose_file_puts_every_service_behind_the_router(shipped_certs):
-    from pipelines.compose import load, service_invocation
+    from pipelines.engines.compose import load, service_invocation
 
     compose = load(ROOT / "compose.secure.yaml")
     default = load(ROOT / "compose.yaml")

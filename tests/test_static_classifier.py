@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipelines.training.static import CLASSES, generated_features
-from services.hand_source import hand_model as hm
+from people import hand_model as hm
 from services.static_classifier import features as F
 from services.static_classifier.model import StaticModel, default_model_path
 from services.static_classifier.node import StaticClassifier

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from services.hand_source.teleoperator import parse_plan
+from people.teleoperator import parse_plan
 
 
 def test_plan_grammar():
@@ -18,7 +18,7 @@ def test_plan_grammar():
 
 
 def test_teleoperator_moves_end_effector_to_target():
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
     from pipelines.scenario_run import Trace, build_loop
     from pipelines.scenarios import load_scenario
 
@@ -76,7 +76,7 @@ def test_bench_json_keys(tmp_path, capsys, plot):
 def test_teleoperator_sees_depth_worse_than_across():
     """A look's estimate of the gripper-to-target offset errs mostly along the line of sight; the
     gap to a support (lowering) is judged as finely as across; longer looks see better."""
-    from services.hand_source.teleoperator import Teleoperator
+    from people.teleoperator import Teleoperator
 
     op = Teleoperator(parse_plan("reach can"), seed=3, sensor_t=np.array([1.05, 0.0, 0.0]))
     op.ee = np.array([0.45, 0.0, 0.15])

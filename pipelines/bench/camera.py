@@ -71,7 +71,7 @@ def footage() -> tuple[list, list, dict]:
 
 
 def endless(seconds: float) -> dict:
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
     from pipelines.evaluation.camera_footage import SAMPLES
     from pipelines.evaluation.mjpeg_stream import MjpegStream
 

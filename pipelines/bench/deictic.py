@@ -25,8 +25,8 @@ import time
 import numpy as np
 
 from pipelines.bench._report import emit, table
-from pipelines.catalog import make_node
-from pipelines.closed_loop import ClosedLoop
+from pipelines.engines.catalog import make_node
+from pipelines.engines.closed_loop import ClosedLoop
 from runtime.codec import decode
 from runtime.geometry import angle_between
 from schemas import Deixis, Intent

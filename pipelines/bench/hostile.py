@@ -22,7 +22,7 @@ CONFIGS = {"sim_robot": {"scene": "bowl_can"}}
 
 
 def fuzz_service(name: str, per_key: int, seed: int) -> dict:
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
     from pipelines.hostile import hostile
     from runtime.node import Dispatcher
     from schemas.examples import SAMPLES
@@ -89,7 +89,7 @@ def fuzz_tools(per_key: int, seed: int) -> dict:
 
 
 def main(argv=None) -> int:
-    from pipelines.catalog import service_names
+    from pipelines.engines.catalog import service_names
 
     p = argparse.ArgumentParser(prog="gesturebot bench hostile", description=__doc__.split("\n\n")[0])
     p.add_argument("--per-key", type=int, default=100_000, help="hostile payloads per input key per service")

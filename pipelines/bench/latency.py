@@ -21,8 +21,8 @@ import numpy as np
 
 from pipelines.bench._report import emit, table
 from pipelines.bench.frames import hand_frame
-from pipelines.compose import default_path, load
-from pipelines.runner import Runner
+from pipelines.engines.compose import default_path, load
+from pipelines.engines.runner import Runner
 from runtime.bus import Bus
 from runtime.codec import decode, encode
 from runtime.config import load_bus_config
@@ -150,8 +150,8 @@ def sentence_phase(sentences: int, speed: float) -> dict:
 
 
 def replay_phase() -> dict:
-    from pipelines.catalog import make_node
-    from pipelines.lockstep import run_lockstep
+    from pipelines.engines.catalog import make_node
+    from pipelines.engines.lockstep import run_lockstep
     from pipelines.scenario_run import pipeline_nodes, run_scenario
 
     recorded: list[tuple[int, str, bytes]] = []

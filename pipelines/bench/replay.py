@@ -26,8 +26,8 @@ from pipelines.bench._report import emit, table
 
 
 def record_live(seconds: float, out: Path) -> None:
-    from pipelines.compose import default_path, load
-    from pipelines.runner import Runner
+    from pipelines.engines.compose import default_path, load
+    from pipelines.engines.runner import Runner
     from runtime.config import load_bus_config
 
     compose = load(default_path())

@@ -81,7 +81,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
             for name, pos in bodies.items():
                 text = text.replace("{" + name + "}", f"{pos[0]:.3f},{pos[1]:.3f}")
             cfg = {"script": text, "await_robot": True, "use_feedback": True}
-        from pipelines.catalog import make_node
+        from pipelines.engines.catalog import make_node
 
         hand = make_node("hand_source", {"source": "operator", "script": scenario.operator, "seed": seed, **cfg})
         loop.add(hand)

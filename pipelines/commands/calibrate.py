@@ -58,7 +58,7 @@ def run(args) -> int:
     import numpy as np
     import yaml
 
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
     from services.hand_source.camera_calibration import StillPoint, pose_settings, rigid_fit
 
     world = parse_points(args.points)

@@ -76,7 +76,7 @@ def make_sink(folder: str, name: str):
     """An MCAP recorder fed by the closed loop (log time = sim time), or (None, None)."""
     if not folder:
         return None, None
-    from pipelines.compose import default_path
+    from pipelines.engines.compose import default_path
     from runtime.provenance import provenance
     from services.recorder.node import McapSink
 

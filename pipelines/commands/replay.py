@@ -46,7 +46,7 @@ def run(args) -> int:
 
 
 def check_command(args) -> int:
-    from pipelines.compose import ComposeError, load
+    from pipelines.engines.compose import ComposeError, load
     from pipelines.recording import read_checked
     from pipelines.replay_check import CheckError, node_from_compose, node_from_start, run_check
     from runtime.config import ConfigError

@@ -13,7 +13,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pipelines.catalog import load_service
+    from pipelines.engines.catalog import load_service
     from runtime.service import main
 
     try:

@@ -1,5 +1,5 @@
 """``gesturebot up [-f compose.yaml] [--profile P] [SERVICE...]``: start the dataflow, one process
-per service, until Ctrl-C (see pipelines/runner.py and docs/dataflow.md)."""
+per service, until Ctrl-C (see pipelines/engines/runner.py and docs/dataflow.md)."""
 from __future__ import annotations
 
 import os
@@ -20,8 +20,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pipelines.compose import ComposeError, default_path, load
-    from pipelines.runner import Runner
+    from pipelines.engines.compose import ComposeError, default_path, load
+    from pipelines.engines.runner import Runner
 
     path = args.file or default_path()
     profiles = list(args.profile)

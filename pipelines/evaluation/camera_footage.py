@@ -56,7 +56,7 @@ class FootageRun:
 def run_footage(video: str, folder: Path | None = None) -> FootageRun:
     """Every frame of ``video`` through hand_source (camera, as fast as possible) and the static
     classifier, in-process, on this thread and the source's two."""
-    from pipelines.catalog import make_node
+    from pipelines.engines.catalog import make_node
 
     path = (folder or SAMPLES) / video
     src = make_node("hand_source", {"source": "camera", "path": str(path), "realtime": False, "image_hz": 0})

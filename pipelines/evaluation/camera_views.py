@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.hand_source import hand_model as hm
+from people import hand_model as hm
 from services.hand_source.camera_geometry import Intrinsics, locate, to_sensor
 from services.hand_source.importers import landmarks_to_hand
 

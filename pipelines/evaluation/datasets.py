@@ -48,7 +48,7 @@ import numpy as np
 
 from schemas.gesture import STATIC_GESTURES
 from services.hand_source import dataset_reader as sfinge3d
-from services.hand_source.skeleton import complete
+from people.skeleton import complete
 from services.static_classifier import features as F
 
 SFINGE_STATIC = {  # sfinge class -> (our label, start fraction, end fraction)

@@ -10,7 +10,7 @@ recording (its direction; for generated swipes inside the swipe's own span, for 
 operator the most forceful stroke of its direction); every other candidate (wind-ups, returns,
 strokes of drawn shapes, shakes, grabs ...) is negative.
 
-Data (docs/gestures.md "Protocol"): generated demonstrations (services/hand_source/motion.py) and
+Data (docs/gestures.md "Protocol"): generated demonstrations (people/motion.py) and
 the simulated operator's sentences, plus the real recordings learned from: SHREC'17's 20 training
 subjects, GestureMidAir's 14 users, SFINGE3D Dictionary instances 1-18. Real recordings are
 augmented (``augment``: mirrored, resized to 0.1-0.4 m, replayed at 0.3-1.8 m/s peak speed, tilted,
@@ -65,7 +65,7 @@ class Rows:
 def generated_recordings(seed: int, n_users: int, reps: int, fps: float = 60.0) -> list[Recording]:
     """Generated demonstrations per simulated user: every swipe in every variant, every other
     motion and drawn shape."""
-    from services.hand_source.motion import DRAWN_MOTIONS, NEGATIVE_MOTIONS, SWIPE_VARIANTS, Style, demo_trajectory
+    from people.motion import DRAWN_MOTIONS, NEGATIVE_MOTIONS, SWIPE_VARIANTS, Style, demo_trajectory
 
     rng = np.random.default_rng(seed)
     out = []
@@ -94,10 +94,10 @@ def operator_scripts() -> list[tuple[str, str]]:
 
 
 def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recording]:
-    """The simulated operator's own sentences (services/hand_source/operator.py; default
+    """The simulated operator's own sentences (people/operator.py; default
     operator_scripts), one episode each (it winds up half a stroke the other way before a swipe)."""
-    from services.hand_source.operator import Operator
-    from services.hand_source.script import parse
+    from people.operator import Operator
+    from people.script import parse
 
     scripts = scripts or operator_scripts()
     out = []

@@ -1,4 +1,4 @@
-"""Training the static-gesture model: generated hands (services/hand_source/hand_model.py) and,
+"""Training the static-gesture model: generated hands (people/hand_model.py) and,
 optionally, labelled real data (a toolbox leap57 file, or a dataset converted to one).
 
 The MLP is trained with torch on one thread, then stored as numpy weights (StaticModel) with a
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from schemas.gesture import NO_GESTURE, STATIC_GESTURES
-from services.hand_source import hand_model as hm
+from people import hand_model as hm
 from services.static_classifier import features as F
 from services.static_classifier.model import StaticModel
 

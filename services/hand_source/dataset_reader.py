@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .skeleton import complete
+from people.skeleton import complete
 
 FPS = 20.0
 CLASSES = {1: "one", 2: "two", 3: "three", 4: "four", 5: "OK", 6: "pinch", 7: "grab", 8: "expand",

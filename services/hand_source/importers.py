@@ -20,8 +20,8 @@ import numpy as np
 
 from schemas.hand import HandFrame
 
-from .hand_model import PALM_FRACTION
-from .skeleton import complete, to_hand
+from people.hand_model import PALM_FRACTION
+from people.skeleton import complete, to_hand
 
 HOLD_AT = np.array([0.0, 0.20, 0.0])   # datasets without a sensor origin are shown 20 cm above it
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from schemas.hand import HandFrame
 
-from .skeleton import to_hand
+from people.skeleton import to_hand
 
 
 class LeapSource:

@@ -142,8 +142,8 @@ class HandSource(Node):
         if c.source == "operator":
             from pathlib import Path
 
-            from .operator import Operator
-            from .script import parse
+            from people.operator import Operator
+            from people.script import parse
 
             text = Path(c.script_file).read_text() if c.script_file else c.script
             self.operator = Operator(parse(text), seed=c.seed, side=c.side, hold_s=c.hold_s, gap_s=c.gap_s,
@@ -151,7 +151,7 @@ class HandSource(Node):
                                      use_feedback=c.use_feedback, loop=c.loop,
                                      sensor_R=sensor_R, sensor_t=sensor_t)
         elif c.source == "teleop":
-            from .teleoperator import Teleoperator, parse_plan
+            from people.teleoperator import Teleoperator, parse_plan
 
             self.operator = Teleoperator(parse_plan(c.plan), seed=c.seed, side=c.side, scale=c.teleop_scale,
                                          fitts_a=c.fitts_a, fitts_b=c.fitts_b, reaction_s=c.reaction_s,

@@ -195,7 +195,7 @@ class Compose:
         """``up --set [SERVICE.]KEY=VALUE``: appended as ``--set KEY=VALUE`` to the command of the
         selected SERVICE, or, without SERVICE, of the one selected service whose settings have KEY
         (refused when none or several have it, naming them)."""
-        from pipelines.catalog import load_service
+        from pipelines.engines.catalog import load_service
 
         def settings_of(n: str) -> set[str]:
             inv = service_invocation(self.services[n].command)
@@ -507,4 +507,4 @@ def service_invocation(argv: list[str]) -> Optional[tuple[str, list[str]]]:
 def default_path() -> Path:
     """compose.yaml in the current folder, else the project's own."""
     here = Path("compose.yaml")
-    return here if here.exists() else Path(__file__).resolve().parent.parent / "compose.yaml"
+    return here if here.exists() else Path(__file__).resolve().parents[2] / "compose.yaml"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Callable, Iterable, Optional
 
-from pipelines.lockstep import Router
+from pipelines.engines.lockstep import Router
 from runtime.codec import encode
 from runtime.input_log import LoggedDispatcher
 from runtime.node import Dispatcher, Node
