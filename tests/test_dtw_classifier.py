@@ -9,6 +9,7 @@ from pipelines.evaluation.dynamic import evaluate, replay, swipe_node
 from services.dtw_classifier.dtw import dtw_distance
 from services.dtw_classifier.model import ModelError, default_model_path, load_model, save_model
 from services.dtw_classifier.node import DtwClassifier
+from services.dtw_classifier.strokes import CONTEXT_FEATURES
 from people.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
 
 
@@ -72,7 +73,7 @@ def test_operator_swipe_direction_in_sensor_frame():
 
 def test_model_file_is_versioned(tmp_path):
     model = load_model(default_model_path())
-    assert model.version == 2 and model.net
+    assert model.version == 3 and model.net
     bad = msgspec.json.decode(msgspec.json.encode(model))
     bad["version"] = 3
     (tmp_path / "v3.json").write_bytes(msgspec.json.encode(bad))
@@ -81,7 +82,7 @@ def test_model_file_is_versioned(tmp_path):
     (tmp_path / "other.json").write_bytes(b'{"format": "something else", "version": 2}')
     with pytest.raises(ModelError, match="is not 'gesturebot.swipe_detector'"):
         load_model(tmp_path / "other.json")
-    bad["version"], bad["features"] = 2, bad["features"][:-1]
+    bad["version"], bad["features"] = 3, bad["features"][:-1]
     (tmp_path / "feat.json").write_bytes(msgspec.json.encode(bad))
     with pytest.raises(ModelError, match="other features"):
         load_model(tmp_path / "feat.json")
@@ -98,7 +99,7 @@ def test_node_records_what_it_judges():
     fired = [g.label for g in replay(node, pos, 60.0) if g.label != "none"]
     assert fired == [] and node.candidates                  # no net: judged, never fired
     assert any(c.label == "swipe_left" for c in node.candidates)
-    assert all(c.probability == 0.0 and c.features.shape == (50,) for c in node.candidates)
+    assert all(c.probability == 0.0 and c.features.shape == (len(CONTEXT_FEATURES),) for c in node.candidates)
 
 
 def test_node_rate_and_empty_frames():
@@ -212,11 +213,14 @@ def test_shrec17_reader(shared_data):
     assert len(tr) == 1960 and len(set(who)) == 20
     assert {"swipe_left", "swipe_right", "swipe_up", "swipe_down", "drawn_x", "drawn_v", "drawn_plus"} <= set(lab)
     # axes as the Leap's: a swipe left moves -x, a swipe up +y (palm joint, metres)
-    left = [t for t, l in zip(tr, lab) if l == "swipe_left"]
-    up = [t for t, l in zip(tr, lab) if l == "swipe_up"]
+    assert all(t.shape[1:] == (2, 3) for t in tr)            # palm and index tip
+    left = [t[:, 0] for t, l in zip(tr, lab) if l == "swipe_left"]
+    up = [t[:, 0] for t, l in zip(tr, lab) if l == "swipe_up"]
     assert np.median([t[:, 0].argmin() > t[:, 0].argmax() for t in left]) == 1.0
     assert np.median([t[:, 1].argmax() > t[:, 1].argmin() for t in up]) == 1.0
     assert 0.05 < np.median([np.ptp(t, axis=0).max() for t in left]) < 0.5
+    hand = np.linalg.norm(np.concatenate([t[:, 1] - t[:, 0] for t in tr[:50]]), axis=1)
+    assert 0.05 < np.median(hand) < 0.15                    # the tip sits a hand's length from the palm
     assert real_trajectories(shared_data, "SHREC17")[3] == 30.0
 
 
@@ -233,7 +237,115 @@ def test_profile_applies_to_its_sensor_only(tmp_path, caplog):
     node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
     with caplog.at_level("WARNING"):
         node.handle("hand/frame", HandFrame(stamp=0.0, seq=0, hands=[_HAND], source="sim"))
-    assert node.detectors["right"].net is node.net and "calibrated on sensor 'leap'" in caplog.text
+    assert node.detectors["right"].judge is node.judge and "calibrated on sensor 'leap'" in caplog.text
     node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
     node.handle("hand/frame", HandFrame(stamp=0.0, seq=0, hands=[_HAND], source="leap"))
-    assert node.detectors["right"].net is node.profile_net
+    assert node.detectors["right"].judge is node.profile_judge
+
+
+def _min_jerk(n):
+    s = np.linspace(0, 1, n)
+    return s ** 3 * (10 - 15 * s + 6 * s * s)
+
+
+def _one_finger_swipe(rng, tip_move=(-0.12, 0.0, 0.0), palm_share=0.1, fps=60.0):
+    """(T, 2, 3): the hand held, a 0.35 s stroke made mostly with the index (the palm follows by
+    ``palm_share``), held again."""
+    m = np.concatenate([np.zeros(40), _min_jerk(int(0.35 * fps)), np.ones(60)])[:, None]
+    palm = np.array([0.0, 0.2, 0.0]) + palm_share * m * np.asarray(tip_move)
+    tip = palm + np.array([0.0, 0.0, -0.09]) + (1 - palm_share) * m * np.asarray(tip_move)
+    return np.stack([palm, tip], 1) + rng.normal(0, 0.0003, (len(m), 2, 3))
+
+
+def test_a_swipe_made_with_one_finger_is_a_candidate_of_the_tip_track():
+    from pipelines.training.dynamic import extraction_model
+    from services.dtw_classifier.strokes import TRACK_FEATURES
+    from_tip = CONTEXT_FEATURES.index("from_tip")
+    along = CONTEXT_FEATURES.index("other_along")
+    rng = np.random.default_rng(2)
+    traj = _one_finger_swipe(rng)
+    node = swipe_node(extraction_model(), record_candidates=True)
+    replay(node, traj, 60.0)
+    tip_strokes = [c for c in node.candidates if c.features[from_tip] == 1.0]
+    assert [c.label for c in tip_strokes] == ["swipe_left"]
+    assert 0.05 < tip_strokes[0].features[along] < 0.2        # the palm moved a tenth of the tip's way
+    assert not any(c.features[from_tip] == 0.0 and c.label == "swipe_left" for c in node.candidates)
+    assert len(TRACK_FEATURES) == 4
+    node = swipe_node(extraction_model(), record_candidates=True)
+    replay(node, traj[:, 0], 60.0)                            # the palm alone: 1.2 cm, no stroke to judge
+    assert node.candidates == []
+
+
+def test_a_tip_moving_with_the_palm_is_not_followed_and_a_swipe_fires_once():
+    from_tip = CONTEXT_FEATURES.index("from_tip")
+    rng = np.random.default_rng(4)
+    palm = demo_trajectory("swipe_right", rng, Style.sample(rng), fps=60.0)[1]
+    rigid = np.stack([palm, palm + np.array([0.0, 0.0, -0.09])], 1)
+    node = swipe_node(record_candidates=True)
+    fired = [g.label for g in replay(node, rigid, 60.0) if g.label != "none"]
+    assert fired == ["swipe_right"] and all(c.features[from_tip] == 0.0 for c in node.candidates)
+    flexing = rigid.copy()                                     # the finger flexes 1.5 cm as the hand swipes
+    flexing[:, 1, 1] -= 0.015 * np.sin(np.linspace(0, np.pi, len(palm)))
+    node = swipe_node(record_candidates=True)
+    fired = [g.label for g in replay(node, flexing, 60.0) if g.label != "none"]
+    assert {c.features[from_tip] for c in node.candidates} == {0.0, 1.0}   # both points judged ...
+    assert fired == ["swipe_right"]                                          # ... one swipe fired
+
+
+def test_personal_templates_move_the_judgement():
+    from services.dtw_classifier.strokes import Judge, Template
+    base = load_model(default_model_path())
+    rng = np.random.default_rng(6)
+    node = swipe_node(record_candidates=True)
+    replay(node, demo_trajectory("swipe_up", rng, Style.sample(rng), fps=60.0)[1], 60.0)
+    c = next(c for c in node.candidates if c.label == "swipe_up")
+    far = np.asarray(c.features) + 5.0 * np.asarray(base.net[0].sd)
+    net = Judge(base.net)("swipe_up", c.features)
+    as_swipe = Judge(base.net, [Template("swipe_up", True, list(c.features)), Template("shake", False, list(far))], 2.0)
+    as_other = Judge(base.net, [Template("swipe_up", True, list(far)), Template("shake", False, list(c.features))], 2.0)
+    assert as_swipe("swipe_up", c.features) > net > as_other("swipe_up", c.features)
+    assert abs(Judge(base.net, [Template("swipe_up", True, list(c.features))], 0.0)("swipe_up", c.features) - net) < 1e-12
+    # a class never demonstrated counts against the candidate
+    assert as_swipe("swipe_down", c.features) < Judge(base.net)("swipe_down", c.features)
+
+
+def test_trajectory_files_keep_the_tip(tmp_path):
+    from pipelines.evaluation.datasets import read_trajectories, write_trajectories
+    from pipelines.training.dynamic import extraction_model
+    rng = np.random.default_rng(1)
+    both = [rng.normal(size=(n, 2, 3)) for n in (5, 9)]
+    trajs, labels, fps = read_trajectories(write_trajectories(tmp_path / "t.npz", both, ["a", "b"], 30.0))
+    assert fps == 30.0 and labels == ["a", "b"] and all(np.array_equal(a, b) for a, b in zip(trajs, both))
+    palm = [b[:, 0] for b in both]
+    trajs, _, _ = read_trajectories(write_trajectories(tmp_path / "p.npz", palm, ["a", "b"], 30.0))
+    assert all(np.array_equal(a, b) for a, b in zip(trajs, palm))
+    with pytest.raises(ValueError, match=r"\(T, 3\) palm or \(T, 2, 3\)"):
+        replay(swipe_node(extraction_model()), rng.normal(size=(5, 4)), 30.0)
+
+
+def test_live_calibration_prompts_one_take_at_a_time():
+    # the takes of `gesturebot calibrate swipes --live`, fed the simulated person's frames
+    from pipelines.training.demonstrations import OTHER, DemoTakes, prompts
+    from services.hand_source.node import HandSource, HandSourceConfig
+    labels = prompts(1, 1)
+    assert labels == ["swipe_up", "swipe_down", "swipe_left", "swipe_right", OTHER]
+    src = HandSource(HandSourceConfig(script="swipe left; swipe right", loop=True, rate_hz=60, drop_rate=0.0,
+                                      start_delay_s=0.0))
+    takes, shown, t = DemoTakes(labels, take_s=1.5, pause_s=0.5), [], 0.0
+    while not takes.done and t < 30.0:
+        for _, frame in src.tick(t):
+            prompt = takes.feed(frame)
+            if prompt:
+                shown.append((frame.stamp, prompt))
+        t += 0.02
+    assert takes.done and [p.split("]")[0] for _, p in shown] == ["[1/5", "[2/5", "[3/5", "[4/5", "[5/5"]
+    assert "swipe UP (1 of 1)" in shown[0][1] and "NOT a swipe" in shown[4][1]
+    gaps = np.diff([s for s, _ in shown])
+    assert np.all(gaps >= 2.0 - 0.05) and np.all(gaps < 2.0 + 0.1)        # take 1.5 s + pause 0.5 s
+    assert takes.source == "operator" and takes.feed(frame) is None       # done: nothing more is taken
+    recs = takes.recordings()
+    assert [r.label for r in recs] == labels and all(r.pos.shape[1:] == (2, 3) for r in recs)
+    mixed = DemoTakes(labels)
+    mixed.feed(frame)
+    with pytest.raises(ValueError, match="one profile is for one sensor"):
+        mixed.feed(msgspec.structs.replace(frame, source="leap"))

@@ -5,11 +5,16 @@ points with the index fingertip and hold it still; the camera source measures th
 gives the camera's pose, printed as hand_source settings (and written to ``--out``).
 
 ``calibrate swipes --demos DEMOS.npz --sensor SOURCE [--out PROFILE.json]``: a personal
-swipe profile from one person's demonstrations (a trajectories file: palm, offsets, labels, fps;
-k of each swipe plus a few other motions), the shipped swipe model fine-tuned on them
-(pipelines/training/dynamic.py personalise). ``SOURCE`` is the HandFrame source the
-demonstrations came from (leap, sim, ...): the dtw_classifier applies the profile
-(``--set profile=FILE``) to frames of that source only.
+swipe profile from one person's demonstrations (a trajectories file: palm, offsets, labels, fps,
+optionally tip; k of each swipe plus a few other motions): the shipped swipe model with the
+person's strokes as templates (pipelines/training/dynamic.py personalise). ``SOURCE`` is the
+HandFrame source the demonstrations came from (leap, camera, ...): the dtw_classifier applies the
+profile (``--set profile=FILE``) to frames of that source only.
+
+``calibrate swipes --live SOURCE [--source-set KEY=VALUE ...] [--k 2] [--others 3]``: the same
+from the live hand source (hand_source with ``source=SOURCE``): the terminal prompts for each take
+(pipelines/training/demonstrations.py); the profile's sensor is the frames' own source, and
+``--save-demos FILE.npz`` keeps the takes as a trajectories file.
 """
 from __future__ import annotations
 
@@ -34,6 +39,14 @@ def register(sub) -> None:
     p.add_argument("--demos", help="swipes: one person's demonstrations (trajectories .npz)")
     p.add_argument("--sensor", help="swipes: the HandFrame source they were recorded with (e.g. leap)")
     p.add_argument("--swipe-model", help="swipes: the model to calibrate (default data/models/swipe_detector.json)")
+    p.add_argument("--live", metavar="SOURCE", help="swipes: take the demonstrations from this hand source (leap, camera, "
+                                                    "operator = the simulated person, ...) with prompts")
+    p.add_argument("--source-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="swipes --live: a hand_source setting (e.g. script=..., device=0)")
+    p.add_argument("--k", type=int, default=2, help="swipes --live: takes of each swipe")
+    p.add_argument("--others", type=int, default=3, help="swipes --live: takes of 'anything else'")
+    p.add_argument("--take-s", type=float, default=3.0, help="swipes --live: seconds per take")
+    p.add_argument("--save-demos", help="swipes --live: also write the takes to this trajectories .npz")
     p.set_defaults(func=run)
 
 
@@ -111,24 +124,79 @@ def run(args) -> int:
 def run_swipes(args) -> int:
     from pathlib import Path
 
-    if not (args.demos and args.sensor):
-        print("gesturebot calibrate swipes: --demos DEMOS.npz and --sensor SOURCE are required")
-        return 2
-    from pipelines.evaluation.datasets import read_trajectories
     from pipelines.training.dynamic import Recording, personalise
     from schemas.gesture import DYNAMIC_GESTURES
     from services.dtw_classifier.model import default_model_path, load_model, save_model
 
-    trajs, labels, fps = read_trajectories(args.demos)
-    shown = sorted({lab for lab in labels if lab in DYNAMIC_GESTURES})
-    if not shown:
-        print(f"gesturebot calibrate swipes: {args.demos} holds no swipe demonstration (labels {sorted(set(labels))})")
+    if args.live:
+        try:
+            demos, sensor = live_demos(args)
+        except ValueError as exc:
+            print(f"gesturebot calibrate swipes: {exc}", file=sys.stderr)
+            return 2
+        if args.sensor and args.sensor != sensor:
+            print(f"gesturebot calibrate swipes: the frames came from {sensor!r}, not --sensor {args.sensor!r}",
+                  file=sys.stderr)
+            return 2
+    elif args.demos and args.sensor:
+        from pipelines.evaluation.datasets import read_trajectories
+
+        trajs, labels, fps = read_trajectories(args.demos)
+        demos = [Recording(p, fps, lab, "calibration", "user", trial=i) for i, (p, lab) in enumerate(zip(trajs, labels))]
+        sensor = args.sensor
+    else:
+        print("gesturebot calibrate swipes: --demos DEMOS.npz and --sensor SOURCE, or --live SOURCE, are required")
         return 2
-    model = personalise(load_model(args.swipe_model or default_model_path()),
-                        [Recording(p, fps, lab, "calibration", "user", trial=i) for i, (p, lab) in enumerate(zip(trajs, labels))])
-    model.sensor = args.sensor
+    shown = sorted({d.label for d in demos if d.label in DYNAMIC_GESTURES})
+    if not shown:
+        print(f"gesturebot calibrate swipes: no swipe demonstration (labels {sorted({d.label for d in demos})})")
+        return 2
+    try:
+        model = personalise(load_model(args.swipe_model or default_model_path()), demos)
+    except ValueError as exc:
+        print(f"gesturebot calibrate swipes: {exc}", file=sys.stderr)
+        return 1
+    model.sensor = sensor
     out = args.out or "out/swipe_profile.json"
     save_model(model, out)
-    print(f"wrote {out}: {len(trajs)} demonstrations ({', '.join(shown)} and {sum(l not in DYNAMIC_GESTURES for l in labels)} "
-          f"other motions), sensor {args.sensor!r}; use it with: gesturebot service dtw_classifier --set profile={Path(out)}")
+    print(f"wrote {out}: {len(demos)} demonstrations ({', '.join(shown)} and {sum(d.label not in DYNAMIC_GESTURES for d in demos)} "
+          f"other motions), sensor {sensor!r}; use it with: gesturebot service dtw_classifier --set profile={Path(out)}")
     return 0
+
+
+def live_demos(args):
+    """(Recordings of the prompted takes, the frames' source) from the live hand source."""
+    import yaml
+
+    from pipelines.engines.catalog import make_node
+    from pipelines.evaluation.datasets import write_trajectories
+    from pipelines.training.demonstrations import DemoTakes, prompts
+
+    settings = {"source": args.live}
+    for pair in args.source_set:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--source-set {pair!r}: expected KEY=VALUE")
+        settings[key] = yaml.safe_load(value)
+    takes = DemoTakes(prompts(args.k, args.others), take_s=args.take_s)
+    source = make_node("hand_source", settings)
+    print(f"{len(takes.labels)} takes of {args.take_s:.0f} s: make each motion once when prompted, "
+          "then hold the hand still", flush=True)
+    deadline = time.monotonic() + len(takes.labels) * (args.take_s + 1.0) * 3 + 10.0
+    try:
+        while not takes.done and time.monotonic() < deadline and source.exit_code is None:
+            for topic, frame in source.tick(time.time()):
+                if topic == "hand/frame":
+                    prompt = takes.feed(frame)
+                    if prompt:
+                        print(prompt, flush=True)
+            time.sleep(0.005)
+    finally:
+        source.close()
+    if not takes.done:
+        raise ValueError(f"the hand source stopped after {len(takes.takes)} of {len(takes.labels)} takes")
+    demos = takes.recordings()
+    if args.save_demos:
+        write_trajectories(args.save_demos, [d.pos for d in demos], [d.label for d in demos], demos[0].fps)
+        print(f"takes written to {args.save_demos}")
+    return demos, takes.source

@@ -25,16 +25,18 @@ frames only (same rule, 0.15 m/s). The one-finger variants are not used: their t
 extended (an L, none of our shapes) and the curled fingers as half open, so no label fits them.
 Groups = subject ids (``shrec_static``).
 
-Dynamic (trajectories .npz: palm (concatenated positions, m, Leap axes), offsets, labels, fps):
+Dynamic (trajectories .npz: palm (concatenated positions, m, Leap axes), offsets, labels, fps, and
+``tip``, the index fingertip, where the sensor gives one; in memory a trajectory is (T, 3) palm or
+(T, 2, 3) palm and index tip, pipelines/evaluation/dynamic.py ``points``):
   GestureMidAir: left-swipe / right-swipe -> swipe_left / swipe_right, the other 24 classes are
   non-swipe motions; the index fingertip stands in for the palm; mm -> m; resampled to 60 Hz from
   its timestamps.
   SFINGE3D: 10 swipe_left / 11 swipe_right; negatives 6 pinch, 7 grab, 8 expand, 9 tap,
-  12 swipe_V, 13 swipe_O (the palm joint, i.e. the wrist, as palm), 20 fps.
+  12 swipe_V, 13 swipe_O (the palm joint, i.e. the wrist, as palm; the index tip), 20 fps.
 
   SHREC'17 (training subjects only, depth camera): SwipeLeft/Right/Up/Down -> swipe_*; the
   other ten classes are non-swipe motions, the drawn X, V and + named drawn_x, drawn_v, drawn_plus
-  (DRAWN_SHAPES); the palm joint, 30 fps.
+  (DRAWN_SHAPES); the palm joint and the index tip, 30 fps.
 
 Protocol (docs/gestures.md): leave-subjects-out cross-validation over everything learned from
 (SHREC'17's 20 training subjects, GestureMidAir's 14 users, SFINGE3D Dictionary instances 1-18;
@@ -159,18 +161,20 @@ def gesturemidair_trajectories(data: str | Path, users: list[str] | None = None,
     return trajs, labels, who
 
 
+SFINGE_POINTS = [0, 7]      # the palm joint (at the wrist) and the index tip
 SFINGE_DYNAMIC = {10: "swipe_left", 11: "swipe_right", 6: "pinch", 7: "grab", 8: "expand", 9: "tap",
                   12: "swipe_V", 13: "swipe_O"}
 
 
 def sfinge_trajectories(data: str | Path):
-    """(trajectories, labels, instance ids) of SFINGE3D motions, palm (wrist) joint, m, 20 fps."""
+    """(trajectories, labels, instance ids) of SFINGE3D motions: (T, 2, 3) palm (wrist) joint and
+    index tip, m, 20 fps."""
     root = sfinge3d.find_root(data)
     trajs, labels, who = [], [], []
     for cls, label in SFINGE_DYNAMIC.items():
         for path in sfinge3d.instances(root, cls):
             raw = sfinge3d.read_raw(path)
-            trajs.append(raw[:, 0, :3] * np.array([1.0, 1.0, -1.0]))
+            trajs.append(raw[:, SFINGE_POINTS, :3] * np.array([1.0, 1.0, -1.0]))
             labels.append(label)
             who.append(path.stem)
     return trajs, labels, who
@@ -179,14 +183,16 @@ def sfinge_trajectories(data: str | Path):
 SHREC_NAMES = {"SwipeRight": "swipe_right", "SwipeLeft": "swipe_left", "SwipeUp": "swipe_up", "SwipeDown": "swipe_down",
                "SwipeX": "drawn_x", "SwipeV": "drawn_v", "SwipePlus": "drawn_plus", "RotCW": "rotation_cw",
                "RotCCW": "rotation_ccw"}
+SHREC_POINTS = [1, 9]       # palm, index tip
 # Shapes drawn with swipe-like strokes (SHREC'17 X, V, +; GestureMidAir x, v; SFINGE3D V): their
 # false activations are reported apart from those on the other motions.
 DRAWN_SHAPES = ("drawn_x", "drawn_v", "drawn_plus", "x", "v", "swipe_V")
 
 
 def shrec17_trajectories(data: str | Path):
-    """(trajectories, labels, subjects, trials) of the SHREC'17 training subjects: the palm joint
-    (m; the depth camera's axes match the Leap's: x the user's right, y up, z toward the user),
+    """(trajectories, labels, subjects, trials) of the SHREC'17 training subjects: (T, 2, 3) the
+    palm joint and the index tip (m; the depth camera's axes match the Leap's: x the user's right,
+    y up, z toward the user),
     30 fps; subjects as "s<n>", trials ordered (trial number, then one finger before whole hand)."""
     root = Path(data)
     path = root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
@@ -195,7 +201,7 @@ def shrec17_trajectories(data: str | Path):
         names = [str(c) for c in z["class_names"]]
         gesture, subject, trial, finger = z["gesture"], z["subject"], z["essai"], z["finger"]
     labels = [SHREC_NAMES.get(names[g - 1], names[g - 1].lower()) for g in gesture]
-    trajs = [frames[off[i]:off[i + 1], 1].astype(np.float64) for i in range(len(labels))]
+    trajs = [frames[off[i]:off[i + 1], SHREC_POINTS].astype(np.float64) for i in range(len(labels))]
     return trajs, labels, [f"s{int(v)}" for v in subject], [int(e) * 2 + int(f) - 1 for e, f in zip(trial, finger)]
 
 
@@ -243,17 +249,28 @@ def real_trajectories(data: str | Path, dataset: str, part: str | None = None):
 
 
 def write_trajectories(path: str | Path, trajs: list[np.ndarray], labels: list[str], fps: float, **extra) -> Path:
+    """A trajectories file; ``tip`` is written when every trajectory has one."""
+    from .dynamic import points
+
     offsets = np.concatenate([[0], np.cumsum([len(t) for t in trajs])]).astype(np.int64)
-    np.savez_compressed(path, palm=np.concatenate(trajs).astype(np.float64), offsets=offsets,
+    both = [points(t) for t in trajs]
+    if all(np.ndim(t) == 3 for t in trajs):
+        extra["tip"] = np.concatenate([q for _, q in both]).astype(np.float64)
+    np.savez_compressed(path, palm=np.concatenate([p for p, _ in both]).astype(np.float64), offsets=offsets,
                         labels=np.array(labels), fps=np.float64(fps), **extra)
     return Path(path)
 
 
 def read_trajectories(path: str | Path):
+    """(trajectories, labels, fps); a trajectory is (T, 2, 3) where the file has ``tip``."""
     with np.load(path, allow_pickle=False) as z:
         palm, off = z["palm"], z["offsets"]
         labels = [str(s) for s in z["labels"]]
         fps = float(z["fps"])
+        if "tip" in z.files:
+            if z["tip"].shape != palm.shape:
+                raise ValueError(f"trajectories {path}: tip {z['tip'].shape} does not match palm {palm.shape}")
+            palm = np.stack([palm, z["tip"]], 1)
     return [palm[off[i]:off[i + 1]] for i in range(len(labels))], labels, fps
 
 
@@ -264,7 +281,7 @@ def read_trajectories(path: str | Path):
 # of online detection (docs/gestures.md): nothing was tuned or learned on it.
 
 def sfinge_sequences(data: str | Path):
-    """[(sequence index, palm (T, 3) m in Leap axes, [(label, start s, end s), ...])] of all 72
+    """[(sequence index, palm and index tip (T, 2, 3) m in Leap axes, [(label, start s, end s), ...])] of all 72
     SFINGE3D sequences; labels as in SFINGE_DYNAMIC / dataset_reader.CLASSES, times = frame / 20."""
     import re
 
@@ -280,5 +297,5 @@ def sfinge_sequences(data: str | Path):
         rows = [[float(x) for x in re.split(r"[,;]", line.strip().strip(",;"))[:140]]
                 for line in (root / f"{idx}.txt").read_text().splitlines() if line.strip()]
         raw = np.asarray(rows, float).reshape(-1, 20, 7)
-        out.append((idx, raw[:, 0, :3] * np.array([1.0, 1.0, -1.0]), gt[idx]))
+        out.append((idx, raw[:, SFINGE_POINTS, :3] * np.array([1.0, 1.0, -1.0]), gt[idx]))
     return out

@@ -1,6 +1,7 @@
 """Evaluating the swipe detector: trajectories are streamed through the dtw_classifier node itself.
 
-``replay`` turns a palm trajectory into HandFrames at its fps (padded with ``pad_s`` of the hand
+A trajectory is (T, 3): the palm, or (T, 2, 3): the palm and the index fingertip (``POINTS``).
+``replay`` turns a trajectory into HandFrames at its fps (padded with ``pad_s`` of the hand
 held still at its first position before and ``pad_after_s`` at its last after: the hand is in view
 before and after a gesture, and a decision that waits for the end of a stroke can be made) and
 feeds them to the node's ``hand/frame`` handler, collecting its gesture/dynamic outputs. A
@@ -10,6 +11,7 @@ rate is the fraction of non-swipe recordings on which any swipe fired.
 """
 from __future__ import annotations
 
+import msgspec
 import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE, DynamicGesture
@@ -20,6 +22,24 @@ from services.dtw_classifier.node import DtwClassifier, DtwClassifierConfig
 _BONE = Bone(prev_joint=(0.0, 0.0, 0.0), next_joint=(0.0, 0.0, 0.01))
 _HAND = Hand(side="right", palm_position=(0.0, 0.0, 0.0), palm_normal=(0.0, -1.0, 0.0), direction=(0.0, 0.0, -1.0),
              wrist=(0.0, 0.0, 0.05), fingers=[Finger(bones=[_BONE] * 4) for _ in range(5)])
+POINTS = ("palm", "index tip")
+_INDEX = 1
+
+
+def points(traj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(palm, index tip) of a trajectory; a palm-only trajectory's tip moves with its palm."""
+    traj = np.asarray(traj, float)
+    if traj.ndim == 3 and traj.shape[1:] == (2, 3):
+        return traj[:, 0], traj[:, 1]
+    if traj.ndim == 2 and traj.shape[1] == 3:
+        return traj, traj
+    raise ValueError(f"a trajectory is (T, 3) palm or (T, 2, 3) palm and index tip, not {traj.shape}")
+
+
+def _hand(palm, tip) -> Hand:
+    fingers = list(_HAND.fingers)
+    fingers[_INDEX] = Finger(bones=[_BONE] * 3 + [Bone(prev_joint=tuple(map(float, palm)), next_joint=tuple(map(float, tip)))])
+    return msgspec.structs.replace(_HAND, palm_position=tuple(map(float, palm)), fingers=fingers)
 
 
 def swipe_node(model: SwipeModel | None = None, record_candidates: bool = False) -> DtwClassifier:
@@ -29,16 +49,14 @@ def swipe_node(model: SwipeModel | None = None, record_candidates: bool = False)
 
 def replay(node: DtwClassifier, pos: np.ndarray, fps: float, pad_s: float = 0.5,
            pad_after_s: float = 1.0) -> list[DynamicGesture]:
-    """Every gesture/dynamic the node publishes while one trajectory (m, sensor axes) streams
-    through it; stamps and window starts in the recording's own clock (padding removed)."""
-    import msgspec
-
+    """Every gesture/dynamic the node publishes while one trajectory (m, sensor axes; ``points``)
+    streams through it; stamps and window starts in the recording's own clock (padding removed)."""
     pad = int(round(pad_s * fps))
-    path = np.concatenate([np.repeat(pos[:1], pad, 0), pos, np.repeat(pos[-1:], int(round(pad_after_s * fps)), 0)])
+    both = np.stack(points(pos), 1)
+    path = np.concatenate([np.repeat(both[:1], pad, 0), both, np.repeat(both[-1:], int(round(pad_after_s * fps)), 0)])
     out = []
-    for i, p in enumerate(path):
-        hand = msgspec.structs.replace(_HAND, palm_position=(float(p[0]), float(p[1]), float(p[2])))
-        for _, msg in node.handle("hand/frame", HandFrame(stamp=i / fps, seq=i, hands=[hand])):
+    for i, (p, q) in enumerate(path):
+        for _, msg in node.handle("hand/frame", HandFrame(stamp=i / fps, seq=i, hands=[_hand(p, q)])):
             out.append(msgspec.structs.replace(msg, stamp=msg.stamp - pad_s, window_start=msg.window_start - pad_s))
     node.handle("hand/frame", HandFrame(stamp=len(path) / fps, seq=len(path)))     # the hand leaves
     return out

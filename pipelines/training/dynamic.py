@@ -27,19 +27,23 @@ from typing import Optional
 
 import numpy as np
 
+from pipelines.evaluation.dynamic import points
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
 from services.dtw_classifier.model import SwipeModel
-from services.dtw_classifier.strokes import CONTEXT_FEATURES, ContextNet, NetMember, StrokeParams
+from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, NetMember, StrokeParams, Template
 
 SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 FOLDS = 5
 P_FIRE = 0.5        # >= the fuser's confidence floor
+FINE_TUNE_STEPS = 150   # personal calibration (chosen by nested cross-validation, docs/gestures.md)
+TEMPLATE_WEIGHT = 0.0
 _LOG_LENGTH, _LOG_PEAK = CONTEXT_FEATURES.index("log_length"), CONTEXT_FEATURES.index("log_peak")
 
 
 @dataclass
 class Recording:
-    """One segmented recording: palm path (m, sensor axes), fps, label, the swipe's span (s) if
+    """One segmented recording: path (m, sensor axes; (T, 3) palm or (T, 2, 3) palm and index tip,
+    pipelines/evaluation/dynamic.py ``points``), fps, label, the swipe's span (s) if
     known ("largest": the most forceful stroke of its direction), where it comes from, whose it is,
     its trial number, and whether it is an augmented copy (never scored)."""
     pos: np.ndarray
@@ -82,6 +86,7 @@ def generated_recordings(seed: int, n_users: int, reps: int, fps: float = 60.0) 
     return out
 
 
+INDEX_TIP = (1, 4)          # in a hand model skeleton J (finger, joint): the index fingertip
 OPERATOR_SWIPES = ("swipe {d}", "five; swipe {d}", "grab; swipe {d}")
 OPERATOR_OTHERS = ("grab", "five; three", "point 0.55,0,0; grab", "pinch 0.05; roll 90", "thumbsup", "stop",
                    "two; four", "tap", "shake", "circle", "wave", "push")
@@ -95,7 +100,8 @@ def operator_scripts() -> list[tuple[str, str]]:
 
 def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recording]:
     """The simulated operator's own sentences (people/operator.py; default
-    operator_scripts), one episode each (it winds up half a stroke the other way before a swipe)."""
+    operator_scripts), one episode each (it winds up half a stroke the other way before a swipe):
+    its palm and index tip."""
     from people.operator import Operator
     from people.script import parse
 
@@ -107,7 +113,7 @@ def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recordi
             while t < 12.0 and not op.done:
                 k = op.state(t)
                 if k is not None:
-                    path.append(k.palm)
+                    path.append((k.palm, op.pose(k).J[0][INDEX_TIP]))
                 t += 1 / fps
             if len(path) > 10:
                 out.append(Recording(np.array(path), fps, label, "operator", f"op{seed}",
@@ -134,8 +140,9 @@ PEAK_MPS = (0.3, 1.8)        # swipe peak speeds to cover
 
 
 def _peak_speed(pos: np.ndarray, fps: float) -> float:
-    k = max(1, int(round(0.1 * fps)))       # over 0.1 s, as the detector smooths
-    return float(np.linalg.norm(pos[k:] - pos[:-k], axis=1).max() * fps / k) if len(pos) > k else 0.0
+    """The fastest of the recording's points over 0.1 s (as the detector smooths)."""
+    k = max(1, int(round(0.1 * fps)))
+    return float(np.linalg.norm(pos[k:] - pos[:-k], axis=-1).max() * fps / k) if len(pos) > k else 0.0
 
 
 def augment(rec: Recording, rng: np.random.Generator, n: int) -> list[Recording]:
@@ -144,17 +151,21 @@ def augment(rec: Recording, rng: np.random.Generator, n: int) -> list[Recording]
     its peak speed is drawn from PEAK_MPS, turned up to 15 deg in the sensor's x-y plane, and with
     0-4 mm of jitter (a depth camera's skeleton is noisier than a Leap's)."""
     out = []
-    extent = float(np.ptp(rec.pos, axis=0).max())
+    palm = points(rec.pos)[0]
+    extent = float(np.ptp(palm, axis=0).max())
     for _ in range(n):
         pos, label = rec.pos.copy(), rec.label
         if rng.random() < 0.5:
             pos, label = pos * np.array([-1.0, 1.0, 1.0]), MIRROR.get(label, label)
         scale = np.exp(rng.uniform(*np.log(SIZE_M))) / max(extent, 1e-3)
-        pos = pos.mean(0) + (pos - pos.mean(0)) * np.clip(scale, 0.3, 4.0)
+        centre = points(pos)[0].mean(0)                 # every point about the palm's mean: the hand keeps its shape
+        pos = centre + (pos - centre) * np.clip(scale, 0.3, 4.0)
         peak = _peak_speed(pos, rec.fps)
         speed = np.clip(np.exp(rng.uniform(*np.log(PEAK_MPS))) / max(peak, 1e-3), 0.4, 2.5)
         ti = np.arange(0.0, len(pos) - 1, speed)
-        pos = np.stack([np.interp(ti, np.arange(len(pos)), pos[:, j]) for j in range(3)], 1)
+        flat = pos.reshape(len(pos), -1)
+        pos = np.stack([np.interp(ti, np.arange(len(pos)), flat[:, j]) for j in range(flat.shape[1])], 1)
+        pos = pos.reshape((len(ti),) + rec.pos.shape[1:])
         a = np.radians(rng.uniform(-15.0, 15.0))
         R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
         pos = pos @ R.T + rng.normal(0.0, rng.uniform(0.0, 0.004), pos.shape)
@@ -271,11 +282,11 @@ def fit_net(rows, weights, keep, n_members: int = 3, seed: int = 0, **kw) -> lis
     return [fit_member(X, y, w, seed=seed + m, **kw) for m in range(n_members)]
 
 
-def outcome(net: ContextNet, rows: Rows, p_fire: float) -> str:
+def outcome(judge: Judge, rows: Rows, p_fire: float) -> str:
     """The node's verdict on a recording: the first candidate at p >= p_fire, or none."""
     if not rows.labels:
         return NO_GESTURE
-    p = net.batch(rows.features)
+    p = judge.batch(rows.labels, rows.features)
     return next((lab for lab, q in zip(rows.labels, p) if q >= p_fire), NO_GESTURE)
 
 
@@ -329,7 +340,7 @@ def cross_validate(recs, rows, seed: int = 0, n_members: int = 3, folds: int = F
     for f in tqdm(range(folds), desc="folds", disable=not progress, leave=False):
         members = fit_net(rows, weights, fold != f, n_members, seed)
         nets.append(members)
-        net = ContextNet(members)
+        net = Judge(members)
         for i in np.flatnonzero(fold == f):
             if not recs[i].augmented:
                 preds[i] = outcome(net, rows[i], P_FIRE)
@@ -360,23 +371,31 @@ def personalise(model: SwipeModel, demos: list[Recording]) -> SwipeModel:
     return personalise_rows(model, [candidate_rows(r, model.params) for r in demos], len(demos))
 
 
-def personalise_rows(model: SwipeModel, rows: list[Rows], n_recordings: int, steps: int = 150,
-                     anchor: float = 0.02, lr: float = 0.005) -> SwipeModel:
-    """The model fine-tuned on one person's candidates (the swipe strokes of their swipes
-    positive, every other stroke negative), each member pulled toward the model's weights."""
+def personalise_rows(model: SwipeModel, rows: list[Rows], n_recordings: int, steps: int = FINE_TUNE_STEPS,
+                     anchor: float = 0.02, lr: float = 0.005, template_weight: float = TEMPLATE_WEIGHT) -> SwipeModel:
+    """The model fitted to one person's candidates (the swipe strokes of their swipes positive,
+    every other stroke negative): each net member fine-tuned on them for ``steps`` (pulled toward
+    the model's weights), and the candidates kept as the person's templates (strokes.Judge)."""
     keep = np.array([len(x.labels) > 0 for x in rows])
     if not any(x.positive.any() for x in rows):
         raise ValueError("calibration: the demonstrations hold no swipe stroke the detector judges")
     X, y, w = stack(rows, np.ones(len(rows)), keep)
-    net = [fit_member(X, y, w, steps=steps, lr=lr, start=m, anchor=anchor, seed=i) for i, m in enumerate(model.net)]
-    meta = dict(model.meta, personalised=dict(recordings=n_recordings, candidates=int(len(y)), positives=int(y.sum())))
-    return SwipeModel(params=copy.copy(model.params), net=net, meta=meta)
+    net = [fit_member(X, y, w, steps=steps, lr=lr, start=m, anchor=anchor, seed=i) for i, m in enumerate(model.net)] \
+        if steps else list(model.net)
+    templates = [Template(lab, bool(pos), np.round(f, 5).tolist()) for x in rows
+                 for lab, pos, f in zip(x.labels, x.positive, x.features)]
+    meta = dict(model.meta, personalised=dict(recordings=n_recordings, candidates=int(len(y)), positives=int(y.sum()),
+                                              fine_tune_steps=steps))
+    return SwipeModel(params=copy.copy(model.params), net=net, meta=meta, templates=templates,
+                      template_weight=template_weight)
 
 
-def calibration_by_subject(recs, rows, fold, nets, ks=(1, 2, 3), source: str = "SHREC17") -> dict:
-    """For each subject of ``source`` and k: the fold net that never saw the subject, fine-tuned on
-    the subject's first k trials of each class, scoring the subject's other trials."""
+def calibration_by_subject(recs, rows, fold, nets, ks=(1, 2, 3), source: str = "SHREC17", **kw) -> dict:
+    """For each subject of ``source`` and k: the fold net that never saw the subject, personalised
+    (``kw``: personalise_rows) on the subject's first k trials of each class, scoring the subject's
+    other trials."""
     from pipelines.evaluation.dynamic import scores
+    from services.dtw_classifier.node import judge_of
 
     out: dict = {}
     for k in ks:
@@ -385,7 +404,7 @@ def calibration_by_subject(recs, rows, fold, nets, ks=(1, 2, 3), source: str = "
             mine = [i for i, r in enumerate(recs) if r.source == source and r.subject == w and not r.augmented]
             demo, rest = first_trials([recs[i] for i in mine], k)
             base = SwipeModel(params=StrokeParams(p_fire=P_FIRE), net=nets[fold[mine[0]]])
-            personal = ContextNet(personalise_rows(base, [rows[mine[j]] for j in demo], len(demo)).net)
+            personal = judge_of(personalise_rows(base, [rows[mine[j]] for j in demo], len(demo), **kw))
             preds = [outcome(personal, rows[mine[j]], P_FIRE) for j in rest]
             labels = [recs[mine[j]].label for j in rest]
             per[w] = scores(preds, labels)

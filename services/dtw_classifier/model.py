@@ -1,13 +1,15 @@
 """The swipe detector's model file: one JSON document, versioned.
 
-    {"format": "gesturebot.swipe_detector", "version": 2, "features": [...CONTEXT_FEATURES],
+    {"format": "gesturebot.swipe_detector", "version": 3, "features": [...CONTEXT_FEATURES],
      "params": {StrokeParams}, "net": [{NetMember}, ...], "meta": {...}}
 
 A file of another format, of an unknown version, with other feature names (a model trained on a
 different feature layout) or without a fitted net is refused with the reason and the path.
 
 A personal profile (``gesturebot calibrate swipes``) is the same document with ``sensor`` set: the
-HandFrame ``source`` its demonstrations came from; it applies to frames of that source only.
+HandFrame ``source`` its demonstrations came from; it applies to frames of that source only. Its
+``templates`` are the strokes of the user's demonstrations, which move the net's judgement with
+``template_weight`` (strokes.Judge).
 """
 from __future__ import annotations
 
@@ -16,10 +18,10 @@ from typing import Any
 
 import msgspec
 
-from .strokes import CONTEXT_FEATURES, NetMember, StrokeParams
+from .strokes import CONTEXT_FEATURES, NetMember, StrokeParams, Template
 
 FORMAT = "gesturebot.swipe_detector"
-VERSION = 2
+VERSION = 3              # 3: palm and index-tip tracks (TRACK_FEATURES)
 
 
 class ModelError(ValueError):
@@ -34,6 +36,8 @@ class SwipeModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     net: list[NetMember] = []
     meta: dict[str, Any] = {}
     sensor: str = ""                    # a personal profile: the frame source it was calibrated on
+    templates: list[Template] = []      # a personal profile: the user's demonstrated strokes ...
+    template_weight: float = 0.0        # ... and how far they move the net's logit (strokes.Judge)
 
 
 class _Header(msgspec.Struct):
@@ -74,6 +78,8 @@ def load_model(path: str | Path) -> SwipeModel:
         if len(m.mu) != n or len(m.sd) != n or len(m.W1) != n or any(len(r) != len(m.b1) for r in m.W1) \
                 or len(m.W2) != len(m.b1):
             raise ModelError(f"swipe model {path}: a net member's arrays do not fit {n} features")
+    if any(len(t.features) != n for t in model.templates) or model.template_weight < 0:
+        raise ModelError(f"swipe model {path}: a template does not have {n} features, or the template weight is negative")
     return model
 
 

@@ -1,7 +1,8 @@
 """dtw_classifier: hand/frame -> gesture/dynamic, swipe decisions per visible hand.
 
-Keeps the palm trajectory of each hand (by side); every ``1 / decide_hz`` s of frame time (10 Hz
-by default) its StrokeDetector (strokes.py) decides on it with the swipe model
+Keeps the palm and index fingertip trajectories of each hand (by side); every ``1 / decide_hz`` s
+of frame time (10 Hz by default; the left hand half a period after the right, so that a frame
+carries at most one decision) its StrokeDetector (strokes.py) decides on it with the swipe model
 (data/models/swipe_detector.json). One DynamicGesture per visible hand per decision; ``label`` is
 a swipe only on the decision that fires it. A hand that leaves the field has its history dropped.
 """
@@ -11,15 +12,23 @@ import logging
 from typing import Optional
 
 import msgspec
+import numpy as np
 
 from runtime.node import Node, on
 from schemas.gesture import DynamicGesture
-from schemas.hand import HandFrame
+from schemas.hand import FINGER_NAMES, HandFrame
 
 from .model import SwipeModel, default_model_path, load_model, load_profile
-from .strokes import Candidate, ContextNet, StrokeDetector
+from .strokes import Candidate, Judge, StrokeDetector
 
 log = logging.getLogger("gesturebot.dtw_classifier")
+INDEX = FINGER_NAMES.index("index")
+PHASE = {"right": 0.0, "left": 0.5}     # of a decision period: two hands never decide on the same frame
+
+
+def _grid_point(t: float, period: float, phase: float) -> float:
+    """The first decision time at or after ``t`` on the grid (k + phase) x period."""
+    return (np.ceil(t / period - phase - 1e-6) + phase) * period
 
 
 class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -33,6 +42,11 @@ class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=Tr
             raise ValueError("decide_hz must be 1..200")
 
 
+def judge_of(model: SwipeModel) -> Judge:
+    """The model's net with its personal templates (none in the shipped model)."""
+    return Judge(model.net, model.templates, model.template_weight)
+
+
 class DtwClassifier(Node):
     name = "dtw_classifier"
     publishes = ("gesture/dynamic",)
@@ -41,9 +55,9 @@ class DtwClassifier(Node):
         """``model``: an in-memory model (training, evaluation) instead of the file in the config."""
         self.config = config or DtwClassifierConfig()
         self.model = model or load_model(self.config.model or default_model_path())
-        self.net = ContextNet(self.model.net)
+        self.judge = judge_of(self.model)
         self.profile = load_profile(self.config.profile) if self.config.profile else None
-        self.profile_net = ContextNet(self.profile.net) if self.profile else None
+        self.profile_judge = judge_of(self.profile) if self.profile else None
         self.refused_sources: set[str] = set()
         self.candidates: Optional[list[Candidate]] = [] if self.config.record_candidates else None
         self.detectors: dict[str, StrokeDetector] = {}
@@ -55,17 +69,17 @@ class DtwClassifier(Node):
         return self.detectors[side]
 
     def _model_for(self, source: str):
-        """The profile's parameters and net for frames of its sensor, else the shipped model's
+        """The profile's parameters and judge for frames of its sensor, else the shipped model's
         (said once per other source: a profile never silently applies to another sensor)."""
         if self.profile is None:
-            return self.model.params, self.net
+            return self.model.params, self.judge
         if source == self.profile.sensor:
-            return self.profile.params, self.profile_net
+            return self.profile.params, self.profile_judge
         if source not in self.refused_sources:
             self.refused_sources.add(source)
             log.warning("dtw_classifier: profile %s was calibrated on sensor %r; frames from %r use the shipped model",
                         self.config.profile, self.profile.sensor, source)
-        return self.model.params, self.net
+        return self.model.params, self.judge
 
     @on("hand/frame")
     def on_frame(self, frame: HandFrame):
@@ -81,10 +95,10 @@ class DtwClassifier(Node):
             if det.times and frame.stamp + period < det.times[-1]:
                 det.reset()                          # time went backwards (a new run): start over
                 self.next_decision.pop(hand.side, None)
-            det.push(frame.stamp, hand.palm_position)
-            due = self.next_decision.setdefault(hand.side, frame.stamp)
+            det.push(frame.stamp, hand.palm_position, hand.fingers[INDEX].bones[-1].next_joint)
+            due = self.next_decision.setdefault(hand.side, _grid_point(frame.stamp, period, PHASE[hand.side]))
             if frame.stamp + 1e-9 >= due:
-                self.next_decision[hand.side] = max(due + period, frame.stamp)
+                self.next_decision[hand.side] = _grid_point(max(due + period, frame.stamp), period, PHASE[hand.side])
                 d = det.decide(frame.stamp)
                 out.append(("gesture/dynamic", DynamicGesture(
                     stamp=frame.stamp, side=hand.side, label=d.label, confidence=float(d.scores.get(d.label, 0.0)),

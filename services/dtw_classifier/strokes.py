@@ -1,12 +1,14 @@
-"""Swipe detection by stroke segmentation: every finished fast straight stroke of the palm, judged
-once with its context by the learned ContextNet.
+"""Swipe detection by stroke segmentation: every finished fast straight stroke of the palm or of the
+index fingertip, judged once with its context by the learned ContextNet.
 
 A swipe command is one fast, straight, roughly axis-aligned stroke of the palm, possibly preceded
 by a wind-up or by the hand rising into place and followed by the hand swinging back. A drawn
 shape (X, V, +, rectangle) is a chain of strokes that flow into each other at angles; a shake is a
 chain of reversals. So the detector:
 
-1. keeps the last ``history_s`` of the palm path, resampled to ``hz`` and lightly smoothed;
+1. keeps the last ``history_s`` of the palm path and of the index fingertip's, resampled to ``hz``
+   and lightly smoothed; the two are the detector's two ``TRACKS`` (a swipe made with one finger
+   barely moves the palm; a tip that moves rigidly with the palm adds nothing and is not followed);
 2. cuts it into movements (speed above ``v_rest``) and each movement into straight Strokes
    (a stroke ends where the path stops being straight; gently bending pieces merge: an arc);
 3. judges each finished stroke once, ``wait_s`` after it ends, later (up to ``max_wait_s``) while
@@ -14,7 +16,9 @@ chain of reversals. So the detector:
    duration, within ``max_axis_deg`` of a swipe axis in the sensor's x-y plane; Leap: x = the
    user's right, y = up) gets the ContextNet's probability over CONTEXT_FEATURES (its own shape,
    the two strokes before and after it, pauses, path, speed and displacement around it, all
-   relative to its own size and speed) and fires at p >= ``p_fire``.
+   relative to its own size and speed, and what the other track did meanwhile: a finger that
+   moves while the palm stays is a tap or a pinch, not a swipe) and fires at p >= ``p_fire``;
+   a stroke that overlaps in time one that fired (its twin on the other track) never fires again.
 
 Every stroke past the gates is a Candidate (kept in ``judged`` when a list is given: training and
 diagnostics read the same decisions the node makes).
@@ -25,6 +29,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import msgspec
+import numba
 import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
@@ -59,6 +64,7 @@ class StrokeParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     bend_cos: float = 0.5          # consecutive strokes bending less than this merge into one ...
     merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
     p_fire: float = 0.5
+    rigid_m: float = 0.004         # m: a tip whose offset from the palm varies less than this is not followed
 
     def __post_init__(self) -> None:
         if not 5.0 <= self.hz <= 240.0 or self.history_s < self.max_wait_s + self.max_duration:
@@ -129,16 +135,13 @@ def _smooth(x: np.ndarray, k: int) -> np.ndarray:
     return np.stack([np.convolve(xp[:, j], ker, mode="valid")[: len(x)] for j in range(x.shape[1])], 1)
 
 
-def segment(t: np.ndarray, p: np.ndarray, prm: StrokeParams) -> list[Stroke]:
-    """Straight strokes of an evenly sampled, smoothed path, in time order."""
-    n = len(t)
-    if n < 3:
-        return []
-    speed = np.linalg.norm(np.gradient(p, axis=0), axis=1) * prm.hz
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    moving = speed > prm.v_rest
-    strokes: list[Stroke] = []
-    i = 0
+@numba.njit(cache=True)
+def _cuts(p: np.ndarray, cum: np.ndarray, moving: np.ndarray, tol: float, slack: float, sig_min: float) -> np.ndarray:
+    """(start, end) sample indices of the straight pieces of every movement (a run of moving
+    samples): a piece grows while its path stays within ``tol`` x its chord (+ ``slack``)."""
+    n = len(p)
+    out = np.empty((n, 2), np.int64)
+    m, i = 0, 0
     while i < n:
         if not moving[i]:
             i += 1
@@ -151,22 +154,43 @@ def segment(t: np.ndarray, p: np.ndarray, prm: StrokeParams) -> list[Stroke]:
         while s0 < b_end:
             j, far, far_d = s0 + 1, s0 + 1, 0.0
             while j <= b_end:              # grow while the path stays close to its chord
-                chord = float(np.linalg.norm(p[j] - p[s0]))
+                chord = np.sqrt(np.sum((p[j] - p[s0]) ** 2))
                 if chord > far_d:
                     far, far_d = j, chord
-                if cum[j] - cum[s0] > prm.straight_tol * far_d + prm.straight_slack and far_d > prm.sig_min:
+                if cum[j] - cum[s0] > tol * far_d + slack and far_d > sig_min:
                     break
                 j += 1
             if j > b_end:                  # the movement ended straight: the stroke runs to its end
-                e = b_end if np.linalg.norm(p[b_end] - p[s0]) >= 0.9 * far_d else far
+                e = b_end if np.sqrt(np.sum((p[b_end] - p[s0]) ** 2)) >= 0.9 * far_d else far
             else:
                 e = far
             e = max(e, s0 + 1)
-            vec = p[e] - p[s0]
-            strokes.append(Stroke(float(t[s0]), float(t[e]), vec, float(np.linalg.norm(vec)), float(cum[e] - cum[s0]),
-                                  float(speed[s0:e + 1].max()), s0, e, bool(e >= n - 2 and moving[-1])))
+            out[m, 0], out[m, 1] = s0, e
+            m += 1
             s0 = e
         i = b + 1
+    return out[:m]
+
+
+def path_speed(p: np.ndarray, hz: float) -> np.ndarray:
+    """Speed (m/s) at every sample of an evenly sampled path (central differences)."""
+    return np.linalg.norm(np.gradient(p, axis=0), axis=1) * hz
+
+
+def segment(t: np.ndarray, p: np.ndarray, prm: StrokeParams, speed: Optional[np.ndarray] = None) -> list[Stroke]:
+    """Straight strokes of an evenly sampled, smoothed path, in time order (``speed``: path_speed
+    of ``p``, when the caller has it)."""
+    n = len(t)
+    if n < 3:
+        return []
+    speed = path_speed(p, prm.hz) if speed is None else speed
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    moving = speed > prm.v_rest
+    strokes: list[Stroke] = []
+    for s0, e in _cuts(np.ascontiguousarray(p), cum, moving, prm.straight_tol, prm.straight_slack, prm.sig_min):
+        vec = p[e] - p[s0]
+        strokes.append(Stroke(float(t[s0]), float(t[e]), vec, float(np.linalg.norm(vec)), float(cum[e] - cum[s0]),
+                              float(speed[s0:e + 1].max()), int(s0), int(e), bool(e >= n - 2 and moving[-1])))
     return _merge_bends(strokes, p, cum, prm)
 
 
@@ -251,8 +275,11 @@ NEIGHBOURS = ("prev1", "prev2", "next1", "next2")
 SURROUNDING_FEATURES = ("rest_before", "rest_after", "path_before", "path_after", "vmax_before", "vmax_after",
                         "n_before", "n_after", "dominance", "disp_before_d", "disp_before_y", "disp_before",
                         "disp_after_d", "disp_after_y", "disp_after")
+# What the other track (palm for a tip stroke, tip for a palm stroke) did during the stroke.
+TRACKS = ("palm", "tip")
+TRACK_FEATURES = ("from_tip", "other_along", "other_across", "other_peak_ratio")
 CONTEXT_FEATURES = (OWN_FEATURES + tuple(f"{w}_{f}" for w in NEIGHBOURS for f in NEIGHBOUR_FEATURES)
-                    + SURROUNDING_FEATURES)
+                    + SURROUNDING_FEATURES + TRACK_FEATURES)
 BEFORE_S, AFTER_S, MAX_GAP_S, NEAR_S = 1.0, 0.7, 2.0, 1.5
 
 
@@ -273,9 +300,21 @@ def _rest_run(rest: np.ndarray, start: int, step: int) -> int:
     return k
 
 
-def context_features(k: int, strokes: list[Stroke], t: np.ndarray, p: np.ndarray, speed: np.ndarray,
-                     prm: StrokeParams) -> tuple[str, float, np.ndarray]:
-    """(nearest swipe class, DTW distance to its ideal stroke, CONTEXT_FEATURES) of stroke k."""
+@dataclass(frozen=True, slots=True)
+class Track:
+    """One followed point over the detector's history: which (TRACKS), its resampled path, its
+    speed, its strokes, and the other point's path and speed on the same samples."""
+    name: str
+    p: np.ndarray
+    speed: np.ndarray
+    strokes: list
+    other: np.ndarray
+    other_speed: np.ndarray
+
+
+def context_features(k: int, track: Track, t: np.ndarray, prm: StrokeParams) -> tuple[str, float, np.ndarray]:
+    """(nearest swipe class, DTW distance to its ideal stroke, CONTEXT_FEATURES) of stroke k of ``track``."""
+    strokes, p, speed = track.strokes, track.p, track.speed
     S = strokes[k]
     L, peak, d = S.length, max(S.peak, 1e-3), S.direction
     label, axis_cos = nearest_axis(S)
@@ -309,6 +348,11 @@ def context_features(k: int, strokes: list[Stroke], t: np.ndarray, p: np.ndarray
              disp_before_d=disp_before @ d / L, disp_before_y=disp_before[1] / L,
              disp_before=np.linalg.norm(disp_before) / L,
              disp_after_d=disp_after @ d / L, disp_after_y=disp_after[1] / L, disp_after=np.linalg.norm(disp_after) / L)
+    moved = track.other[S.i1] - track.other[S.i0]
+    along = float(moved @ d)
+    f.update(from_tip=float(track.name == "tip"), other_along=along / L,
+             other_across=float(np.linalg.norm(moved - along * d)) / L,
+             other_peak_ratio=float(track.other_speed[S.i0:S.i1 + 1].max()) / peak)
     return label, dist, np.array([float(f[name]) for name in CONTEXT_FEATURES])
 
 
@@ -350,13 +394,64 @@ class ContextNet:
         return np.mean(1.0 / (1.0 + np.exp(-z)), axis=0)
 
 
+class Template(msgspec.Struct, forbid_unknown_fields=True):
+    """One judged stroke of a user's own demonstrations (a personal profile): its class, whether it
+    was the swipe demonstrated, its CONTEXT_FEATURES."""
+    label: str
+    swipe: bool
+    features: list[float]
+
+
+class Judge:
+    """A candidate's probability: the ContextNet's, moved by the user's own templates when there
+    are any (a personal profile): its logit plus ``weight`` x (d_other - d_swipe) / (d_other +
+    d_swipe), the distances (features standardised as the net does) to the nearest demonstrated
+    swipe of the candidate's class and to the nearest other demonstrated stroke; a class never
+    demonstrated is FAR."""
+
+    def __init__(self, members: list[NetMember], templates: list[Template] = (), weight: float = 0.0) -> None:
+        self.net = ContextNet(members)
+        self.weight = weight if templates and members else 0.0
+        if self.weight:
+            self.mu, self.sd = self.net.mu.mean(0)[0], self.net.sd.mean(0)[0]
+            Z = (np.array([t.features for t in templates], float) - self.mu) / self.sd
+            swipe = np.array([t.swipe for t in templates])
+            self.others = Z[~swipe]
+            self.swipes = {c: Z[swipe & (np.array([t.label for t in templates]) == c)] for c in AXES}
+
+    def __call__(self, label: str, f: np.ndarray) -> float:
+        return float(self.batch([label], np.asarray(f, float)[None])[0])
+
+    def batch(self, labels: list[str], X: np.ndarray) -> np.ndarray:
+        """Probabilities of many candidates at once (training, cross-validation)."""
+        p = self.net.batch(X)
+        if not self.weight or not len(X):
+            return p
+        Z = (np.asarray(X, float) - self.mu) / self.sd
+        d_other = _nearest(Z, self.others)
+        d_swipe = np.array([_nearest(z[None], self.swipes.get(c, Z[:0]))[0] for z, c in zip(Z, labels)])
+        evidence = (d_other - d_swipe) / np.maximum(d_other + d_swipe, 1e-9)
+        z = np.log(np.clip(p, 1e-9, 1 - 1e-9) / np.clip(1 - p, 1e-9, 1)) + self.weight * evidence
+        return 1.0 / (1.0 + np.exp(-np.clip(z, -40, 40)))
+
+
+FAR = 1e6
+
+
+def _nearest(Z: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Distance from each row of Z to the nearest row of T (FAR when T is empty)."""
+    if not len(T):
+        return np.full(len(Z), FAR)
+    return np.sqrt(((Z[:, None, :] - T[None]) ** 2).sum(-1).min(1))
+
+
 def push_sample(times: list, pos: list, t: float, p, keep_s: float) -> None:
-    """Append a palm sample to a hand's history (out-of-order or duplicate samples are dropped)
-    and forget what is older than ``keep_s``."""
+    """Append a sample (the palm and the index tip) to a hand's history (out-of-order or duplicate
+    samples are dropped) and forget what is older than ``keep_s``."""
     if times and t <= times[-1]:
         return
     times.append(float(t))
-    pos.append(tuple(p))
+    pos.append(p)
     horizon = t - keep_s
     if times[0] < horizon:
         k = int(np.searchsorted(np.asarray(times), horizon))
@@ -364,30 +459,32 @@ def push_sample(times: list, pos: list, t: float, p, keep_s: float) -> None:
 
 
 class StrokeDetector:
-    """Streaming swipe decisions for one hand: ``push`` palm samples, ``decide(now)``."""
+    """Streaming swipe decisions for one hand: ``push`` palm (and index tip) samples, ``decide(now)``."""
 
-    def __init__(self, params: StrokeParams, net: ContextNet, judged: Optional[list[Candidate]] = None) -> None:
+    def __init__(self, params: StrokeParams, judge: Judge, judged: Optional[list[Candidate]] = None) -> None:
         self.prm = params
-        self.net = net
+        self.judge = judge
         self.judged = judged
         self.classes = list(DYNAMIC_GESTURES)
         self.reset()
 
     def reset(self) -> None:
         self.times: list[float] = []
-        self.pos: list[tuple] = []
-        self.judged_until = -np.inf         # strokes ending before this have been judged
+        self.pos: list[tuple] = []                           # (palm x, y, z, tip x, y, z)
+        self.judged_until = dict.fromkeys(TRACKS, -np.inf)   # per track: strokes ending before this are judged
+        self.fired = (np.inf, -np.inf)                       # span of the last stroke fired
 
-    def push(self, t: float, p) -> None:
-        push_sample(self.times, self.pos, t, p, self.prm.history_s + 0.2)
+    def push(self, t: float, palm, tip=None) -> None:
+        """One sample; ``tip`` None: the hand has no fingertip to follow (it moves with the palm)."""
+        push_sample(self.times, self.pos, t, (*palm, *(palm if tip is None else tip)), self.prm.history_s + 0.2)
 
     def _none(self, now: float) -> Decision:
         s = {c: 0.0 for c in self.classes}
         s[NO_GESTURE] = 1.0
         return Decision(NO_GESTURE, s, float("inf"), now - 1.0)
 
-    def _path(self, now: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """The last ``history_s`` resampled to ``hz`` ending at ``now`` and smoothed."""
+    def _path(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(times, palm, tip): the last ``history_s`` resampled to ``hz`` ending at ``now`` and smoothed."""
         prm = self.prm
         if len(self.times) < 3:
             return None
@@ -396,8 +493,8 @@ class StrokeDetector:
         if n < 4:
             return None
         t = now - (n - 1 - np.arange(n)) / prm.hz
-        p = np.stack([np.interp(t, T, P[:, j]) for j in range(3)], 1)
-        return t, _smooth(p, max(1, int(round(prm.smooth_s * prm.hz))) | 1)
+        p = _smooth(np.stack([np.interp(t, T, P[:, j]) for j in range(6)], 1), max(1, int(round(prm.smooth_s * prm.hz))) | 1)
+        return t, p[:, :3], p[:, 3:]
 
     def _must_wait(self, k: int, strokes: list[Stroke], now: float) -> bool:
         """Stroke k is judged ``wait_s`` after it ends, later (up to ``max_wait_s``) while strokes
@@ -416,29 +513,40 @@ class StrokeDetector:
                 edge, moving = o.t1, o.moving
         return moving or now < edge + prm.windup_s / 2
 
+    def _tracks(self, t: np.ndarray, palm: np.ndarray, tip: np.ndarray) -> list[Track]:
+        """The palm's track, and the tip's unless it moved rigidly with the palm."""
+        prm = self.prm
+        v_palm = path_speed(palm, prm.hz)
+        points = [("palm", palm, v_palm, tip, None)]
+        if float(np.ptp(tip - palm, axis=0).max()) >= prm.rigid_m:
+            v_tip = path_speed(tip, prm.hz)
+            points = [("palm", palm, v_palm, tip, v_tip), ("tip", tip, v_tip, palm, v_palm)]
+        return [Track(name, p, v, segment(t, p, prm, v), o, v if vo is None else vo) for name, p, v, o, vo in points]
+
     def decide(self, now: float) -> Decision:
         prm = self.prm
         path = self._path(now)
         if path is None:
             return self._none(now)
-        t, p = path
-        strokes = segment(t, p, prm)
-        speed = np.linalg.norm(np.gradient(p, axis=0), axis=1) * prm.hz
-        for k, S in enumerate(strokes):
-            if S.t1 <= self.judged_until + 0.1 or S.moving or S.length < prm.min_len:
-                continue
-            if self._must_wait(k, strokes, now):
-                break                                   # judge strokes in order
-            self.judged_until = S.t1
-            if not passes_gates(S, prm):
-                continue                                # gated out: not a swipe, nothing to learn
-            label, dist, f = context_features(k, strokes, t, p, speed, prm)
-            prob = self.net(f)
-            if self.judged is not None:
-                self.judged.append(Candidate(S.t0, S.t1, label, f, prob))
-            if prob >= prm.p_fire:
-                scores = {c: 0.0 for c in self.classes}
-                scores[label] = prob
-                scores[NO_GESTURE] = 1.0 - prob
-                return Decision(label, scores, dist, S.t0)
+        t = path[0]
+        for track in self._tracks(*path):
+            for k, S in enumerate(track.strokes):
+                if S.t1 <= self.judged_until[track.name] + 0.1 or S.moving or S.length < prm.min_len:
+                    continue
+                if self._must_wait(k, track.strokes, now):
+                    break                                   # judge a track's strokes in order
+                self.judged_until[track.name] = S.t1
+                if not passes_gates(S, prm):
+                    continue                                # gated out: not a swipe, nothing to learn
+                label, dist, f = context_features(k, track, t, prm)
+                prob = self.judge(label, f)
+                if self.judged is not None:
+                    self.judged.append(Candidate(S.t0, S.t1, label, f, prob))
+                twin = S.t0 < self.fired[1] and S.t1 > self.fired[0]   # the fired swipe seen by the other point
+                if prob >= prm.p_fire and not twin:
+                    self.fired = (S.t0, S.t1)
+                    scores = {c: 0.0 for c in self.classes}
+                    scores[label] = prob
+                    scores[NO_GESTURE] = 1.0 - prob
+                    return Decision(label, scores, dist, S.t0)
         return self._none(now)

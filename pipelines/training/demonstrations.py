@@ -1,0 +1,95 @@
+"""A person's swipe demonstrations, taken from live hand frames (``gesturebot calibrate swipes --live``).
+
+The person is prompted for ``k`` takes of each swipe and a few takes of "anything else" (a motion
+that is not a swipe: the templates that keep their own habits from firing). A take is the first
+hand's palm and index fingertip during ``take_s`` of frame time from its prompt; frames without a
+hand add nothing. Time comes only from frame stamps (``DemoTakes`` is pure: the command feeds it
+frames and prints the prompts it returns).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from schemas.gesture import DYNAMIC_GESTURES
+from schemas.hand import FINGER_NAMES, HandFrame
+
+from .dynamic import Recording
+
+OTHER = "other"            # the label of an "anything else" take
+SAY = {"swipe_left": "swipe LEFT", "swipe_right": "swipe RIGHT", "swipe_up": "swipe UP", "swipe_down": "swipe DOWN",
+       OTHER: "anything else that is NOT a swipe (wave, point, scratch, reach ...)"}
+_INDEX = FINGER_NAMES.index("index")
+
+
+def prompts(k: int, others: int) -> list[str]:
+    """The labels to demonstrate, in order: k of each swipe, then ``others`` other motions."""
+    if k < 1 or others < 0:
+        raise ValueError(f"calibration: k must be >= 1 and others >= 0 (got k={k}, others={others})")
+    return [c for c in DYNAMIC_GESTURES for _ in range(k)] + [OTHER] * others
+
+
+@dataclass
+class Take:
+    label: str
+    start: float
+    times: list[float] = field(default_factory=list)
+    points: list[tuple] = field(default_factory=list)       # ((palm), (index tip)) per frame
+
+
+class DemoTakes:
+    """Feed hand frames; ``feed`` returns the prompt to show when a take starts; ``done`` when
+    every take is in. ``source`` is the frames' sensor (a profile applies to that one only)."""
+
+    def __init__(self, labels: list[str], take_s: float = 3.0, pause_s: float = 1.0) -> None:
+        if take_s <= 0.5 or pause_s < 0:
+            raise ValueError(f"calibration: take_s must be > 0.5 s and pause_s >= 0 (got {take_s}, {pause_s})")
+        self.labels, self.take_s, self.pause_s = list(labels), take_s, pause_s
+        self.takes: list[Take] = []
+        self.source: Optional[str] = None
+        self.now = -np.inf
+
+    @property
+    def done(self) -> bool:
+        return len(self.takes) == len(self.labels) and self.now >= self.takes[-1].start + self.take_s
+
+    def feed(self, frame: HandFrame) -> Optional[str]:
+        if self.done:
+            return None
+        if self.source is None:
+            self.source = frame.source
+        elif frame.source != self.source:
+            raise ValueError(f"calibration: frames from {frame.source!r} after frames from {self.source!r}: "
+                             "one profile is for one sensor")
+        self.now = frame.stamp
+        take, prompt = (self.takes[-1] if self.takes else None), None
+        if take is None or frame.stamp >= take.start + self.take_s:          # between takes
+            due = frame.stamp if take is None else take.start + self.take_s + self.pause_s
+            if self.done or frame.stamp < due:
+                return None
+            take = Take(self.labels[len(self.takes)], frame.stamp)
+            self.takes.append(take)
+            n = sum(t.label == take.label for t in self.takes)
+            prompt = (f"[{len(self.takes)}/{len(self.labels)}] {SAY.get(take.label, take.label)} "
+                      f"({n} of {self.labels.count(take.label)}), within {self.take_s:.0f} s")
+        if frame.hands:
+            hand = frame.hands[0]
+            take.times.append(frame.stamp)
+            take.points.append((hand.palm_position, hand.fingers[_INDEX].bones[-1].next_joint))
+        return prompt
+
+    def recordings(self, fps: float = 60.0) -> list[Recording]:
+        """Every take with a hand in it for at least half its time, resampled to ``fps``, as a
+        Recording (palm and index tip)."""
+        out = []
+        for i, take in enumerate(self.takes):
+            if len(take.times) < 2 or take.times[-1] - take.times[0] < self.take_s / 2:
+                continue
+            T = np.asarray(take.times)
+            P = np.asarray(take.points, float).reshape(len(T), 6)
+            tq = np.arange(T[0], T[-1], 1.0 / fps)
+            path = np.stack([np.interp(tq, T, P[:, j]) for j in range(6)], 1).reshape(len(tq), 2, 3)
+            out.append(Recording(path, fps, take.label, "calibration", "user", trial=i))
+        return out
