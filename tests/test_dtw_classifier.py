@@ -75,17 +75,22 @@ def test_model_file_is_versioned(tmp_path):
     model = load_model(default_model_path())
     assert model.version == 3 and model.net
     bad = msgspec.json.decode(msgspec.json.encode(model))
-    bad["version"] = 3
-    (tmp_path / "v3.json").write_bytes(msgspec.json.encode(bad))
-    with pytest.raises(ModelError, match="version 3 is not supported"):
-        load_model(tmp_path / "v3.json")
-    (tmp_path / "other.json").write_bytes(b'{"format": "something else", "version": 2}')
+    bad["version"] = 2                                      # the palm-only detector's files
+    (tmp_path / "v2.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="version 2 is not supported"):
+        load_model(tmp_path / "v2.json")
+    (tmp_path / "other.json").write_bytes(b'{"format": "something else", "version": 3}')
     with pytest.raises(ModelError, match="is not 'gesturebot.swipe_detector'"):
         load_model(tmp_path / "other.json")
     bad["version"], bad["features"] = 3, bad["features"][:-1]
     (tmp_path / "feat.json").write_bytes(msgspec.json.encode(bad))
     with pytest.raises(ModelError, match="other features"):
         load_model(tmp_path / "feat.json")
+    bad["features"] = list(CONTEXT_FEATURES)
+    bad["templates"] = [{"label": "swipe_up", "swipe": True, "features": [0.0] * 3}]
+    (tmp_path / "templ.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="a template does not have 54 features"):
+        load_model(tmp_path / "templ.json")
     save_model(model, tmp_path / "same.json")
     assert load_model(tmp_path / "same.json") == model
 
@@ -189,9 +194,10 @@ def test_sequence_scoring_rule():
     assert [f[1] for f in false] == [3.8, 5.5, 9.5, 11.0]
 
 
-def test_calibration_fine_tunes_the_model_on_demonstrations():
-    # a person's demonstrations: their swipe strokes become positives, every other stroke negative
-    from pipelines.training.dynamic import Recording, first_trials, personalise
+def test_calibration_keeps_the_demonstrated_strokes_as_templates():
+    # a person's demonstrations: their swipe strokes become swipe templates, every other stroke an
+    # "other" template; the net stays as shipped unless fine-tuning is asked for
+    from pipelines.training.dynamic import TEMPLATE_WEIGHT, Recording, first_trials, personalise
     base = load_model(default_model_path())
     rng = np.random.default_rng(11)
     style = Style.sample(rng)
@@ -199,8 +205,12 @@ def test_calibration_fine_tunes_the_model_on_demonstrations():
              for k in ("swipe_left", "swipe_up", "shake") for i in range(2)]
     personal = personalise(base, demos)
     assert personal.meta["personalised"]["recordings"] == 6 and personal.meta["personalised"]["positives"] >= 3
-    assert len(personal.net) == len(base.net) and personal.net != base.net
-    assert personal.params == base.params
+    assert personal.net == base.net and personal.params == base.params
+    assert personal.template_weight == TEMPLATE_WEIGHT > 0
+    swipes = {t.label for t in personal.templates if t.swipe}
+    assert swipes == {"swipe_left", "swipe_up"} and any(not t.swipe for t in personal.templates)
+    tuned = personalise(base, demos, steps=20)
+    assert len(tuned.net) == len(base.net) and tuned.net != base.net
     with pytest.raises(ValueError, match="no swipe stroke"):
         personalise(base, [d for d in demos if d.label == "shake"])
     demo, rest = first_trials(demos, 1)
@@ -349,3 +359,14 @@ def test_live_calibration_prompts_one_take_at_a_time():
     mixed.feed(frame)
     with pytest.raises(ValueError, match="one profile is for one sensor"):
         mixed.feed(msgspec.structs.replace(frame, source="leap"))
+
+
+def test_history_keeps_the_recent_samples_in_order():
+    from services.dtw_classifier.strokes import History
+    h = History(keep_s=1.0, capacity=16)
+    for i in range(500):                                   # 120 Hz for 4 s: the buffer compacts and grows
+        h.push(i / 120, (i, 0, 0, 0, 0, i))
+        h.push(i / 120 - 0.001, (-1,) * 6)                 # out of order: dropped
+    t, p = h.since(h.last - 1.0)
+    assert len(t) == 121 and np.all(np.diff(t) > 0) and p[-1, 0] == 499 and p[0, 0] == 379
+    assert len(h.t) <= 512

@@ -46,6 +46,8 @@ def register(sub) -> None:
     p.add_argument("--k", type=int, default=2, help="swipes --live: takes of each swipe")
     p.add_argument("--others", type=int, default=3, help="swipes --live: takes of 'anything else'")
     p.add_argument("--take-s", type=float, default=3.0, help="swipes --live: seconds per take")
+    p.add_argument("--fine-tune-steps", type=int, default=0,
+                   help="swipes: also fine-tune the net on the demonstrations (0: templates only, as measured best)")
     p.add_argument("--save-demos", help="swipes --live: also write the takes to this trajectories .npz")
     p.set_defaults(func=run)
 
@@ -152,7 +154,8 @@ def run_swipes(args) -> int:
         print(f"gesturebot calibrate swipes: no swipe demonstration (labels {sorted({d.label for d in demos})})")
         return 2
     try:
-        model = personalise(load_model(args.swipe_model or default_model_path()), demos)
+        model = personalise(load_model(args.swipe_model or default_model_path()), demos,
+                            steps=args.fine_tune_steps)
     except ValueError as exc:
         print(f"gesturebot calibrate swipes: {exc}", file=sys.stderr)
         return 1

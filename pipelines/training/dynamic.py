@@ -34,9 +34,11 @@ from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, NetMember, 
 
 SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 FOLDS = 5
-P_FIRE = 0.5        # >= the fuser's confidence floor
-FINE_TUNE_STEPS = 150   # personal calibration (chosen by nested cross-validation, docs/gestures.md)
-TEMPLATE_WEIGHT = 0.0
+PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.5: >= the fuser's confidence floor)
+# Personal calibration (chosen by nested leave-one-subject-out cross-validation on SHREC'17,
+# docs/gestures.md): the person's strokes as templates, weight 8; fine-tuning the net did worse.
+FINE_TUNE_STEPS = 0
+TEMPLATE_WEIGHT = 8.0
 _LOG_LENGTH, _LOG_PEAK = CONTEXT_FEATURES.index("log_length"), CONTEXT_FEATURES.index("log_peak")
 
 
@@ -282,12 +284,17 @@ def fit_net(rows, weights, keep, n_members: int = 3, seed: int = 0, **kw) -> lis
     return [fit_member(X, y, w, seed=seed + m, **kw) for m in range(n_members)]
 
 
-def outcome(judge: Judge, rows: Rows, p_fire: float) -> str:
-    """The node's verdict on a recording: the first candidate at p >= p_fire, or none."""
+_FROM_TIP = CONTEXT_FEATURES.index("from_tip")
+
+
+def outcome(judge: Judge, rows: Rows, params: StrokeParams) -> str:
+    """The node's verdict on a recording: the first candidate at p >= p_fire (a tip stroke's at
+    p >= p_fire_tip), or none."""
     if not rows.labels:
         return NO_GESTURE
     p = judge.batch(rows.labels, rows.features)
-    return next((lab for lab, q in zip(rows.labels, p) if q >= p_fire), NO_GESTURE)
+    floor = np.where(rows.features[:, _FROM_TIP] > 0.5, params.p_fire_tip, params.p_fire)
+    return next((lab for lab, q, f in zip(rows.labels, p, floor) if q >= f), NO_GESTURE)
 
 
 # ----------------------------------------------------------------------------- protocol
@@ -323,7 +330,7 @@ def train(recs, rows, seed: int = 0, n_members: int = 3, log=print) -> SwipeMode
     n_pos = int(sum(x.positive.sum() for x in rows))
     log(f"context net: {n_members} x MLP({len(CONTEXT_FEATURES)}-16-1) on {n_cand} candidates ({n_pos} swipes) "
         f"from {len(recs)} recordings ({sum(r.augmented for r in recs)} augmented)")
-    return SwipeModel(params=StrokeParams(p_fire=P_FIRE), net=net,
+    return SwipeModel(params=copy.copy(PARAMS), net=net,
                       meta=dict(seed=seed, sources=sources, candidates=n_cand, positives=n_pos,
                                 augmentation=f"{SIZE_M} m, {PEAK_MPS} m/s peak, mirror, +-15 deg, 0-4 mm jitter"))
 
@@ -343,7 +350,7 @@ def cross_validate(recs, rows, seed: int = 0, n_members: int = 3, folds: int = F
         net = Judge(members)
         for i in np.flatnonzero(fold == f):
             if not recs[i].augmented:
-                preds[i] = outcome(net, rows[i], P_FIRE)
+                preds[i] = outcome(net, rows[i], PARAMS)
     return fold, preds, nets
 
 
@@ -366,9 +373,9 @@ def by_subject(recs, preds, sources=("SHREC17", "GestureMidAir", "SFINGE3D", "ge
 
 # ----------------------------------------------------------------------------- personal calibration
 
-def personalise(model: SwipeModel, demos: list[Recording]) -> SwipeModel:
-    """The model fine-tuned on one person's demonstrations (see personalise_rows)."""
-    return personalise_rows(model, [candidate_rows(r, model.params) for r in demos], len(demos))
+def personalise(model: SwipeModel, demos: list[Recording], **kw) -> SwipeModel:
+    """The model fitted to one person's demonstrations (personalise_rows, ``kw`` its options)."""
+    return personalise_rows(model, [candidate_rows(r, model.params) for r in demos], len(demos), **kw)
 
 
 def personalise_rows(model: SwipeModel, rows: list[Rows], n_recordings: int, steps: int = FINE_TUNE_STEPS,
@@ -393,24 +400,25 @@ def personalise_rows(model: SwipeModel, rows: list[Rows], n_recordings: int, ste
 def calibration_by_subject(recs, rows, fold, nets, ks=(1, 2, 3), source: str = "SHREC17", **kw) -> dict:
     """For each subject of ``source`` and k: the fold net that never saw the subject, personalised
     (``kw``: personalise_rows) on the subject's first k trials of each class, scoring the subject's
-    other trials."""
+    other trials (``uncalibrated``: the fold net alone on the same trials)."""
     from pipelines.evaluation.dynamic import scores
     from services.dtw_classifier.node import judge_of
 
     out: dict = {}
     for k in ks:
-        per, all_p, all_l = {}, [], []
+        per, all_p, all_l, plain = {}, [], [], []
         for w in sorted({r.subject for r in recs if r.source == source}):
             mine = [i for i, r in enumerate(recs) if r.source == source and r.subject == w and not r.augmented]
             demo, rest = first_trials([recs[i] for i in mine], k)
-            base = SwipeModel(params=StrokeParams(p_fire=P_FIRE), net=nets[fold[mine[0]]])
+            base = SwipeModel(params=copy.copy(PARAMS), net=nets[fold[mine[0]]])
             personal = judge_of(personalise_rows(base, [rows[mine[j]] for j in demo], len(demo), **kw))
-            preds = [outcome(personal, rows[mine[j]], P_FIRE) for j in rest]
+            preds = [outcome(personal, rows[mine[j]], PARAMS) for j in rest]
             labels = [recs[mine[j]].label for j in rest]
             per[w] = scores(preds, labels)
             all_p += preds
             all_l += labels
-        out[f"k={k}"] = dict(all=scores(all_p, all_l), subjects=per)
+            plain += [outcome(judge_of(base), rows[mine[j]], PARAMS) for j in rest]
+        out[f"k={k}"] = dict(all=scores(all_p, all_l), subjects=per, uncalibrated=scores(plain, all_l))
     return out
 
 

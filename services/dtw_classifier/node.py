@@ -92,7 +92,7 @@ class DtwClassifier(Node):
         period = 1.0 / self.config.decide_hz
         for hand in frame.hands:
             det = self._detector(hand.side, frame.source)
-            if det.times and frame.stamp + period < det.times[-1]:
+            if frame.stamp + period < det.history.last:
                 det.reset()                          # time went backwards (a new run): start over
                 self.next_decision.pop(hand.side, None)
             det.push(frame.stamp, hand.palm_position, hand.fingers[INDEX].bones[-1].next_joint)

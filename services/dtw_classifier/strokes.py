@@ -17,7 +17,8 @@ chain of reversals. So the detector:
    user's right, y = up) gets the ContextNet's probability over CONTEXT_FEATURES (its own shape,
    the two strokes before and after it, pauses, path, speed and displacement around it, all
    relative to its own size and speed, and what the other track did meanwhile: a finger that
-   moves while the palm stays is a tap or a pinch, not a swipe) and fires at p >= ``p_fire``;
+   moves while the palm stays is a tap or a pinch, not a swipe) and fires at p >= ``p_fire``
+   (a tip stroke at p >= ``p_fire_tip``);
    a stroke that overlaps in time one that fired (its twin on the other track) never fires again.
 
 Every stroke past the gates is a Candidate (kept in ``judged`` when a list is given: training and
@@ -64,13 +65,14 @@ class StrokeParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     bend_cos: float = 0.5          # consecutive strokes bending less than this merge into one ...
     merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
     p_fire: float = 0.5
+    p_fire_tip: float = 0.9        # a stroke of the tip's track fires only at this (fingers move in many non-swipes)
     rigid_m: float = 0.004         # m: a tip whose offset from the palm varies less than this is not followed
 
     def __post_init__(self) -> None:
         if not 5.0 <= self.hz <= 240.0 or self.history_s < self.max_wait_s + self.max_duration:
             raise ValueError("stroke params: hz must be 5..240 and history_s >= max_wait_s + max_duration")
-        if not 0.0 < self.p_fire <= 1.0:
-            raise ValueError("stroke params: p_fire must be in (0, 1]")
+        if not (0.0 < self.p_fire <= 1.0 and 0.0 < self.p_fire_tip <= 1.0):
+            raise ValueError("stroke params: p_fire and p_fire_tip must be in (0, 1]")
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,8 +133,7 @@ def _smooth(x: np.ndarray, k: int) -> np.ndarray:
         return x
     pad = k // 2
     xp = np.concatenate([np.repeat(x[:1], pad, 0), x, np.repeat(x[-1:], pad, 0)])
-    ker = np.ones(k) / k
-    return np.stack([np.convolve(xp[:, j], ker, mode="valid")[: len(x)] for j in range(x.shape[1])], 1)
+    return sum(xp[i:i + len(x)] for i in range(k)) / k          # a moving mean of k samples, every column at once
 
 
 @numba.njit(cache=True)
@@ -173,8 +174,11 @@ def _cuts(p: np.ndarray, cum: np.ndarray, moving: np.ndarray, tol: float, slack:
 
 
 def path_speed(p: np.ndarray, hz: float) -> np.ndarray:
-    """Speed (m/s) at every sample of an evenly sampled path (central differences)."""
-    return np.linalg.norm(np.gradient(p, axis=0), axis=1) * hz
+    """Speed (m/s) at every sample of an evenly sampled path (central differences, one-sided at the ends)."""
+    d = np.empty_like(p)
+    d[1:-1] = (p[2:] - p[:-2]) / 2.0
+    d[0], d[-1] = p[1] - p[0], p[-1] - p[-2]
+    return np.sqrt((d * d).sum(1)) * hz
 
 
 def segment(t: np.ndarray, p: np.ndarray, prm: StrokeParams, speed: Optional[np.ndarray] = None) -> list[Stroke]:
@@ -445,17 +449,39 @@ def _nearest(Z: np.ndarray, T: np.ndarray) -> np.ndarray:
     return np.sqrt(((Z[:, None, :] - T[None]) ** 2).sum(-1).min(1))
 
 
-def push_sample(times: list, pos: list, t: float, p, keep_s: float) -> None:
-    """Append a sample (the palm and the index tip) to a hand's history (out-of-order or duplicate
-    samples are dropped) and forget what is older than ``keep_s``."""
-    if times and t <= times[-1]:
-        return
-    times.append(float(t))
-    pos.append(p)
-    horizon = t - keep_s
-    if times[0] < horizon:
-        k = int(np.searchsorted(np.asarray(times), horizon))
-        del times[:k], pos[:k]
+class History:
+    """A hand's recent samples: times and (palm x, y, z, tip x, y, z) in numpy buffers that grow
+    in place (no list to convert at every decision); samples older than ``keep_s`` before the
+    newest are dropped when the buffer fills, out-of-order or duplicate samples at once."""
+
+    def __init__(self, keep_s: float, capacity: int = 512) -> None:
+        self.keep_s = keep_s
+        self.t = np.empty(capacity)
+        self.p = np.empty((capacity, 6))
+        self.n = 0
+
+    @property
+    def last(self) -> float:
+        return float(self.t[self.n - 1]) if self.n else -np.inf
+
+    def push(self, t: float, sample) -> None:
+        if t <= self.last:
+            return
+        if self.n == len(self.t):
+            k = int(np.searchsorted(self.t[:self.n], t - self.keep_s))
+            self.t[:self.n - k], self.p[:self.n - k] = self.t[k:self.n].copy(), self.p[k:self.n].copy()
+            self.n -= k
+            if self.n > len(self.t) // 2:          # a fast sensor: more room
+                self.t = np.concatenate([self.t, np.empty(len(self.t))])
+                self.p = np.concatenate([self.p, np.empty_like(self.p)])
+        self.t[self.n] = t
+        self.p[self.n] = sample
+        self.n += 1
+
+    def since(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
+        """(times, samples) from ``t0`` on (views)."""
+        k = int(np.searchsorted(self.t[:self.n], t0))
+        return self.t[k:self.n], self.p[k:self.n]
 
 
 class StrokeDetector:
@@ -469,14 +495,13 @@ class StrokeDetector:
         self.reset()
 
     def reset(self) -> None:
-        self.times: list[float] = []
-        self.pos: list[tuple] = []                           # (palm x, y, z, tip x, y, z)
+        self.history = History(self.prm.history_s + 0.2)
         self.judged_until = dict.fromkeys(TRACKS, -np.inf)   # per track: strokes ending before this are judged
         self.fired = (np.inf, -np.inf)                       # span of the last stroke fired
 
     def push(self, t: float, palm, tip=None) -> None:
         """One sample; ``tip`` None: the hand has no fingertip to follow (it moves with the palm)."""
-        push_sample(self.times, self.pos, t, (*palm, *(palm if tip is None else tip)), self.prm.history_s + 0.2)
+        self.history.push(t, (*palm, *(palm if tip is None else tip)))
 
     def _none(self, now: float) -> Decision:
         s = {c: 0.0 for c in self.classes}
@@ -486,9 +511,9 @@ class StrokeDetector:
     def _path(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(times, palm, tip): the last ``history_s`` resampled to ``hz`` ending at ``now`` and smoothed."""
         prm = self.prm
-        if len(self.times) < 3:
+        T, P = self.history.since(now - self.history.keep_s)
+        if len(T) < 3:
             return None
-        T, P = np.asarray(self.times), np.asarray(self.pos, float)
         n = int(np.floor((now - max(T[0], now - prm.history_s)) * prm.hz)) + 1
         if n < 4:
             return None
@@ -543,7 +568,7 @@ class StrokeDetector:
                 if self.judged is not None:
                     self.judged.append(Candidate(S.t0, S.t1, label, f, prob))
                 twin = S.t0 < self.fired[1] and S.t1 > self.fired[0]   # the fired swipe seen by the other point
-                if prob >= prm.p_fire and not twin:
+                if prob >= (prm.p_fire_tip if track.name == "tip" else prm.p_fire) and not twin:
                     self.fired = (S.t0, S.t1)
                     scores = {c: 0.0 for c in self.classes}
                     scores[label] = prob
