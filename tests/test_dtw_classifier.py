@@ -60,15 +60,20 @@ def _operator_swipes(direction, seeds):
     return out
 
 
-def test_operator_swipe_direction_in_sensor_frame():
+OPPOSITE = {"left": "right", "right": "left", "up": "down", "down": "up"}
+
+
+@pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 9), ("down", 12)])
+def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
     # The simulated operator first moves the hand half a stroke the other way (a wind-up), then
-    # swipes; Leap x is the user's right. The wind-up must not fire as the opposite swipe.
-    for d in ("left", "right"):
-        fired = _operator_swipes(d, range(12))
-        first = [f[0] for f in fired if f]
-        # measured with the shipped model: left 10 of 12 fire, the first detection correct
-        assert first.count(f"swipe_{d}") >= 9, fired
-        assert sum(f"swipe_{d}" not in f for f in fired) <= 2, fired
+    # swipes; Leap x is the user's right. Measured with the shipped model over seeds 0-11: the
+    # commanded swipe fires in 11 / 11 / 9 / 12 of 12 (left / right / up / down; seed 9's slow
+    # swipes fire nothing), the wind-up fires first as the opposite swipe in 2 of 12 right swipes,
+    # and no other direction ever fires.
+    fired = _operator_swipes(d, range(12))
+    assert sum(f"swipe_{d}" in f for f in fired) >= fired_in, fired
+    assert sum(f[:1] == [f"swipe_{OPPOSITE[d]}"] for f in fired) <= 2, fired
+    assert all(set(f) <= {f"swipe_{d}", f"swipe_{OPPOSITE[d]}"} for f in fired), fired
 
 
 def test_model_file_is_versioned(tmp_path):

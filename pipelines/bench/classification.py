@@ -55,9 +55,12 @@ def threshold_classifier(X: np.ndarray) -> np.ndarray:
 
 def euclidean_detector(traj: np.ndarray, fps: float, window_s: float = 1.0, reject: float = 0.22,
                        min_extent: float = 0.08) -> str:
-    """First swipe whose normalised 1 s window is within ``reject`` (RMS) of a straight stroke."""
+    """First swipe whose normalised 1 s window of the palm path is within ``reject`` (RMS) of a
+    straight stroke."""
+    from pipelines.evaluation.dynamic import points
     from services.dtw_classifier.strokes import ideal_template
 
+    traj = points(traj)[0]
     directions = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0), "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
     templates = {k: ideal_template(v) for k, v in directions.items()}
     n = max(2, int(window_s * fps))

@@ -65,7 +65,7 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
                                                     for w, v in worst))
         for k, r in report.get("calibration_SHREC17", {}).items():
             print(_line(f"SHREC17 calibrated {k}", r["all"]))
-            print(_line(f"  same trials, not calibrated", r["uncalibrated"]))
+            print(_line("  same trials, not calibrated", r["uncalibrated"]))
         Path("out").mkdir(exist_ok=True)
         Path("out/swipe_cv.json").write_text(json.dumps(report, indent=1, sort_keys=True))
         Path("out/swipe_cv.md").write_text(markdown(report))

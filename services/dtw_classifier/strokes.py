@@ -17,9 +17,10 @@ chain of reversals. So the detector:
    user's right, y = up) gets the ContextNet's probability over CONTEXT_FEATURES (its own shape,
    the two strokes before and after it, pauses, path, speed and displacement around it, all
    relative to its own size and speed, and what the other track did meanwhile: a finger that
-   moves while the palm stays is a tap or a pinch, not a swipe) and fires at p >= ``p_fire``
-   (a tip stroke at p >= ``p_fire_tip``);
-   a stroke that overlaps in time one that fired (its twin on the other track) never fires again.
+   moves while the palm stays is a tap or a pinch, not a swipe), moved by the user's own
+   demonstrated strokes under a personal profile (``Judge``), and fires at p >= ``p_fire`` (a tip
+   stroke at p >= ``p_fire_tip``); a stroke that overlaps in time one that fired (its twin on the
+   other track) never fires again.
 
 Every stroke past the gates is a Candidate (kept in ``judged`` when a list is given: training and
 diagnostics read the same decisions the node makes).
