@@ -375,3 +375,19 @@ def test_history_keeps_the_recent_samples_in_order():
     t, p = h.since(h.last - 1.0)
     assert len(t) == 121 and np.all(np.diff(t) > 0) and p[-1, 0] == 499 and p[0, 0] == 379
     assert len(h.t) <= 512
+
+
+def test_two_hands_decide_on_different_frames():
+    # latency: after the frame where they appear, no frame carries both hands' decisions
+    from schemas.hand import HandFrame
+    from pipelines.evaluation.dynamic import _HAND
+    node = swipe_node()
+    left = msgspec.structs.replace(_HAND, side="left")
+    both, per_hand = [], {"left": 0, "right": 0}
+    for i in range(240):                                    # 2 s at 120 Hz
+        out = node.handle("hand/frame", HandFrame(stamp=0.013 + i / 120, seq=i, hands=[_HAND, left]))
+        both.append(len(out) == 2)
+        for _, m in out:
+            per_hand[m.side] += 1
+    assert both[0] and not any(both[1:])
+    assert 19 <= per_hand["left"] <= 21 and 19 <= per_hand["right"] <= 21    # 10 Hz each

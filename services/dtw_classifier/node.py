@@ -96,7 +96,7 @@ class DtwClassifier(Node):
                 det.reset()                          # time went backwards (a new run): start over
                 self.next_decision.pop(hand.side, None)
             det.push(frame.stamp, hand.palm_position, hand.fingers[INDEX].bones[-1].next_joint)
-            due = self.next_decision.setdefault(hand.side, _grid_point(frame.stamp, period, PHASE[hand.side]))
+            due = self.next_decision.setdefault(hand.side, frame.stamp)     # a new hand: decide now, then on its grid
             if frame.stamp + 1e-9 >= due:
                 self.next_decision[hand.side] = _grid_point(max(due + period, frame.stamp), period, PHASE[hand.side])
                 d = det.decide(frame.stamp)
