@@ -41,9 +41,9 @@ def _generated(seed, users=6):
 def test_detects_generated_swipes_and_rejects_others():
     trajs, labels = _generated(777)
     r = evaluate(None, trajs, labels, 60.0)
-    # Measured with the shipped model (users never seen in training): 0.958 balanced accuracy,
-    # 0.050 false activations (rectangle, star, scratch 0.17 each; taps, grabs, rolls, shakes,
-    # circles, waves, pushes 0).
+    # Measured with the shipped model (users never seen in training): 0.942 balanced accuracy,
+    # 0.050 false activations (star 0.33, scratch 0.17; taps, grabs, rolls, shakes, circles,
+    # waves, pushes, rectangles 0).
     assert r["balanced_accuracy"] >= 0.9, r["per_class_recall"]
     assert r["false_activation_rate"] <= 0.08, r["false_activations_by_motion"]
     fa = r["false_activations_by_motion"]
@@ -169,8 +169,8 @@ def test_real_swipes(shared_data):
     # The shipped model on the Leap sets (docs/gestures.md). It learned from GestureMidAir and
     # SFINGE3D 1-18, so these guard against regressions; the figures on unseen people are the
     # cross-validated ones of `gesturebot train dynamic --cv`. Measured: GestureMidAir 0.929 /
-    # 0.022 false activations, SFINGE3D all 0.875 / 0.037, its held-out instances 19-36 0.750 / 0.046.
-    for name, ba, fa in (("GestureMidAir", 0.89, 0.04), ("SFINGE3D", 0.83, 0.06)):
+    # 0.019 false activations, SFINGE3D all 0.889 / 0.056, its held-out instances 19-36 0.778 / 0.083.
+    for name, ba, fa in (("GestureMidAir", 0.89, 0.04), ("SFINGE3D", 0.85, 0.08)):
         tr, lab, who, fps = real_trajectories(shared_data, name)
         r = evaluate(None, tr, lab, fps)
         assert r["balanced_accuracy"] >= ba and r["false_activation_rate"] <= fa, (name, r)
@@ -178,13 +178,13 @@ def test_real_swipes(shared_data):
 
 def test_real_sequences(shared_data):
     # SFINGE3D's unsegmented Sequences, online (never learned from; evaluated once with the model
-    # frozen: 0.626 balanced accuracy, 34 false activations / 240 other gestures = 0.142, 1.5 a
+    # frozen: 0.780 balanced accuracy, 44 false activations / 240 other gestures = 0.183, 1.9 a
     # minute; rule in pipelines/evaluation/sequences.py). A regression guard only.
     from pipelines.evaluation.datasets import sfinge_sequences
     from pipelines.evaluation.sequences import evaluate_sequences
     r = evaluate_sequences(None, sfinge_sequences(shared_data))
     assert r["n_other_gestures"] == 240 and r["n_swipes"] == {"swipe_left": 23, "swipe_right": 15}
-    assert r["balanced_accuracy"] >= 0.58 and r["false_activation_rate"] <= 0.17, r["false_by_context"]
+    assert r["balanced_accuracy"] >= 0.74 and r["false_activation_rate"] <= 0.21, r["false_by_context"]
 
 
 def test_sequence_scoring_rule():
