@@ -33,11 +33,14 @@ def _frames(seconds: float, rate: float, two_hands: bool):
 
 
 def _warm(node, frames) -> None:
-    """Compile and cache before timing (numba JIT of the DTW distance a fired stroke reports)."""
+    """Compile and cache before timing (numba JIT of the stroke cutting and of the DTW distance a
+    fired stroke reports)."""
     from services.dtw_classifier.dtw import dtw_distance
+    from services.dtw_classifier.strokes import StrokeParams, segment
 
     a = np.cumsum(np.full((20, 3), 0.01), axis=0)
     dtw_distance(a, a, 6)
+    segment(np.arange(20) / 30.0, a, StrokeParams())
     node.handle("hand/frame", frames[0])
 
 
