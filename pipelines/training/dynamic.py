@@ -371,6 +371,23 @@ def by_subject(recs, preds, sources=("SHREC17", "GestureMidAir", "SFINGE3D", "ge
     return out
 
 
+THRESHOLDS = ((0.5, 0.5), (0.5, 0.7), (0.5, 0.9), (0.6, 0.9), (0.7, 0.7), (0.8, 0.8))
+
+
+def threshold_sweep(recs, rows, fold, nets, pairs=THRESHOLDS) -> dict:
+    """Cross-validated scores of every source at other (palm, tip) firing thresholds, from the
+    same fold nets: how false activations trade against balanced accuracy."""
+    import msgspec
+
+    judges = [Judge(m) for m in nets]
+    out = {}
+    for palm, tip in pairs:
+        params = msgspec.structs.replace(PARAMS, p_fire=palm, p_fire_tip=tip)
+        preds = [None if r.augmented else outcome(judges[fold[i]], rows[i], params) for i, r in enumerate(recs)]
+        out[f"{palm} / {tip}"] = {src: v["all"] for src, v in by_subject(recs, preds).items()}
+    return out
+
+
 # ----------------------------------------------------------------------------- personal calibration
 
 def personalise(model: SwipeModel, demos: list[Recording], **kw) -> SwipeModel:

@@ -55,6 +55,7 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
     if cv:
         fold, preds, nets = D.cross_validate(recs, rows, seed, progress=progress)
         report = dict(protocol=f"leave-subjects-out, {D.FOLDS} folds over every source", by_source=D.by_subject(recs, preds))
+        report["thresholds"] = D.threshold_sweep(recs, rows, fold, nets)
         if any(r.source == "SHREC17" for r in recs):
             report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, nets)
         print("cross-validated (subjects never seen by the net that scored them):")
@@ -63,6 +64,10 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
             worst = sorted(r["subjects"].items(), key=lambda kv: kv[1]["balanced_accuracy"])[:3]
             print("    worst subjects: " + ", ".join(f"{w} {v['balanced_accuracy']:.2f}/{v['false_activation_rate']:.2f}"
                                                     for w, v in worst))
+        for pair, by_source in report["thresholds"].items():
+            print(f"  thresholds palm / tip {pair}: " + ", ".join(
+                f"{src} {r['balanced_accuracy']:.3f} / {r['false_activation_rate_other']:.3f} / "
+                f"{r['false_activation_rate_drawn']:.3f}" for src, r in by_source.items() if src in ("SHREC17", "SFINGE3D")))
         for k, r in report.get("calibration_SHREC17", {}).items():
             print(_line(f"SHREC17 calibrated {k}", r["all"]))
             print(_line("  same trials, not calibrated", r["uncalibrated"]))
