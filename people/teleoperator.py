@@ -251,7 +251,7 @@ class Teleoperator(Operator):
 
     def on_intent(self, msg) -> None:
         if msg.action == "teleop":
-            self.teleop_on = msg.params.get("active", 1.0) >= 0.5
+            self.teleop_on = msg.active is not False
 
     # ---------------------------------------------------------------- geometry
     def to_sensor_dir(self, d_world) -> np.ndarray:

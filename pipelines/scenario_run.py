@@ -113,7 +113,8 @@ def build_loop(scenario: Scenario, seed: int, trace: Trace, operator: Optional[d
 def run_setup(loop: ClosedLoop, scenario: Scenario, trace: Trace) -> str:
     """Intents that set the stage (e.g. the robot already holds the can); '' when all succeeded."""
     for i, step in enumerate(scenario.setup):
-        intent = Intent(stamp=loop.now, id=f"setup{i}", action=step.action, objects=step.objects, params=step.params)
+        intent = Intent(stamp=loop.now, id=f"setup{i}", action=step.action, objects=step.objects, params=step.params,
+                        side_grasp=step.side_grasp)
         loop.publish("intent", intent)
         loop.run_until(lambda: trace.status.get(intent.id) is not None and trace.status[intent.id].state in TERMINAL, 60)
         result = trace.status.get(intent.id)

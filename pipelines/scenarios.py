@@ -28,6 +28,7 @@ class SetupIntent(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     action: str
     objects: list[str] = []
     params: dict[str, float] = {}
+    side_grasp: bool = False
 
 
 class Check(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, omit_defaults=True):

@@ -3,10 +3,8 @@ from __future__ import annotations
 
 from typing import Literal, Optional, Union
 
+from .actions import ActionName
 from .base import Finite, Message, Record, Vec3
-
-ACTIONS = ("move", "rotate", "place", "pick", "put", "pour", "push", "open", "close", "swap",
-           "stack", "tidy", "teleop", "stop", "cancel")
 
 
 class DeixisCandidate(Record):
@@ -49,21 +47,24 @@ class Slot(Record):
 
 class Sentence(Message, kw_only=True):
     """The gesture sentence of the current episode as it grows. ``complexity`` = number of
-    objects plus parameters (0..3), as in the research system."""
+    objects plus parameters (0..3), as in the research system. ``missing`` names the slots still
+    to fill; ``refusal`` says why a ``rejected`` or ``timeout`` sentence gave no intent (v2)."""
 
+    v: int = 2
     episode_id: int
     state: Literal["building", "complete", "cancelled", "timeout", "rejected"]
-    action: Optional[str] = None
+    action: Optional[ActionName] = None
     gesture: Optional[str] = None
     slots: list[Slot] = []
     missing: list[str] = []
     complexity: int = 0
+    refusal: str = ""
 
 
 class IntentAlternative(Record):
     """A lower-ranked reading of the same sentence."""
 
-    action: str
+    action: ActionName
     target_object: Optional[str] = None
     confidence: Finite = 0.0
 
@@ -71,10 +72,13 @@ class IntentAlternative(Record):
 class Intent(Message, kw_only=True):
     """A complete command for the executor. ``id`` is unique per run and makes execution
     idempotent. ``objects`` lists every object in sentence order (``target_object`` is the first);
-    ``target_location`` is a world point (m); ``params`` are numbers in SI units (m, rad)."""
+    ``target_location`` is a world point (m); ``params`` are numbers in SI units (m, rad).
+    ``active`` (teleop): True takes the arm, False hands it back, None toggles; ``side_grasp``
+    (pick): take the object from the side, leaving its opening free to pour later (both v2)."""
 
+    v: int = 2
     id: str
-    action: str
+    action: ActionName
     episode_id: int = 0
     target_object: Optional[str] = None
     objects: list[str] = []
@@ -83,6 +87,8 @@ class Intent(Message, kw_only=True):
     confidence: Finite = 1.0
     alternatives: list[IntentAlternative] = []
     gestures: list[str] = []
+    active: Optional[bool] = None
+    side_grasp: bool = False
 
 
 class Feedback(Message, kw_only=True):

@@ -133,8 +133,9 @@ def test_vanished_object_is_reported():
 def test_infeasible_intents_are_refused_with_a_reason():
     rig = Rig("bowl_can")
     assert "not in the scene" in rig.run("pick", "teapot").reason
-    assert "not a container" in rig.run("put", "can", "spam").reason
-    assert "only drawers open" in rig.run("open", "bowl").reason
+    assert "a potted_meat cannot be the container" in rig.run("put", "can", "spam").reason
+    assert "a bowl cannot be the drawer" in rig.run("open", "bowl").reason
+    assert "needs the second" in rig.run("swap", "can").reason
     assert not rig.commands
 
 
@@ -174,7 +175,7 @@ def test_ambiguous_intent_asks_the_user_to_take_over_and_teleop_hands_back():
     assert rig.sim.robot_state().mode == "teleop"
     moved = rig.sim.robot_state().ee_pose.position[1] - ee0[1]
     assert moved < -0.08  # scale 1.5 x 10 cm, limited by the workspace and speed clamps
-    rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="back", action="teleop", params={"active": 0.0}))
+    rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="back", action="teleop", active=False))
     rig.loop.run_until(lambda: False, 0.2)
     assert teleop[-1].active is False and rig.sim.robot_state().mode == "idle"
 

@@ -383,5 +383,5 @@ def test_sigkill_the_hand_source_mid_sentence(tmp_path, bus_config):
     ok, detail = in_bowl(scenario, tap)
     assert ok, detail
     print(f"FIGURE crash hand_source faults_injected=1 survived=1 restart_s={fault['restart_s']:.2f} "
-          f"half_sentence=episode {episode} {half_seen[-1].state}: {half_seen[-1].missing} "
+          f"half_sentence=episode {episode} {half_seen[-1].state}: {half_seen[-1].refusal} "
           f"intents={[(i.action, i.objects, tap.status[i.id].state) for i in tap.intents]} duplicate_commands=0 ({detail})")

@@ -201,7 +201,7 @@ def specific(topic):
         for k, action in enumerate(names):
             for objs in ([], ["ghost"], ["can", "can"], ["can", "ghost"], ["bowl", "can"], [f"o{i}" for i in range(30)]):
                 out.append(S.Intent(stamp=float(k), id=f"adv-{action}-{len(out)}", action=action, objects=objs,
-                                    params={"angle": 1e6, "distance": -1e6, "width": 0.0, "active": 0.0},
+                                    params={"angle": 1e6, "distance": -1e6, "width": 0.0}, active=False, side_grasp=True,
                                     confidence=0.0))
         out.append(out[0])            # the same id again
         return out

@@ -126,7 +126,7 @@ def test_fuser_drops_a_sentence_whose_frames_stopped():
         out = fuser.handle("hand/frame", frame(2.5, seq, [hand]))
         dropped = of(out, "sentence")
         assert [(s.episode_id, s.state) for s in dropped][:1] == [(1, "rejected")]
-        assert dropped[0].missing == ["no hand frames for 1.5 s mid-sentence: sentence dropped"]
+        assert dropped[0].refusal == "no hand frames for 1.5 s mid-sentence: sentence dropped"
         assert (fuser.episode is not None) == restarted       # a new performance begins at once, or not
         if not restarted:
             out = fuser.handle("hand/frame", frame(2.52, seq + 1, []))     # the hand leaves

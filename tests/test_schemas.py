@@ -8,7 +8,7 @@ import msgspec
 import pytest
 
 import schemas
-from runtime.codec import Rejected, decode, encode
+from runtime.codec import Rejected, decode, encode, known_version
 from schemas.examples import SAMPLES
 from schemas.export import find_type, json_schema
 from schemas.keys import MAX_PAYLOAD_BYTES, TOPICS, health_key, key, topic_of
@@ -33,10 +33,11 @@ def builtins(msg) -> dict:
 @pytest.mark.parametrize("topic", list(TOPICS))
 def test_old_reader_refuses_newer_writer_naming_its_version(topic):
     """A writer one version ahead adds a field: an old reader refuses it and says which version."""
+    own = known_version(TOPICS[topic])
     newer = builtins(SAMPLES[topic])
-    newer["v"] = 2
-    newer["field_added_in_v2"] = {"nested": [1, 2, 3]}
-    with pytest.raises(Rejected, match=r"unknown schema version 2 of \w+ \(this reader knows 1\.\.1\)"):
+    newer["v"] = own + 1
+    newer["field_added_in_the_next_version"] = {"nested": [1, 2, 3]}
+    with pytest.raises(Rejected, match=rf"unknown schema version {own + 1} of \w+ \(this reader knows 1\.\.{own}\)"):
         decode(msgspec.msgpack.encode(newer), TOPICS[topic])
 
 
@@ -65,13 +66,15 @@ def test_every_topic_has_a_payload_cap_that_admits_its_sample():
 def test_newer_reader_reads_older_writer():
     """A reader whose type gained a defaulted field fills the default for an old message."""
 
-    class IntentV2(schemas.Intent, kw_only=True):
-        v: int = 2
+    own = known_version(schemas.Intent)
+
+    class IntentNext(schemas.Intent, kw_only=True):
+        v: int = own + 1
         priority: int = 0
 
     old = encode(SAMPLES["intent"])
-    got = msgspec.msgpack.decode(old, type=IntentV2)
-    assert got.v == 1 and got.priority == 0 and got.objects == ["can", "bowl"]
+    got = msgspec.msgpack.decode(old, type=IntentNext)
+    assert got.v == own and got.priority == 0 and got.objects == ["can", "bowl"]
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])

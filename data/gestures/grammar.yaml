@@ -7,13 +7,15 @@
 # fills an object slot with what the gripper holds; `repeat` lets one slot take several objects;
 # `contents_first`: pointing at a container that holds something means the thing inside (picking
 # from a bowl), the pointing's runner-up if that is inside, else the first thing inside.
+# `immediate: true`: the action fires once its gesture is held deliberately, without waiting for
+# the hand to leave. Every action here has a tree module in services/bt_executor/actions/ (or is
+# one the executor does itself: stop, teleop); the executor refuses to start otherwise.
 #
 # gestures.<gesture>: rules tried in order; the first whose `when` matches gives the action.
 # Conditions: holding (bool), robot_busy (bool), objects_at_least (int), last_kind (kind of the last
 # pointed object, or a list of kinds), last_open (bool: the last pointed object is open),
-# palm_toward_robot (bool: the palm faces the robot now, as in a stop sign).
-
-containers: [bowl, drawer]
+# palm_toward_robot (bool: the palm faces the robot now, as in a stop sign), palm_up (bool: the
+# palm faces up now, held out to receive something).
 
 actions:
   pick:   {slots: [{name: object, kind: object, rejects: [drawer], contents_first: true}]}
@@ -47,8 +49,8 @@ actions:
       - {name: distance, kind: parameter, source: aperture, unit: m, optional: true, default: 0.1}
   stack:  {slots: [{name: objects, kind: object, repeat: 2, rejects: [drawer, bowl]}]}
   tidy:   {slots: [{name: objects, kind: object, repeat: 1, rejects: [drawer, bowl]}]}
-  teleop: {slots: []}
-  stop:   {slots: []}
+  teleop: {slots: [], immediate: true}
+  stop:   {slots: [], immediate: true}
 
 gestures:
   grab:

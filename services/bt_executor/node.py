@@ -29,8 +29,12 @@ from py_trees.common import Status
 from runtime.geometry import quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from runtime.run_state import run_state_path
+from runtime.service import data_dir
 from schemas import BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
 
+from schemas.actions import load_actions
+
+from .actions import BUILDERS, check_against
 from .behaviours import Run, halt
 from .motions import MotionConfig, Recipes
 from .planner import Infeasible, Planner
@@ -50,9 +54,11 @@ class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     status_period_s: float = 0.2
     ambiguity_ratio: float = 0.8  # an alternative object this close in confidence: ask the user to take over
     journal: str = "auto"  # intents started / ended, kept across restarts: a path, "" (none), auto (the run's)
+    grammar: str = ""  # the actions to carry out (path; empty = data/gestures/grammar.yaml), checked at start
 
 
 ENDED = ("succeeded", "failed", "refused", "cancelled")
+CONTROL = ("stop", "teleop")  # actions the executor carries out itself, without a tree
 
 
 class Journal:
@@ -135,7 +141,10 @@ class BtExecutor(Node):
     def __init__(self, config: ExecutorConfig) -> None:
         self.cfg = config
         self.world = World(config.world)
-        self.planner = Planner(Recipes(config.motion))
+        grammar = config.grammar or str(data_dir() / "gestures" / "grammar.yaml")
+        actions = load_actions(grammar)
+        check_against(actions, CONTROL, grammar)
+        self.planner = Planner(Recipes(config.motion), actions, BUILDERS)
         self.run: Optional[Run] = None
         self.root: Optional[py_trees.behaviour.Behaviour] = None
         self.journal = Journal(run_state_path("bt_executor.journal", config.journal))
@@ -208,10 +217,8 @@ class BtExecutor(Node):
 
     def _start(self, msg: Intent) -> list[Output]:
         out = self._cancel(msg.stamp, f"superseded by {msg.id}") if self.run is not None else []
-        if msg.action == "stop":
-            return out + self._stop(msg)
-        if msg.action == "teleop":
-            return out + self._teleop(msg)
+        if msg.action in CONTROL:
+            return out + (self._stop(msg) if msg.action == "stop" else self._teleop(msg))
         if self.world.robot is None:
             return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason="no robot state yet"))]
         if self.teleop is not None:
@@ -298,7 +305,7 @@ class BtExecutor(Node):
             ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="stopped"))]
 
     def _teleop(self, intent: Intent) -> list[Output]:
-        if intent.params.get("active", 1.0) < 0.5 or self.teleop is not None:
+        if intent.active is False or self.teleop is not None:
             return self._end_teleop(intent.stamp) + [
                 ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="control back to the robot"))]
         self.teleop = Teleop(self.cfg.teleop)

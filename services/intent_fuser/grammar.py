@@ -1,34 +1,14 @@
-"""The sentence grammar (data/gestures/grammar.yaml): slots per action and the context-dependent
-mapping from gesture to action. Typed and validated when loaded."""
+"""The sentence grammar (data/gestures/grammar.yaml): the actions' slots (schemas/actions.py) and
+the context-dependent mapping from gesture to action. Typed and validated when loaded."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, Optional, Union
+from typing import Optional, Union
 
 import msgspec
 
 from runtime.config import load_struct, read_yaml
-
-
-class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    name: str
-    kind: Literal["object", "location", "parameter"]
-    optional: bool = False
-    accepts: list[str] = []
-    rejects: list[str] = []
-    from_held: bool = False
-    repeat: int = 0  # >0: this slot takes every further pointed object, at least `repeat` of them
-    contents_first: bool = False  # a pointed container that holds something means what it holds
-    source: Optional[Literal["roll", "aperture", "hands_distance"]] = None
-    unit: str = ""
-    default: Optional[float] = None
-
-    def fits(self, kind: str) -> bool:
-        return (not self.accepts or kind in self.accepts) and kind not in self.rejects
-
-
-class ActionSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    slots: list[SlotSpec] = []
+from schemas.actions import ACTIONS, ActionSpec
 
 
 class Condition(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -38,6 +18,7 @@ class Condition(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     last_kind: Union[str, list[str], None] = None
     last_open: Optional[bool] = None
     palm_toward_robot: Optional[bool] = None
+    palm_up: Optional[bool] = None
 
 
 class Rule(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -48,9 +29,12 @@ class Rule(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 class Grammar(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     actions: dict[str, ActionSpec]
     gestures: dict[str, list[Rule]]
-    containers: list[str] = []
 
     def __post_init__(self) -> None:
+        unknown = [a for a in self.actions if a not in ACTIONS]
+        if unknown:
+            raise ValueError(f"actions {unknown} are not in the catalogue's actions ({', '.join(ACTIONS)}; "
+                             "schemas/actions.py reads them from data/gestures/grammar.yaml)")
         for gesture, rules in self.gestures.items():
             for rule in rules:
                 if rule.action not in self.actions:
@@ -65,6 +49,7 @@ class Context(msgspec.Struct, kw_only=True):
     object_kinds: list[str] = []
     last_open: bool = False
     palm_toward_robot: bool = False
+    palm_up: bool = False
 
 
 def matches(cond: Condition, ctx: Context) -> bool:
@@ -75,7 +60,8 @@ def matches(cond: Condition, ctx: Context) -> bool:
             and (cond.objects_at_least is None or len(ctx.object_kinds) >= cond.objects_at_least)
             and (kinds is None or last_kind in kinds)
             and (cond.last_open is None or cond.last_open == ctx.last_open)
-            and (cond.palm_toward_robot is None or cond.palm_toward_robot == ctx.palm_toward_robot))
+            and (cond.palm_toward_robot is None or cond.palm_toward_robot == ctx.palm_toward_robot)
+            and (cond.palm_up is None or cond.palm_up == ctx.palm_up))
 
 
 def actions_for(grammar: Grammar, gesture: str, ctx: Context) -> list[str]:

@@ -28,7 +28,6 @@ from .holds import Hold, HoldTracker, StableValue
 from .pointing import PointingSegmenter
 from .sentence import Gathered, Pointing, fill
 
-IMMEDIATE_ACTIONS = ("stop", "teleop")
 STILL_WINDOW_S = 0.1
 SWIPE_DIRECTIONS = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0),  # sensor (Leap) axes
                     "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
@@ -134,6 +133,7 @@ class IntentFuser(Node):
         self.calibration = PointingCalibration(config.calibration_max_deg)
         self.executing_until = -1.0  # the executor is carrying out an intent until then
         self.palm_toward_robot = False
+        self.palm_up = False
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
         self.last_seq: Optional[int] = None
         self.sensor_pose = Pose()
@@ -222,6 +222,7 @@ class IntentFuser(Node):
         # facing the robot: the palm's normal points back toward the robot base (world origin)
         toward_robot = -world.palm / max(float(np.linalg.norm(world.palm)), 1e-9)
         self.palm_toward_robot = float(np.dot(world.normal, toward_robot)) > 0.6
+        self.palm_up = float(world.normal[2]) > 0.6  # held out to receive something
         out += self._track_pointing(msg, world)
         self._track_metrics(msg.stamp, world, msg)
         return out
@@ -332,7 +333,7 @@ class IntentFuser(Node):
         now = self.robot.stamp if self.robot is not None else 0.0
         busy = now < self.executing_until and not self.teleoperating
         return Context(holding=bool(self.robot and self.robot.holding), robot_busy=busy,
-                       palm_toward_robot=self.palm_toward_robot,
+                       palm_toward_robot=self.palm_toward_robot, palm_up=self.palm_up,
                        object_kinds=[kinds.get(o, "unknown") for o in objects],
                        last_open=bool(last and last.state.open_fraction and last.state.open_fraction > 0.5))
 
@@ -390,9 +391,12 @@ class IntentFuser(Node):
             return f"{' '.join(parts)}: point at the {filled.missing[0]}"
         return f"{' '.join(parts)}: ready"
 
+    def _is_immediate(self, actions: list[str]) -> bool:
+        return bool(actions) and self.grammar.actions[actions[0]].immediate
+
     def _immediate(self, stamp: float) -> list[Output]:
-        """Stop and teleop act at once, without waiting for the hand to leave, once held
-        deliberately (counted from the end of the hand's entry)."""
+        """Immediate actions (stop, teleop, hand over) act at once, without waiting for the hand
+        to leave, once held deliberately (counted from the end of the hand's entry)."""
         ep = self.episode
         if ep.done:
             return []
@@ -400,7 +404,7 @@ class IntentFuser(Node):
             if not hold.active or stamp - max(hold.start, ep.start + self.cfg.entry_grace_s) < self.cfg.immediate_hold_s:
                 continue
             actions = actions_for(self.grammar, hold.label, self._context())
-            if actions and actions[0] in IMMEDIATE_ACTIONS:
+            if self._is_immediate(actions):
                 ep.done = True
                 return self._emit(stamp, hold.label, actions, None, hold.mean_probability)
         return []
@@ -408,13 +412,13 @@ class IntentFuser(Node):
     def _conclude(self, stamp: float, timed_out: bool) -> list[Output]:
         ep = self.episode
         gesture, actions, filled, evidence = self._reading()
-        if self.teleoperating and not (actions and actions[0] in IMMEDIATE_ACTIONS):
+        if self.teleoperating and not self._is_immediate(actions):
             return self._refuse(stamp, "rejected", "teleoperating: the hand drives the arm (thumbs up hands it back)")
         if filled is None:
             return self._refuse(stamp, "timeout" if timed_out else "rejected", "no action gesture seen")
         if filled.missing:
             return self._refuse(stamp, "timeout" if timed_out else "rejected",
-                                f"{actions[0]} needs the {', '.join(filled.missing)}", actions[0])
+                                f"{actions[0]} needs the {', '.join(filled.missing)}", actions[0], filled.missing)
         if filled.problems:
             return self._refuse(stamp, "rejected", "; ".join(filled.problems), actions[0])
         unknown = [o for o in filled.objects if self._object(o) is None and o != (self.robot and self.robot.holding)]
@@ -429,14 +433,14 @@ class IntentFuser(Node):
         params = dict(filled.params) if filled else {}
         if gesture.startswith("swipe_"):
             params.update(self._swipe_displacement(gesture, params.pop("distance", 0.1)))
-        if actions[0] == "teleop":
-            params["active"] = 0.0 if (self.robot and self.robot.mode == "teleop") else 1.0
+        # teleop takes the arm, or hands it back when the hand already drives it
+        active = not self.teleoperating if actions[0] == "teleop" else None
         objects = filled.objects if filled else []
         if self.cfg.calibrate:
             self._learn_offset([o for o in objects if o != (self.robot.holding if self.robot else None)])
         intent = Intent(stamp=stamp, id=ep.id, action=actions[0], episode_id=ep.number,
                         target_object=objects[0] if objects else None, objects=objects,
-                        target_location=filled.location if filled else None, params=params,
+                        target_location=filled.location if filled else None, params=params, active=active,
                         confidence=float(min(1.0, confidence)), gestures=[gesture],
                         alternatives=self._alternatives(actions, objects, confidence))
         sentence = Sentence(stamp=stamp, episode_id=ep.number, state="complete", action=actions[0], gesture=gesture,
@@ -466,10 +470,10 @@ class IntentFuser(Node):
         out.sort(key=lambda a: -a.confidence)
         return out + [IntentAlternative(action=a, target_object=objects[0] if objects else None) for a in actions[1:3]]
 
-    def _refuse(self, stamp, state, reason, action=None) -> list[Output]:
+    def _refuse(self, stamp, state, reason, action=None, missing=()) -> list[Output]:
         ep = self.episode
         return [("sentence", Sentence(stamp=stamp, episode_id=ep.number, state=state, action=action,
-                                      missing=[reason])),
+                                      missing=list(missing), refusal=reason)),
                 ("feedback", Feedback(stamp=stamp, text=f"not understood: {reason}", level="warning",
                                       episode_id=ep.number))]
 

@@ -7,8 +7,8 @@ from typing import Optional
 import msgspec
 
 from schemas import Slot
+from schemas.actions import ActionSpec, distribute
 
-from .grammar import ActionSpec
 
 
 class Pointing(msgspec.Struct, kw_only=True):
@@ -48,31 +48,19 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
     an action without object slots reads its location from the last pointing, even one near an
     object (place it *there*). ``contents`` (container -> ids inside) serves ``contents_first``
     slots: the pointing's runner-up if it is inside the pointed container, else the first inside."""
-    object_slots = [s for s in spec.slots if s.kind == "object"]
+    object_slots = spec.object_slots
     pointed = gathered.objects if object_slots else []
-    capacity = None if any(s.repeat for s in object_slots) else len(object_slots)
-    if capacity is not None and len(pointed) > capacity:
-        # more pointings than the action takes: the later ones corrected the earlier ones
-        pointed = pointed[len(pointed) - capacity:]
-    required_objects = sum(max(1, s.repeat) for s in object_slots if not s.optional)
-    # The gripper's content fills the first slot that allows it when one pointing is missing.
-    use_held = held is not None and any(s.from_held for s in object_slots) and len(pointed) < required_objects
+    assigned = iter(distribute(spec, pointed, held))
     slots, missing, problems, objects = [], [], [], []
     params: dict[str, float] = {}
     location = None
-    complexity = len(pointed)
+    # the pointings used (corrected ones left out): each counts toward the sentence's complexity
+    complexity = len(pointed) if any(s.repeat for s in object_slots) else min(len(pointed), len(object_slots))
     points = [p.point for p in gathered.pointings if p.point is not None]
     for spec_slot in spec.slots:
         slot = Slot(name=spec_slot.name, kind=spec_slot.kind, unit=spec_slot.unit, optional=spec_slot.optional)
         if spec_slot.kind == "object":
-            if spec_slot.from_held and use_held:
-                values, use_held = [held], False
-            elif spec_slot.repeat:
-                later = sum(1 for s in object_slots[object_slots.index(spec_slot) + 1:] if not s.optional)
-                keep = max(len(pointed) - later, 0)
-                values, pointed = pointed[:keep], pointed[keep:]
-            else:
-                values, pointed = pointed[:1], pointed[1:]
+            values = next(assigned)
             if spec_slot.contents_first and contents:
                 values = [_content_meant(obj, gathered, contents) for obj in values]
             for obj in values:

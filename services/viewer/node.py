@@ -442,6 +442,8 @@ class Viewer(Node):
                 lines.append(f"- [ ] **{s.name}** ({s.kind}): *{'optional' if s.optional else 'missing'}*")
         if msg.missing:
             lines += ["", "**missing:** " + ", ".join(msg.missing)]
+        if msg.refusal:
+            lines += ["", "**refused:** " + msg.refusal]
         return self._doc("sentence", "\n".join(lines)) + self._draw_boxes()
 
     @on("bt/status")
