@@ -27,6 +27,7 @@ D = np.pi / 180.0
 HOME = np.array([0.0, 0.22, 0.02])            # sensor frame, m: above the sensor
 ENTRY = np.array([0.03, -0.13, 0.12])         # offset of where the hand appears, relative to home
 DOWN_D, DOWN_N = np.array([0.0, 0.0, -1.0]), np.array([0.0, -1.0, 0.0])
+OFFER = np.array([0.0, 0.03, -0.10])          # where an offered hand goes by default, relative to home
 SPOT_TOLERANCE = 0.02                         # m: a table marker this close to the spot looks on it
 CORRECTION_GAIN = 0.5                         # a re-aim goes this fraction of the seen miss beyond the target
 
@@ -122,6 +123,7 @@ class Operator:
         self.cur: Activity | None = None
         self.key: Key | None = None           # last hand state (None while out of view)
         self.pointing: dict | None = None      # current pointing step: target and corrections
+        self.offering = False                  # the hand is held out palm up (until it leaves)
         self.done = False
         self._shapes: dict[str, np.ndarray] = {}
         self._tremor = tremor(self.rng, 6000, 100.0, self.style.tremor_mm)
@@ -224,6 +226,12 @@ class Operator:
             return self._hold(t0, cur, float(step.arg), "wait")
         if step.kind == "point":
             return self._point(step, t0, hold)
+        if step.kind == "offer":  # fingers toward the robot, palm up, where the thing is to come
+            palm = self.world_to_sensor(step.arg) if step.arg is not None else HOME + OFFER
+            b = Key(palm, frame_of(DOWN_D, -DOWN_N), self.shape("five"))
+            self.offering = True
+            return self._then(self._move(t0, cur, b, self._transition_time(cur, b), "five"),
+                              self._hold(0, b, hold, "five"))
         if step.kind == "stop":  # fingers up, palm toward the robot (away from the user)
             b = Key(cur.palm, frame_of(np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, -1.0])), self.shape("five"))
             return self._then(self._move(t0, cur, b, self._transition_time(cur, b), "five"),
@@ -231,7 +239,7 @@ class Operator:
         if step.kind in hm.SHAPES:
             width = float(step.arg) if step.kind == "pinch" and step.arg is not None else None
             b = Key(cur.palm, frame_of(cur.R[:, 1], cur.R[:, 2]), self.shape(step.kind, width))
-            if self.pointing is None and step.kind != "pinch":
+            if self.pointing is None and step.kind != "pinch" and not self.offering:
                 b.R = frame_of(DOWN_D, DOWN_N)
             return self._then(self._move(t0, cur, b, self._transition_time(cur, b), step.kind),
                               self._hold(0, b, hold, step.kind))
@@ -340,6 +348,8 @@ class Operator:
             return self._next(t0)
         if step.kind != "point":
             self.pointing = None
+        if step.kind in ("enter", "leave"):
+            self.offering = False
         if self.key is None and step.kind != "enter":
             self.queue.insert(0, step)
             step = Step("enter")

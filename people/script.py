@@ -9,6 +9,9 @@ Steps (``key=value`` options may follow any step: ``hold=1.2``, ``error=2`` deg,
   point TARGET        TARGET = an object id from scene/objects, or a world point ``x,y,z`` (m)
   grab | point | two | three | four | five | thumbsup   hold a static gesture (``hold`` s)
   stop                the stop sign: open hand raised, palm toward the robot
+  offer [X,Y,Z]       the open hand held out palm up at a world point (m; default: just above
+                      where the hand rests), to be handed something; the steps after it (grab to
+                      take the thing) keep the hand there, palm up
   pinch [WIDTH]       pinch shape with the thumb-index tip distance WIDTH m (default 0.01)
   swipe left|right|up|down
   roll DEG            rotate the hand about its direction by DEG (positive: counter-clockwise
@@ -54,6 +57,13 @@ def _number(text: str, what: str) -> float:
         raise ScriptError(f"{what}: expected a number, got {text!r}") from None
 
 
+def _world_point(text: str, what: str) -> tuple[float, float, float]:
+    xyz = [_number(c, what) for c in text.split(",")]
+    if len(xyz) != 3:
+        raise ScriptError(f"{what} {text!r}: a world point is x,y,z")
+    return tuple(xyz)
+
+
 def parse_step(text: str) -> Step | None:
     """One step from text (None for a sentence boundary)."""
     words = text.split()
@@ -75,12 +85,9 @@ def parse_step(text: str) -> Step | None:
         if not args:
             return Step("point", None, opts)
         target = " ".join(args)
-        if "," in target:
-            xyz = [_number(c, "point") for c in target.split(",")]
-            if len(xyz) != 3:
-                raise ScriptError(f"point {target!r}: a world point is x,y,z")
-            return Step("point", tuple(xyz), opts)
-        return Step("point", target, opts)
+        return Step("point", _world_point(target, "point") if "," in target else target, opts)
+    if head == "offer":
+        return Step("offer", _world_point(" ".join(args), "offer") if args else None, opts)
     if head == "pinch":
         return Step("pinch", _number(args[0], "pinch width") if args else 0.01, opts)
     if head in STATIC_STEPS:

@@ -11,6 +11,7 @@ from pipelines.engines.catalog import load_service, make_config
 from pipelines.engines.closed_loop import ClosedLoop
 from pipelines.scenarios import Scenario, evaluate, load_scenario
 from runtime.codec import decode
+from runtime.geometry import in_world
 from schemas import BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
@@ -47,6 +48,8 @@ class Trace:
         self.robot: Optional[RobotState] = None
         self.sim: Optional[SimState] = None
         self._last_plan: dict[str, int] = {}
+        self.palm: Optional[tuple] = None  # the operator's palm in the world while in view
+        self.palm_at_release: dict[str, tuple] = {}  # object -> the palm when the robot let go of it
 
     def __call__(self, now: float, topic: str, payload: bytes) -> None:
         if self.sink is not None:
@@ -54,10 +57,15 @@ class Trace:
         if topic not in ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback"):
             return
         msg = decode(payload, TOPICS[topic])
-        if topic == "hand/frame" and msg.hands:
-            self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
-            self.last_hand = msg.stamp
+        if topic == "hand/frame":
+            self.palm = tuple(in_world(msg.sensor_pose, msg.hands[0].palm_position)) if msg.hands else None
+            if msg.hands:
+                self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
+                self.last_hand = msg.stamp
         elif topic == "robot/state":
+            let_go = self.robot.holding if self.robot is not None and self.robot.holding != msg.holding else None
+            if let_go and self.palm is not None:
+                self.palm_at_release[let_go] = self.palm
             self.robot = msg
         elif topic == "sim/state":
             self.sim = msg
@@ -143,7 +151,7 @@ def run_scenario(name: str, seed: int = 0, echo: Optional[Callable[[str], None]]
         loop.close()
     checks = []
     for check in scenario.success:
-        ok, detail = evaluate(check, start_state, end_state, robot_start, robot_end)
+        ok, detail = evaluate(check, start_state, end_state, robot_start, robot_end, trace.palm_at_release)
         checks.append((describe(check), ok, detail))
     user = [i for i in trace.intents if not i.id.startswith("setup")]
     results = [trace.status[i.id].state if i.id in trace.status else "none" for i in user]

@@ -48,6 +48,8 @@ class Check(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, omit_defau
     ee_toward: Optional[tuple[float, float, float, float]] = None  # direction x y z, at least this far (m)
     mode: Optional[str] = None  # the robot's mode at the end (idle, teleop ...)
     in_row: Optional[list[str]] = None                  # objects side by side on the table
+    handed_over: Optional[tuple[str, float]] = None     # object, let go of over the user's palm and
+    #   resting within this distance (m) of the palm's xy (a simulated hand is no body: it falls)
 
 
 class Scenario(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -111,8 +113,9 @@ def _turn_deg(a: BodyState, b: BodyState) -> float:
 
 
 def evaluate(check: Check, start: SimState, end: SimState, robot_start: RobotState,
-             robot_end: RobotState) -> tuple[bool, str]:
-    """(passed, what was measured) for one check between the first and last ground truth."""
+             robot_end: RobotState, palm_at_release: Optional[dict] = None) -> tuple[bool, str]:
+    """(passed, what was measured) for one check between the first and last ground truth;
+    ``palm_at_release``: object -> where the user's palm was (world, m) when the robot let go of it."""
     ee_start, ee_end = robot_start.ee_pose.position, robot_end.ee_pose.position
     s, e = _bodies(start), _bodies(end)
 
@@ -174,6 +177,13 @@ def evaluate(check: Check, start: SimState, end: SimState, robot_start: RobotSta
         aligned = (ys[-1] - ys[0] <= 0.05 and spaced(xs)) or (xs[-1] - xs[0] <= 0.05 and spaced(ys))
         on_table = all(body(o).pose.position[2] <= body(o).size[2] / 2 + 0.02 for o in check.in_row)
         return aligned and on_table and end.grasped not in check.in_row, f"at {[fmt(p) for p in pts]}"
+    if check.handed_over:
+        o, within = check.handed_over
+        palm = (palm_at_release or {}).get(o)
+        if palm is None:
+            return False, f"{o} was not let go of with a hand in view"
+        d = math.dist(body(o).pose.position[:2], palm[:2])
+        return d <= within and end.grasped != o, f"{o} rests {d:.3f} m from the palm at {fmt(palm)}"
     raise ValueError("empty check")
 
 

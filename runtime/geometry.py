@@ -53,3 +53,8 @@ def angle_between(a, b) -> float:
     """Angle (rad) between two vectors, numerically safe."""
     a, b = unit(a), unit(b)
     return float(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
+
+
+def in_world(pose, point) -> np.ndarray:
+    """A point given in the frame of ``pose`` (a Pose: e.g. a sensor's), in the world frame."""
+    return quat_to_matrix(pose.orientation) @ np.asarray(point, dtype=float) + np.asarray(pose.position)

@@ -173,10 +173,16 @@ class Recipes:
 
     def lower_onto(self, oid: str, target: Callable[[World], tuple[float, float, float]]) -> list[Step]:
         """Carry the held ``oid`` so its centre is over ``target(world)`` = (x, y, support height),
-        lower it onto the support and release. The hand-to-object offset is measured, not assumed,
-        so a bowl carried by its rim or an object that shifted in the grasp still lands on target."""
-        cfg = self.cfg
+        lower it onto the support and release."""
         plan: dict = {}
+        return self.carry_to(oid, target, plan) + self.let_go(plan)
+
+    def carry_to(self, oid: str, target: Callable[[World], tuple[float, float, float]], plan: dict) -> list[Step]:
+        """Carry the held ``oid`` so its centre is over ``target(world)`` = (x, y, support height)
+        and lower it to just above the support, still held; ``plan`` keeps where it went, for
+        ``let_go``. The hand-to-object offset is measured, not assumed, so a bowl carried by its rim
+        or an object that shifted in the grasp still lands on target."""
+        cfg = self.cfg
 
         def aim(world: World):
             held = world.get(oid)
@@ -194,6 +200,12 @@ class Recipes:
             lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),
             lambda w: move((plan["down"][0], plan["down"][1], plan["down"][2] + cfg.near), speed=cfg.speed),
             lambda w: move(plan["down"], speed=cfg.slow),
+        ]
+
+    def let_go(self, plan: dict) -> list[Step]:
+        """Open the gripper where ``carry_to`` brought the object, and rise back to cruise height."""
+        cfg = self.cfg
+        return [
             lambda w: Release(width=cfg.open_width),
             lambda w: move((plan["down"][0], plan["down"][1], plan["cruise"]), speed=cfg.speed),
         ]

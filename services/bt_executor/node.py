@@ -26,7 +26,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from runtime.geometry import quat_to_matrix, yaw_of
+from runtime.geometry import in_world, quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from runtime.run_state import run_state_path
 from runtime.service import data_dir
@@ -119,9 +119,8 @@ class Teleop:
         if hand is None:
             self.anchor = None  # clutch: the arm holds still until the hand is back
             return None
-        rot = quat_to_matrix(msg.sensor_pose.orientation)
-        palm = rot @ np.asarray(hand.palm_position) + np.asarray(msg.sensor_pose.position)
-        direction = rot @ np.asarray(hand.direction)
+        palm = in_world(msg.sensor_pose, hand.palm_position)
+        direction = quat_to_matrix(msg.sensor_pose.orientation) @ np.asarray(hand.direction)
         hand_yaw = math.atan2(direction[1], direction[0])
         if self.anchor is None:  # clutch in: from here on, motion is relative
             self.anchor = (palm, np.asarray(robot.ee_pose.position), yaw_of(robot.ee_pose.orientation), hand_yaw)
@@ -202,6 +201,7 @@ class BtExecutor(Node):
 
     @on("hand/frame")
     def on_hand(self, msg: HandFrame) -> list[Output]:
+        self.world.update_hand(msg)
         if self.teleop is None or self.world.robot is None:
             return []
         target = self.teleop.target(msg, self.world.robot)

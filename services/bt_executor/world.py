@@ -8,12 +8,13 @@ poses so a single flickering detection does not flip a precondition.
 from __future__ import annotations
 
 import math
-from typing import Iterable, Optional
+from typing import Iterable, Literal, Optional
 
 import msgspec
 import numpy as np
 
-from schemas import CommandStatus, RobotState, SceneObject, SceneObjects
+from runtime.geometry import in_world
+from schemas import CommandStatus, HandFrame, RobotState, SceneObject, SceneObjects
 
 CONTAINERS = ("bowl", "drawer")
 FIXED = ("drawer",)
@@ -23,6 +24,15 @@ class Track(msgspec.Struct, kw_only=True):
     obj: SceneObject
     first_seen: float
     last_seen: float
+
+
+class UserHand(msgspec.Struct, kw_only=True):
+    """The user's hand as last seen: palm centre in the world (m), how closed it is (0 open .. 1
+    fist), and when."""
+
+    palm: tuple[float, float, float]
+    grab: float
+    stamp: float
 
 
 class ObjectGone(LookupError):
@@ -40,6 +50,8 @@ class WorldConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     workspace_x: tuple[float, float] = (0.30, 0.80)
     workspace_y: tuple[float, float] = (-0.40, 0.40)
     free_spot_clearance: float = 0.04
+    user_hand: Literal["right", "left"] = "right"  # the hand things are handed to
+    hand_lost_s: float = 0.3  # unseen this long, the hand is gone (a tracker drops a frame or two)
 
 
 class World:
@@ -50,6 +62,7 @@ class World:
         self.robot: Optional[RobotState] = None
         self.stamp = 0.0
         self.command_log: dict[str, CommandStatus] = {}
+        self.last_hand: Optional[UserHand] = None
 
     # ---- updates -------------------------------------------------------------------------
     def update_scene(self, msg: SceneObjects) -> None:
@@ -76,7 +89,21 @@ class World:
         if msg.command is not None:
             self.command_log[msg.command.id] = msg.command
 
+    def update_hand(self, msg: HandFrame) -> None:
+        # (the world's time stays the robot's and the scene's: trees tick on robot states)
+        hand = next((h for h in msg.hands if h.side == self.cfg.user_hand), None)
+        if hand is not None:
+            palm = in_world(msg.sensor_pose, hand.palm_position)
+            self.last_hand = UserHand(palm=tuple(float(v) for v in palm), grab=float(hand.grab_strength or 0.0),
+                                      stamp=msg.stamp)
+
     # ---- queries ---------------------------------------------------------------------------
+    @property
+    def user_hand(self) -> Optional[UserHand]:
+        """The user's hand, while it is in view."""
+        hand = self.last_hand
+        return hand if hand is not None and self.stamp - hand.stamp <= self.cfg.hand_lost_s else None
+
     def believed(self, track: Track) -> bool:
         """Seen continuously for confirm_s (a one-frame ghost never is)."""
         return track.last_seen - track.first_seen >= self.cfg.confirm_s

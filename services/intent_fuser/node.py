@@ -356,9 +356,11 @@ class IntentFuser(Node):
         if gesture is None:
             return None, [], None, 0.0
         actions = actions_for(self.grammar, gesture, self._context())
+        return gesture, actions, self._fill(actions[0]), evidence
+
+    def _fill(self, action: str):
         held = self.robot.holding if self.robot else None
-        filled = fill(self.grammar.actions[actions[0]], self.episode.gathered, self._kinds(), held, self._contents())
-        return gesture, actions, filled, evidence
+        return fill(self.grammar.actions[action], self.episode.gathered, self._kinds(), held, self._contents())
 
     def _sentence_outputs(self, stamp: float, note: str = "") -> list[Output]:
         ep = self.episode
@@ -396,7 +398,8 @@ class IntentFuser(Node):
 
     def _immediate(self, stamp: float) -> list[Output]:
         """Immediate actions (stop, teleop, hand over) act at once, without waiting for the hand
-        to leave, once held deliberately (counted from the end of the hand's entry)."""
+        to leave, once held deliberately (counted from the end of the hand's entry) and with
+        their sentence complete (hand over needs the object: held, or pointed at first)."""
         ep = self.episode
         if ep.done:
             return []
@@ -404,9 +407,12 @@ class IntentFuser(Node):
             if not hold.active or stamp - max(hold.start, ep.start + self.cfg.entry_grace_s) < self.cfg.immediate_hold_s:
                 continue
             actions = actions_for(self.grammar, hold.label, self._context())
-            if self._is_immediate(actions):
+            if not self._is_immediate(actions):
+                continue
+            filled = self._fill(actions[0])
+            if not (filled.missing or filled.problems):
                 ep.done = True
-                return self._emit(stamp, hold.label, actions, None, hold.mean_probability)
+                return self._emit(stamp, hold.label, actions, filled, hold.mean_probability)
         return []
 
     def _conclude(self, stamp: float, timed_out: bool) -> list[Output]:
