@@ -49,6 +49,7 @@ actions:
       - {name: distance, kind: parameter, source: aperture, unit: m, optional: true, default: 0.1}
   stack:  {slots: [{name: objects, kind: object, repeat: 2, rejects: [drawer, bowl]}]}
   tidy:   {slots: [{name: objects, kind: object, repeat: 1, rejects: [drawer, bowl]}]}
+  hand_over: {slots: [{name: object, kind: object, from_held: true, rejects: [drawer]}], immediate: true}
   teleop: {slots: [], immediate: true}
   stop:   {slots: [], immediate: true}
 
@@ -70,6 +71,7 @@ gestures:
     - {action: push}
   five:
     - {when: {palm_toward_robot: true}, action: stop}  # the stop sign; a relaxed open hand is not
+    - {when: {palm_up: true}, action: hand_over}  # held out to receive something
     - {action: tidy}
   thumbsup:
     - {action: teleop}
