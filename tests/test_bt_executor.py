@@ -198,3 +198,17 @@ def test_a_slip_in_transport_is_regrasped():
     assert result.state == "succeeded", result.reason
     assert rig.inside("can", "bowl")
     assert result.plan.count("pick can") >= 2  # picked again after the slip
+
+
+def test_a_grammar_that_disagrees_with_the_builders_is_refused_naming_both_sides(tmp_path):
+    from runtime.config import ConfigError
+    from schemas.actions import grammar_path
+
+    text = grammar_path().read_text().replace("  tidy:", "  juggle:")
+    path = tmp_path / "grammar.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as refused:
+        make_node("bt_executor", {"grammar": str(path), "journal": ""})
+    message = str(refused.value)
+    assert "grammar action(s) without a builder: juggle" in message
+    assert "builder(s) without a grammar entry: tidy" in message
