@@ -12,55 +12,10 @@ from typing import Optional
 
 from pipelines.engines.compose import default_path, load
 from pipelines.engines.runner import Runner
-from pipelines.scenario_run import TERMINAL, Outcome, describe
-from pipelines.scenarios import evaluate, load_scenario
+from pipelines.scenario_watch import WATCHED, Outcome, Watch, judge
+from pipelines.scenarios import load_scenario
 from runtime.bus import Bus
-from runtime.codec import decode
 from runtime.config import BusConfig, load_bus_config
-from schemas import BtStatus, HandFrame, Intent, RobotState, SimState
-
-
-class Watch:
-    """What a bus client sees of the run."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.first_sim: Optional[SimState] = None
-        self.last_sim: Optional[SimState] = None
-        self.first_robot: Optional[RobotState] = None
-        self.last_robot: Optional[RobotState] = None
-        self.intents: list[Intent] = []
-        self.status: dict[str, BtStatus] = {}
-        self.first_hand: Optional[float] = None
-        self.last_hand: Optional[float] = None
-
-    def on(self, topic: str, payload: bytes) -> None:
-        with self.lock:
-            if topic == "sim/state":
-                self.last_sim = decode(payload, SimState)
-                self.first_sim = self.first_sim or self.last_sim
-            elif topic == "robot/state":
-                self.last_robot = decode(payload, RobotState)
-                self.first_robot = self.first_robot or self.last_robot
-            elif topic == "intent":
-                self.intents.append(decode(payload, Intent))
-            elif topic == "bt/status":
-                msg = decode(payload, BtStatus)
-                if msg.intent_id:
-                    self.status[msg.intent_id] = msg
-            elif topic == "hand/frame":
-                msg = decode(payload, HandFrame)
-                if msg.hands:
-                    self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
-                    self.last_hand = msg.stamp
-
-    def done(self, quiet_s: float = 2.0) -> bool:
-        """An intent has ended and the operator's hand has been gone a while."""
-        with self.lock:
-            if not self.intents or self.last_sim is None or self.last_hand is None:
-                return False
-            ended = all(i.id in self.status and self.status[i.id].state in TERMINAL for i in self.intents)
-            return ended and self.last_sim.stamp - self.last_hand > quiet_s
 
 
 def scenario_compose(name: str, seed: int, speed: float, script: Optional[str] = None):
@@ -88,7 +43,7 @@ def run_live(name: str, seed: int = 0, speed: float = 2.0, bus_cfg: Optional[Bus
     watch = Watch()
     wall0 = time.perf_counter()
     with Bus(bus_cfg) as bus:
-        for topic in ("sim/state", "robot/state", "intent", "bt/status", "hand/frame"):
+        for topic in WATCHED:
             bus.subscribe_topic(topic, watch.on)
         thread.start()
         try:
@@ -108,15 +63,5 @@ def run_live(name: str, seed: int = 0, speed: float = 2.0, bus_cfg: Optional[Bus
         return Outcome(scenario=name, seed=seed, success=False, checks=[], completion_s=0.0, user_s=0.0,
                        intents=[], results=[], wall_s=time.perf_counter() - wall0,
                        reason="the simulator never published sim/state")
-    checks = []
-    for check in scenario.success:
-        ok, detail = evaluate(check, watch.first_sim, watch.last_sim, watch.first_robot, watch.last_robot)
-        checks.append((describe(check), ok, detail))
-    t0 = watch.first_hand or watch.first_sim.stamp
-    done = max([watch.status[i.id].stamp for i in watch.intents if i.id in watch.status] + [t0])
-    return Outcome(scenario=name, seed=seed, success=bool(watch.intents) and all(ok for _, ok, _ in checks),
-                   checks=checks, completion_s=done - t0,
-                   user_s=(watch.last_hand - watch.first_hand) if watch.first_hand is not None else 0.0,
-                   intents=[f"{i.action} {' '.join(i.objects)}".strip() for i in watch.intents],
-                   results=[watch.status[i.id].state if i.id in watch.status else "none" for i in watch.intents],
-                   wall_s=time.perf_counter() - wall0)
+    return judge(scenario, seed, watch, watch.first_sim, watch.last_sim, watch.first_robot, watch.last_robot,
+                 time.perf_counter() - wall0)

@@ -33,10 +33,11 @@ from typing import Optional
 import pytest
 
 from pipelines.engines.compose import Service
-from pipelines.live_scenario import Watch, scenario_compose
+from pipelines.live_scenario import scenario_compose
+from pipelines.scenario_watch import Watch
 from pipelines.recording import Recording
 from pipelines.engines.runner import Runner
-from pipelines.scenario_run import TERMINAL
+from pipelines.scenario_watch import TERMINAL
 from pipelines.scenarios import evaluate
 from runtime.bus import Bus
 from runtime.codec import decode

@@ -150,7 +150,7 @@ def test_teleop_follows_clamped_and_speed_limited():
     n.advance(0.2)
     out = n.handle("robot/teleop", RobotTeleop(seq=1, ee_target=(0.5, 0.2, 0.3), yaw=0.5))
     assert states(out)[-1].command.state == "preempted"
-    path, t = [], 0.0
+    path = []
     for k in range(90):  # 3 s of teleop at 30 Hz, target beyond the workspace in z
         n.handle("robot/teleop", RobotTeleop(seq=k + 2, ee_target=(0.55, 0.25, 2.0), yaw=0.5))
         for _ in range(3):

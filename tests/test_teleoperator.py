@@ -19,14 +19,15 @@ def test_plan_grammar():
 
 def test_teleoperator_moves_end_effector_to_target():
     from pipelines.engines.catalog import make_node
-    from pipelines.scenario_run import Trace, build_loop
+    from pipelines.scenario_run import build_loop
+    from pipelines.scenario_watch import Watch
     from pipelines.scenarios import load_scenario
 
     target = np.array([0.58, -0.05, 0.25])
-    trace = Trace()
+    trace = Watch()
     loop, _ = build_loop(load_scenario("put_into_bowl"), 0, trace)
     try:
-        loop.run_until(lambda: trace.sim is not None, 1.0)
+        loop.run_until(lambda: trace.last_sim is not None, 1.0)
         loop.run_until(lambda: False, 0.3)
         hand = make_node("hand_source", {"source": "teleop", "seed": 0,
                                          "plan": f"thumbsup | over {target[0]},{target[1]} z={target[2]}; wait 3"})

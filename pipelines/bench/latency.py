@@ -96,7 +96,8 @@ def load_phase(seconds: float, rate: float) -> dict:
 
 
 def sentence_phase(sentences: int, speed: float) -> dict:
-    from pipelines.live_scenario import Watch, scenario_compose
+    from pipelines.live_scenario import scenario_compose
+    from pipelines.scenario_watch import Watch
 
     objects = ["can", "spam"]
     script = " | ".join(f"grab; point {objects[i % 2]}" for i in range(sentences))

@@ -44,14 +44,15 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
     ``teleop``: extra hand_source settings for the teleoperator (fitts_a, fitts_b, reaction_s)."""
     import numpy as np
 
-    from pipelines.scenario_run import Trace, build_loop, run_setup
+    from pipelines.scenario_run import build_loop, run_setup
+    from pipelines.scenario_watch import Watch
     from pipelines.scenarios import evaluate, load_scenario
     from runtime.codec import decode
     from schemas import HandFrame
 
     scenario = load_scenario(task)
     script = study_modes()[task][mode]
-    trace = Trace(echo)
+    trace = Watch(echo)
     view = {"s": 0.0, "last": None}
 
     def tap(now, topic, payload):
@@ -69,7 +70,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
     loop, _ = build_loop(scenario, seed, trace)
     loop.tap = tap
     try:
-        loop.run_until(lambda: trace.sim is not None and len(loop.dispatchers) > 0, 1.0)
+        loop.run_until(lambda: trace.last_sim is not None and len(loop.dispatchers) > 0, 1.0)
         loop.run_until(lambda: False, 0.3)
         problem = run_setup(loop, scenario, trace)
         start_state, robot_start = loop.sim.sim_state(), loop.sim.robot_state()
@@ -108,7 +109,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
         checks = [evaluate(c, start_state, end, robot_start, robot_end) for c in scenario.success]
     finally:
         loop.close()
-    from pipelines.scenario_run import TERMINAL
+    from pipelines.scenario_watch import TERMINAL
 
     t0 = trace.first_hand if trace.first_hand is not None else t_add
     ends = [trace.status[i.id].stamp for i in trace.intents if i.id in trace.status
@@ -129,7 +130,7 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
 
 
 def _busy(trace) -> bool:
-    from pipelines.scenario_run import TERMINAL
+    from pipelines.scenario_watch import TERMINAL
 
     return any(i.id not in trace.status or (trace.status[i.id].state not in TERMINAL and i.action != "teleop")
                for i in trace.intents)
