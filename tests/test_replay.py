@@ -22,6 +22,7 @@ from pipelines.recording import Recording, read
 from runtime.bus import Bus
 from runtime.codec import encode
 from tests.nodes_for_tests import Classify, Config, Fuse, Ticker
+from tests.waits import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 FRAMES = 200
@@ -199,7 +200,7 @@ def test_replay_paces_by_log_time_and_filters(tmp_path, bus_config):
     with Bus(bus_config) as sub, Bus(bus_config) as pub:
         sub.subscribe(f"{bus_config.namespace}/**", lambda k, p: (lock.acquire(), got.append(k), lock.release()))
         stats = replay(str(path), pub, speed=2.0, only=["hand/*"], wait=5)
-        time.sleep(0.3)
+        assert wait_for(lambda: len(got) >= 11, 5.0), got
     assert stats["sent"] == 11 and stats["skipped"] == 11
     assert 0.45 <= stats["seconds"] < 0.9, stats  # 1 s of log time at twice the speed
     assert got == [f"{bus_config.namespace}/hand/frame"] * 11

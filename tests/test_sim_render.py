@@ -25,10 +25,15 @@ def test_png_not_blank(tmp_path, camera):
 
 
 def test_video_of_a_run(tmp_path):
+    import imageio.v3 as iio
+
     for name in ("run.mp4", "run.gif"):
         node = SimRobotNode(SimRobotConfig(scene="bowl_can", video=str(tmp_path / name), video_fps=10,
                                            video_size=(160, 120)))
         node.execute(MoveTo(position=(0.5, 0.0, 0.2)))
         n = len(node.recorder.frames)
         node.close()
-        assert n >= 5 and (tmp_path / name).stat().st_size > 1000
+        frames = iio.imread(tmp_path / name)  # read back: every frame, at the size asked for
+        assert n >= 5 and frames.shape[0] >= n - 1 and frames.shape[1:3] == (120, 160), (n, frames.shape)
+        # the arm moves: the first and last frames differ where it was and went
+        assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0

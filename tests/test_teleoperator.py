@@ -61,16 +61,19 @@ def test_teleop_pick_and_put_succeeds():
 
 
 @pytest.mark.parametrize("plot", [True])
-def test_bench_json_keys(tmp_path, capsys, plot):
+def test_bench_reports_each_mode_and_the_study_finding(tmp_path, capsys, plot):
     from pipelines.bench import scenarios
 
     assert scenarios.main(["--tasks", "put_into_bowl", "--seeds", "1", "--json", "--out", str(tmp_path)]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert set(res["modes"]) == {"teleop", "low_level", "high_level"}
-    for mode in res["modes"].values():
-        m = mode["put_into_bowl"]
-        assert {"completion_s", "user_s", "success_rate"} <= set(m)
-        assert 0.0 <= m["success_rate"] <= 1.0
+    modes = {name: mode["put_into_bowl"] for name, mode in res["modes"].items()}
+    assert set(modes) == {"teleop", "low_level", "high_level"}
+    for name, m in modes.items():
+        assert m["success_rate"] == 1.0, (name, m)
+        assert 0.0 < m["user_s"] <= m["completion_s"], (name, m)
+    # the study's finding, on one seed: one sentence beats steering the arm, and leaves the user free
+    assert modes["high_level"]["completion_s"] < modes["teleop"]["completion_s"], modes
+    assert modes["high_level"]["user_s"] < 0.5 * modes["teleop"]["user_s"], modes
     assert (tmp_path / "scenarios_times.png").exists()
 
 
