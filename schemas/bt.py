@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Literal, Optional
 
 from .base import Message, Record
+from .domain import IntentState
 
 
 class BtNode(Record):
@@ -20,7 +21,7 @@ class BtStatus(Message, kw_only=True):
     the tree snapshot, and the result with a reason when it did not succeed."""
 
     intent_id: Optional[str] = None
-    state: Literal["idle", "running", "succeeded", "failed", "refused", "cancelled"] = "idle"
+    state: IntentState = "idle"
     active_node: str = ""
     plan: list[str] = []
     plan_index: int = 0

@@ -4,19 +4,18 @@ from __future__ import annotations
 from typing import Literal
 
 from .base import Finite, Message, Record
+from .domain import DYNAMIC_GESTURES, NO_GESTURE, STATIC_GESTURES, DynamicLabel, StaticLabel
 
-STATIC_GESTURES = ("grab", "pinch", "point", "two", "three", "four", "five", "thumbsup")
-DYNAMIC_GESTURES = ("swipe_up", "swipe_down", "swipe_left", "swipe_right")
-NO_GESTURE = "none"
+__all__ = ["DYNAMIC_GESTURES", "NO_GESTURE", "STATIC_GESTURES", "DynamicGesture", "HandGesture", "StaticGesture"]
 
 
 class HandGesture(Record):
     """Calibrated class probabilities for one hand (they sum to 1, ``none`` included)."""
 
     side: Literal["left", "right"]
-    label: str
+    label: StaticLabel
     confidence: Finite
-    probabilities: dict[str, Finite]
+    probabilities: dict[StaticLabel, Finite]
 
 
 class StaticGesture(Message, kw_only=True):
@@ -33,8 +32,8 @@ class DynamicGesture(Message, kw_only=True):
     normalised DTW distance to the best template."""
 
     side: Literal["left", "right"]
-    label: str
+    label: DynamicLabel
     confidence: Finite
-    scores: dict[str, Finite]
+    scores: dict[DynamicLabel, Finite]
     window_start: Finite
     distance: Finite = 0.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Literal, Optional, Union
 
 from .base import Finite, Message, Record, Vec3
+from .domain import GestureName, SentenceState
 
 ACTIONS = ("move", "rotate", "place", "pick", "put", "pour", "push", "open", "close", "swap",
            "stack", "tidy", "teleop", "stop", "cancel")
@@ -52,9 +53,9 @@ class Sentence(Message, kw_only=True):
     objects plus parameters (0..3), as in the research system."""
 
     episode_id: int
-    state: Literal["building", "complete", "cancelled", "timeout", "rejected"]
+    state: SentenceState
     action: Optional[str] = None
-    gesture: Optional[str] = None
+    gesture: Optional[GestureName] = None
     slots: list[Slot] = []
     missing: list[str] = []
     complexity: int = 0
@@ -82,7 +83,7 @@ class Intent(Message, kw_only=True):
     params: dict[str, Finite] = {}
     confidence: Finite = 1.0
     alternatives: list[IntentAlternative] = []
-    gestures: list[str] = []
+    gestures: list[GestureName] = []
 
 
 class Feedback(Message, kw_only=True):

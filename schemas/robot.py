@@ -14,6 +14,7 @@ from typing import Literal, Optional, Union
 import msgspec
 
 from .base import Finite, Message, Pose, Quat, Record, Vec3
+from .domain import CommandState
 
 
 class MoveTo(Record, tag="move_to", kw_only=True):
@@ -98,7 +99,7 @@ class CommandStatus(Record):
     """Life of one command; ``progress`` 0..1; ``reason`` says why it failed or was rejected."""
 
     id: str
-    state: Literal["accepted", "running", "succeeded", "failed", "rejected", "preempted"]
+    state: CommandState
     progress: Finite = 0.0
     reason: str = ""
 

@@ -6,6 +6,7 @@ from typing import Literal, Optional
 import msgspec
 
 from .base import Finite, Message, Pose, Record, Vec3
+from .domain import ObjectKind
 
 
 class BodyState(Record):
@@ -14,7 +15,7 @@ class BodyState(Record):
     for articulated bodies (drawers), None otherwise."""
 
     name: str
-    kind: str
+    kind: ObjectKind
     pose: Pose
     size: Vec3
     linear_velocity: Vec3 = (0.0, 0.0, 0.0)
@@ -90,7 +91,7 @@ class SceneObject(Record):
     confidence (0..1)."""
 
     id: str
-    kind: str
+    kind: ObjectKind
     pose: Pose
     size: Vec3
     state: ObjectState = msgspec.field(default_factory=ObjectState)
