@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas.domain import DomainError
 from schemas.gesture import STATIC_GESTURES
 
 D = np.pi / 180.0
@@ -235,6 +236,12 @@ SHAPES = {
     "thumbsup": "ECCCC",
     "pinch": "pEEEE",
 }
+if set(SHAPES) != set(STATIC_GESTURES):  # every gesture the catalogue names can be performed, and only those
+    raise DomainError("people/hand_model.py SHAPES: "
+                      + "; ".join([f"no hand shape for the catalogue's static gesture {g!r}"
+                                   for g in STATIC_GESTURES if g not in SHAPES]
+                                  + [f"shape {g!r} is no static gesture of the catalogue"
+                                     for g in SHAPES if g not in STATIC_GESTURES]))
 # Shapes outside the static set (explicit "no gesture" examples): other finger combinations.
 NONE_COMBOS = ["FCECC", "FCCEC", "FCCCE", "FECCE", "EECCE", "ECCCE", "FCCEE", "FEEEC", "EEEEC",
                "FCEEE", "EECEE", "FECEE", "ECECC", "ECEEE", "FEECE", "EEECE", "FCECE"]

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SWIPE_DIRS = {"swipe_left": (-1.0, 0.0, 0.0), "swipe_right": (1.0, 0.0, 0.0),
-              "swipe_up": (0.0, 1.0, 0.0), "swipe_down": (0.0, -1.0, 0.0)}
+from schemas.domain import domain
+
+SWIPE_DIRS = domain().swipe_directions  # sensor axes
 NEGATIVE_MOTIONS = ("tap", "shake", "circle", "v", "zigzag", "square", "triangle", "grab", "roll",
                     "drift", "wave", "push")
 # Drawn shapes made of strokes that flow into each other (demonstrations of what is not a swipe):

@@ -7,10 +7,10 @@ sentence starts with the hand entering the field and ends with it leaving (no ha
 
 Steps (``key=value`` options may follow any step: ``hold=1.2``, ``error=2`` deg, ``gap=1.5`` s):
   point TARGET        TARGET = an object id from scene/objects, or a world point ``x,y,z`` (m)
-  grab | point | two | three | four | five | thumbsup   hold a static gesture (``hold`` s)
+  grab | two | three | four | five | thumbsup ...   hold a static gesture of the domain catalogue (``hold`` s)
   stop                the stop sign: open hand raised, palm toward the robot
   pinch [WIDTH]       pinch shape with the thumb-index tip distance WIDTH m (default 0.01)
-  swipe left|right|up|down
+  swipe left|right|up|down   (a dynamic gesture of the catalogue: swipe_<direction>)
   roll DEG            rotate the hand about its direction by DEG (positive: counter-clockwise
                       seen from behind the hand, i.e. right-hand rule about the direction)
   tap | shake | circle | v | zigzag | square | triangle | wave | push   other motions
@@ -28,9 +28,11 @@ from dataclasses import dataclass, field
 
 import yaml
 
-STATIC_STEPS = ("grab", "point", "two", "three", "four", "five", "thumbsup", "pinch", "stop")
+from schemas.gesture import DYNAMIC_GESTURES, STATIC_GESTURES
+
+STATIC_STEPS = STATIC_GESTURES + ("stop",)  # the stop sign: an open hand raised, palm toward the robot
 MOTION_STEPS = ("tap", "shake", "circle", "v", "zigzag", "square", "triangle", "wave", "push")
-SWIPE_DIRS = ("left", "right", "up", "down")
+SWIPE_DIRS = tuple(name.removeprefix("swipe_") for name in DYNAMIC_GESTURES)
 
 
 class ScriptError(ValueError):

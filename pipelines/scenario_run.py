@@ -11,10 +11,10 @@ from pipelines.engines.catalog import load_service, make_config
 from pipelines.engines.closed_loop import ClosedLoop
 from pipelines.scenarios import Scenario, evaluate, load_scenario
 from runtime.codec import decode
-from schemas import BtStatus, Intent, RobotState, SimState
+from schemas import INTENT_ENDED, BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
-TERMINAL = ("succeeded", "failed", "refused", "cancelled")
+TERMINAL = INTENT_ENDED  # an intent the executor is done with
 
 
 class Outcome(msgspec.Struct, kw_only=True):

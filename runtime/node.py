@@ -83,7 +83,9 @@ class Dispatcher:
     Undecodable or invalid payloads are rejected (``runtime.codec.decode`` says why; a payload over
     the key's size cap is refused unread): counted per topic, logged with key and reason (the first
     few in full, then one line per thousand), never raised. A handler that raises is counted in
-    ``errors``, logged with the node and the input, and the node goes on with the next message.
+    ``errors``, logged with the node and the input, and the node goes on with the next message; so
+    is an output the node did not declare (a topic not in its ``publishes``, or a message of another
+    type than the topic carries), which is not published.
     """
 
     LOG_FIRST = 20
@@ -149,15 +151,37 @@ class Dispatcher:
     def _call(self, what: str, given, fn: Callable[[], list[Output]]) -> list[Output]:
         # A bug in a handler must not take the service down with it: count, log, carry on.
         try:
-            return list(fn() or [])
+            outputs = list(fn() or [])
         except Exception as exc:
-            self.errors[what] += 1
-            self.last_error = f"{what}: {type(exc).__name__}: {exc}"[:500]
-            n = sum(self.errors.values())
-            if n <= self.LOG_FIRST or n % 1000 == 0:
-                log.exception("%s: handler for %s raised (error #%d) on input %.300r",
-                              self.node.name, what, n, given)
+            self._error(what, given, f"raised {type(exc).__name__}: {exc}", exc_info=True)
             return []
+        return [output for output in outputs if self._declared(what, given, output)]
+
+    def _declared(self, what: str, given, output) -> bool:
+        """Is ``output`` a (topic, message) the node declared: a topic of its ``publishes``, carrying
+        that topic's message type? If not, it is a handler error."""
+        try:
+            topic, msg = output
+        except (TypeError, ValueError):
+            problem = f"returned {output!r:.100}, not a (topic, message) pair"
+        else:
+            if topic not in self.node.publishes:
+                problem = (f"returned topic {topic!r}, which it does not publish (it declares "
+                           f"{', '.join(self.node.publishes) or 'none'})")
+            elif not isinstance(msg, TOPICS[topic]):
+                problem = f"returned a {type(msg).__name__} on {topic}, which carries {TOPICS[topic].__name__}"
+            else:
+                return True
+        self._error(what, given, problem)
+        return False
+
+    def _error(self, what: str, given, problem: str, exc_info: bool = False) -> None:
+        self.errors[what] += 1
+        self.last_error = f"{what}: {problem}"[:500]
+        n = sum(self.errors.values())
+        if n <= self.LOG_FIRST or n % 1000 == 0:
+            log.error("%s: handler for %s %s (error #%d) on input %.300r", self.node.name, what, problem, n, given,
+                      exc_info=exc_info)
 
     def _encode(self, outputs: Iterable[Output]) -> list[tuple[str, bytes]]:
         wire = []

@@ -2,6 +2,7 @@
 from .base import IDENTITY_QUAT, Message, Pose, Quat, Vec3
 from .bt import BtNode, BtStatus
 from .camera import CameraImage, ImageHand
+from .domain import COMMAND_ENDED, INTENT_ENDED, OBJECT_KINDS, DomainError, domain, kinds_where
 from .gesture import DYNAMIC_GESTURES, NO_GESTURE, STATIC_GESTURES, DynamicGesture, HandGesture, StaticGesture
 from .hand import BONE_NAMES, FINGER_NAMES, Bone, Finger, Hand, HandFrame
 from .intent import ACTIONS, Deixis, DeixisCandidate, Feedback, Intent, IntentAlternative, Sentence, Slot

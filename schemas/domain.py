@@ -176,8 +176,10 @@ class Domain(_Entry):
             entry = self.gestures.none
         return entry.color if entry is not None else None
 
-    def swipe_direction(self, name: str) -> tuple[float, float, float]:
-        return self.gestures.dynamic[name].direction
+    @property
+    def swipe_directions(self) -> dict[str, tuple[float, float, float]]:
+        """Each dynamic gesture's stroke direction (sensor axes), in catalogue order."""
+        return {name: swipe.direction for name, swipe in self.gestures.dynamic.items()}
 
 
 def load_domain(path: str | Path) -> Domain:

@@ -10,9 +10,8 @@ from pipelines.engines.catalog import make_node
 from pipelines.engines.closed_loop import ClosedLoop
 from pipelines.scenarios import inside_box
 from runtime.codec import decode
-from schemas import BtStatus, Intent, RobotCommand
+from schemas import INTENT_ENDED, BtStatus, Intent, RobotCommand
 
-TERMINAL = ("succeeded", "failed", "refused", "cancelled")
 
 
 class Rig:
@@ -40,7 +39,7 @@ class Rig:
         intent = Intent(stamp=self.loop.now, id=f"{action}-{len(self.status)}", action=action,
                         objects=list(objects), params=params)
         self.loop.publish("intent", intent)
-        done = lambda: self.final(intent.id) is not None and self.final(intent.id).state in TERMINAL  # noqa: E731
+        done = lambda: self.final(intent.id) is not None and self.final(intent.id).state in INTENT_ENDED  # noqa: E731
         if during is not None:
             self.loop.run_until(lambda: done() or during(self), timeout)
         self.loop.run_until(done, timeout)

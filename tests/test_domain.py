@@ -1,6 +1,12 @@
 """The domain catalogue (data/domain.yaml): loaded once, validated, every bad entry named."""
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import msgspec
 import pytest
 import yaml
@@ -9,6 +15,8 @@ from runtime.codec import Rejected, decode, encode
 from schemas.domain import DEFAULT_PATH, DomainError, domain, kinds_where, load_domain
 from schemas.examples import SAMPLES
 from schemas.keys import TOPICS
+
+PROJECT = Path(__file__).resolve().parent.parent
 
 
 def write_catalogue(tmp_path, edit) -> str:
@@ -27,7 +35,7 @@ def test_the_shipped_catalogue_loads_once_with_its_properties():
     assert set(kinds_where(container=True)) == {"bowl", "mug", "cup", "drawer"}
     assert kinds_where(graspable=False) == ("bead",)
     assert d.static_gestures[:3] == ("grab", "pinch", "point") and "swipe_left" in d.dynamic_gestures
-    assert d.swipe_direction("swipe_left") == (-1.0, 0.0, 0.0)
+    assert d.swipe_directions["swipe_left"] == (-1.0, 0.0, 0.0)
     assert d.gesture_color("none") == (150, 150, 150) and d.gesture_color("stop") is None
 
 
@@ -68,3 +76,79 @@ def test_words_on_the_wire_come_from_the_catalogue():
     with pytest.raises(Rejected, match="grab"):
         decode(msgspec.msgpack.encode(dynamic), TOPICS["gesture/dynamic"])
     assert decode(encode(SAMPLES["scene/objects"]), TOPICS["scene/objects"]) == SAMPLES["scene/objects"]
+
+
+def run_with_catalogue(tmp_path, edit, code: str) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh interpreter whose catalogue is the shipped one plus ``edit``."""
+    env = dict(os.environ, GB_DOMAIN=write_catalogue(tmp_path, edit), MUJOCO_GL="egl")
+    return subprocess.run([sys.executable, "-c", code], cwd=PROJECT, env=env, capture_output=True, text=True,
+                          timeout=120)
+
+
+JAR = {"size": [0.075, 0.075, 0.09], "mass": 0.2, "color": [0.5, 0.7, 0.9, 1], "shape": "vessel",
+       "container": {"capacity": 1, "wall": 0.005, "floor": 0.008}, "grasp": {"yaw": "any"}}
+NEW_KIND = """
+import json, sys
+from runtime.codec import decode, encode
+from schemas import SceneObjects
+from services.bt_executor.motions import MotionConfig, grasp_point
+from services.bt_executor.world import World, WorldConfig
+from services.pose_source.node import PoseSourceNode
+from services.sim_robot.node import SimRobotConfig, SimRobotNode
+
+out = {}
+for backend in ("mujoco", "kinematic"):
+    sim = SimRobotNode(SimRobotConfig(scene=sys.argv[1] if len(sys.argv) > 1 else %r, backend=backend))
+    sim.advance(0.3)
+    scene = decode(encode(PoseSourceNode().perceive(sim.sim_state())), SceneObjects)  # the codec takes a jar
+    world = World(WorldConfig())
+    for stamp in (0.0, 0.2):
+        world.update_scene(SceneObjects(stamp=stamp, objects=scene.objects))
+    jar = world.get("jar")
+    out[backend] = {"kind": jar.kind, "full": jar.state.full, "contents": world.contents("jar"),
+                    "spot": [round(v, 3) for v in world.spot_in("jar", 0.02)],
+                    "grasp_yaw": grasp_point(jar, MotionConfig())[1]}
+print(json.dumps(out))
+"""
+
+
+def test_a_new_object_kind_needs_only_its_catalogue_entry(tmp_path):
+    """One entry more in the catalogue, nothing else edited: the simulator builds it (both backends),
+    perception reasons about it as a container, the codec carries it and the executor's world
+    knows its contents, where to put things in it and how to grasp it."""
+    scene = tmp_path / "jar.yaml"
+    scene.write_text(yaml.safe_dump({"name": "jar", "objects": [
+        {"id": "jar", "kind": "jar", "xy": [0.5, 0.1], "jitter": False},
+        {"id": "cube", "kind": "cube", "in": "jar"}]}))
+    run = run_with_catalogue(tmp_path, lambda d: d["kinds"].update(jar=JAR), NEW_KIND % str(scene))
+    assert run.returncode == 0, run.stderr[-3000:]
+    seen = {"kind": "jar", "full": True, "contents": ["cube"], "spot": [0.5, 0.1], "grasp_yaw": 0.0}
+    assert json.loads(run.stdout) == {"mujoco": seen, "kinematic": seen}
+    # without the entry, the same scene is refused, naming the kind
+    refused = subprocess.run([sys.executable, "-c", NEW_KIND % str(scene)], cwd=PROJECT, capture_output=True,
+                             text=True, timeout=120)
+    assert refused.returncode != 0 and "unknown object kind 'jar'" in refused.stderr
+
+
+def test_a_new_gesture_needs_its_entry_and_a_way_to_perform_it(tmp_path):
+    """A swipe is one entry (its direction): the simulated operator performs it and the codec carries
+    it. A static gesture also needs a hand shape to be simulated: without one the hand model
+    refuses to load, naming the gesture."""
+    swipe = run_with_catalogue(tmp_path, lambda d: d["gestures"]["dynamic"].update(
+        swipe_forward={"color": [9, 9, 9], "direction": [0, 0, -1]}), """
+import numpy as np
+from people.motion import Style, demo_trajectory
+from people.script import parse_step
+from runtime.codec import decode, encode
+from schemas import DynamicGesture
+step = parse_step("swipe forward")
+_, pos, start, end = demo_trajectory(step.arg, np.random.default_rng(0), Style(), fps=60.0)
+moved = pos[-1] - pos[0]
+msg = DynamicGesture(side="right", label=step.arg, confidence=0.9, scores={step.arg: 0.9}, window_start=0.0)
+print(step.arg, int(np.argmax(np.abs(moved))), moved[2] < 0, decode(encode(msg), DynamicGesture).label)
+""")
+    assert swipe.returncode == 0, swipe.stderr[-3000:]
+    assert swipe.stdout.split() == ["swipe_forward", "2", "True", "swipe_forward"]
+    static = run_with_catalogue(tmp_path, lambda d: d["gestures"]["static"].update(wave={"color": [9, 9, 9]}),
+                                "import people.hand_model")
+    assert static.returncode != 0 and "no hand shape for the catalogue's static gesture 'wave'" in static.stderr

@@ -251,7 +251,7 @@ def live_main(argv: list[str]) -> int:
     from pipelines.scenarios import evaluate
     from runtime.codec import decode
     from runtime.config import BusConfig
-    from schemas import HandFrame, RobotState, SceneObjects, SimState
+    from schemas import INTENT_ENDED, HandFrame, RobotState, SceneObjects, SimState
     from tests.test_crash import live_pipeline
     from tests.waits import wait_for
 
@@ -291,7 +291,7 @@ def live_main(argv: list[str]) -> int:
             net.link(args.cut, up=True)
             result["cut_at"], result["restored_at"] = down, time.time()
             result["ended"] = wait_for(lambda: bool(tap.intents) and all(
-                i.id in tap.status and tap.status[i.id].state in ("succeeded", "failed", "refused", "cancelled")
+                i.id in tap.status and tap.status[i.id].state in INTENT_ENDED
                 for i in tap.intents), 90)
             time.sleep(0.5)
             result["stats"] = {n: tap.bus.query_stats(n, timeout=2.0) for n in SERVICE_HOSTS}

@@ -19,10 +19,9 @@ import pytest
 
 from runtime.bus import Bus
 from runtime.codec import decode
-from schemas import BtStatus
+from schemas import INTENT_ENDED, BtStatus
 
 ROOT = Path(__file__).resolve().parent.parent
-ENDED = ("succeeded", "failed", "refused", "cancelled")
 
 pytestmark = pytest.mark.reliability  # about 40 s each on 2 busy cores
 
@@ -69,7 +68,7 @@ class Live:
         self.seen[topic] += 1
         if topic == "bt/status":
             status = decode(payload, BtStatus)
-            if status.intent_id and status.state in ENDED:
+            if status.intent_id and status.state in INTENT_ENDED:
                 self.ended.add(status.intent_id)
 
     def wait(self, what: str, condition, timeout: float = 90.0) -> None:

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from pipelines.bench.robot_fuzz import Harness
+from schemas.domain import COMMAND_ENDED
 from schemas.robot import (Grasp, Home, MoveJoints, MoveTo, Release, RobotTeleop, RotateWrist, SetGripper, Stop,
                            StopRequest, Tilt)
 from services.sim_robot import panda
 from services.sim_robot.harness import Client
 
 BACKENDS = ("mujoco", "kinematic")
-TERMINAL = ("succeeded", "failed", "rejected", "preempted")
 
 
 @pytest.fixture(params=BACKENDS)
@@ -28,7 +28,7 @@ def h(request) -> Harness:
 
 def run_to_end(h: Harness, cmd_id: str, timeout: float = 10.0) -> str:
     t0 = h.time
-    while h.statuses.get(cmd_id) not in TERMINAL and h.time - t0 < timeout:
+    while h.statuses.get(cmd_id) not in COMMAND_ENDED and h.time - t0 < timeout:
         h.step(h.node.control_dt)
     return h.statuses.get(cmd_id, "none")
 

@@ -12,8 +12,7 @@
 # Conditions: holding (bool), robot_busy (bool), objects_at_least (int), last_kind (kind of the last
 # pointed object, or a list of kinds), last_open (bool: the last pointed object is open),
 # palm_toward_robot (bool: the palm faces the robot now, as in a stop sign).
-
-containers: [bowl, drawer]
+# Every object kind and gesture named here must be in the domain catalogue (data/domain.yaml).
 
 actions:
   pick:   {slots: [{name: object, kind: object, rejects: [drawer], contents_first: true}]}

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from pipelines.bench._report import emit, table
+from schemas.domain import domain
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE, STATIC_GESTURES
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
@@ -58,8 +59,7 @@ def euclidean_detector(traj: np.ndarray, fps: float, window_s: float = 1.0, reje
     """First swipe whose normalised 1 s window is within ``reject`` (RMS) of a straight stroke."""
     from services.dtw_classifier.strokes import ideal_template
 
-    directions = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0), "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
-    templates = {k: ideal_template(v) for k, v in directions.items()}
+    templates = {k: ideal_template(v) for k, v in domain().swipe_directions.items()}
     n = max(2, int(window_s * fps))
     pad = np.concatenate([np.repeat(traj[:1], n // 2, 0), traj, np.repeat(traj[-1:], n, 0)])
     for end in range(n, len(pad), max(1, int(fps / 10))):

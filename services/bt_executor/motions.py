@@ -2,8 +2,10 @@
 
 A recipe is a list of steps; each step is a function of the current world returning one operation
 (or None to skip), evaluated only when the step starts, so every approach uses the latest pose.
-Grasp geometry per object kind: top-down grasps across the narrow side for boxes and cans, the rim
-for bowls, a side grasp for pouring (the opening must stay free).
+Grasp geometry per object kind, from the hints of the domain catalogue (schemas/domain.py): top-down
+grasps across the narrow side, at any yaw for round things or at a kind's fixed yaw; by the rim for
+vessels wider than the gripper; a side grasp for pouring (the opening must stay free). A drawer's
+travel and handle come from its kind too.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import numpy as np
 
 from runtime.geometry import matrix_to_quat, quat_about_z, yaw_of
 from schemas import Grasp, MoveTo, Operation, Push, Release, RotateWrist, SceneObject, SetGripper, Tilt
+from schemas.domain import domain
 
 from .world import World
 
@@ -23,7 +26,6 @@ Step = Callable[[World], Optional[Operation]]
 # Gripper pointing horizontally along +y (approaching from -y), fingers closing along world x: the
 # pouring grasp, which leaves the opening free.
 SIDE_GRASP = matrix_to_quat([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
-ROUND = ("soup_can", "cup")  # any yaw will do; a mug's handle (+y) wants the fingers along x
 
 
 class Wait(msgspec.Struct, kw_only=True):
@@ -41,15 +43,13 @@ class MotionConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     min_grasp_z: float = 0.022  # the pads never go lower (m above the table)
     open_width: float = 0.08
     drop_clearance: float = 0.012  # release this high above the support surface (m)
-    rim_inset: float = 0.003  # rim grasps: pads this far inside a bowl's outer radius (m)
+    rim_inset: float = 0.003  # rim grasps: pads this far inside a vessel's outer radius (m)
     rim_depth: float = 0.012
     side_grasp_lift: float = 0.0125  # side grasps close this far above the object's centre (m)
     pour_offset: float = 0.06  # the pouring object's centre beside the container's axis (+x, m)
     pour_height: float = 0.17  # height of the pouring object's centre (m)
     pour_wait_s: float = 1.0
     push_gap: float = 0.03  # start this far behind an object's face (m)
-    drawer_travel: float = 0.16  # how far the drawer's tray slides (m); the sim's drawer
-    handle_standoff: float = 0.045  # handle bar in front (-x) of the tray's front face (m)
     handle_width: float = 0.04  # gripper opening around the handle bar (m)
 
 
@@ -62,11 +62,13 @@ def bottom(obj: SceneObject) -> float:
 
 
 def grasp_yaw(obj: SceneObject) -> float:
-    """Close the fingers across the object's narrower horizontal side (round things: any yaw)."""
-    if obj.kind in ROUND:
+    """The kind's grasp yaw: any (round things: 0), a fixed one (a mug's fingers clear of its
+    handle), or across the object's narrower horizontal side."""
+    hint = domain().kind(obj.kind).grasp.yaw
+    if hint == "any":
         return 0.0
-    if obj.kind == "mug":
-        return math.pi / 2
+    if hint != "narrow_side":
+        return float(hint)
     yaw = yaw_of(obj.pose.orientation)
     if obj.size[1] > obj.size[0]:
         yaw += math.pi / 2
@@ -74,18 +76,20 @@ def grasp_yaw(obj: SceneObject) -> float:
 
 
 def grasp_point(obj: SceneObject, cfg: MotionConfig) -> tuple[np.ndarray, float, float]:
-    """(pad-centre point, gripper yaw, opening) of a top-down grasp: a bowl by its +x wall, the
-    rest over the centre, across the narrow side, gripping the upper part."""
+    """(pad-centre point, gripper yaw, opening) of a top-down grasp: a rim grasp by the +x wall, the
+    rest over the centre, gripping the upper part."""
     p = np.asarray(obj.pose.position, dtype=float)
-    if obj.kind == "bowl":
+    hint = domain().kind(obj.kind).grasp
+    opening = hint.opening or cfg.open_width
+    if hint.at == "rim":
         radius = obj.size[0] / 2 - cfg.rim_inset
-        return np.array([p[0] + radius, p[1], top(obj) - cfg.rim_depth]), math.pi / 2, 0.05
+        return np.array([p[0] + radius, p[1], top(obj) - cfg.rim_depth]), grasp_yaw(obj), opening
     z = max(top(obj) - min(cfg.grasp_depth, obj.size[2] / 2), cfg.min_grasp_z)
-    return np.array([p[0], p[1], z]), grasp_yaw(obj), cfg.open_width
+    return np.array([p[0], p[1], z]), grasp_yaw(obj), opening
 
 
 def cruise_height(world: World, cfg: MotionConfig, held: Optional[SceneObject] = None) -> float:
-    tallest = max([top(o) for o in world.objects() if o.kind != "drawer" and (held is None or o.id != held.id)]
+    tallest = max([top(o) for o in world.objects() if not domain().kind(o.kind).fixed and (held is None or o.id != held.id)]
                   + [0.1])
     return tallest + (held.size[2] if held is not None else 0.0) + cfg.approach
 
@@ -214,7 +218,7 @@ class Recipes:
         def target(world: World):
             c, obj = world.require(container), world.require(oid)
             if "xy" not in plan:
-                plan["xy"] = world.spot_in(container, 0.5 * max(obj.size[:2]), self.cfg.drawer_travel)
+                plan["xy"] = world.spot_in(container, 0.5 * max(obj.size[:2]))
             return (plan["xy"][0], plan["xy"][1], bottom(c) + 0.008)
         return self.lower_onto(oid, target)
 
@@ -228,9 +232,10 @@ class Recipes:
 
         def aim(world: World):
             d = world.require(did)
+            tray = domain().kind(d.kind).drawer
             p = np.asarray(d.pose.position, dtype=float)
-            plan["handle"] = p + np.array([-d.size[0] / 2 - cfg.handle_standoff, 0.0, d.size[2] / 2])
-            plan["shift"] = -cfg.drawer_travel * (fraction - (d.state.open_fraction or 0.0))
+            plan["handle"] = p + np.array([-d.size[0] / 2 - tray.handle_standoff, 0.0, d.size[2] / 2 + tray.handle_drop])
+            plan["shift"] = -tray.travel * (fraction - (d.state.open_fraction or 0.0))
             plan["cruise"] = cruise_height(world, cfg)
             return SetGripper(width=cfg.handle_width)
 

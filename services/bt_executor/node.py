@@ -29,7 +29,7 @@ from py_trees.common import Status
 from runtime.geometry import quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from runtime.run_state import run_state_path
-from schemas import BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
+from schemas import INTENT_ENDED, BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
 
 from .behaviours import Run, halt
 from .motions import MotionConfig, Recipes
@@ -52,7 +52,6 @@ class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     journal: str = "auto"  # intents started / ended, kept across restarts: a path, "" (none), auto (the run's)
 
 
-ENDED = ("succeeded", "failed", "refused", "cancelled")
 
 
 class Journal:
@@ -161,7 +160,7 @@ class BtExecutor(Node):
     def _journaled(self, out: list[Output]) -> list[Output]:
         """Every intent that ends is written to the journal before its status goes out."""
         for topic, msg in out:
-            if topic == "bt/status" and msg.intent_id and msg.state in ENDED:
+            if topic == "bt/status" and msg.intent_id and msg.state in INTENT_ENDED:
                 self.journal.end(msg.intent_id, msg.state)
         return out
 

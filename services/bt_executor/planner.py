@@ -16,10 +16,11 @@ import py_trees
 from py_trees.behaviour import Behaviour
 
 from schemas import Intent
+from schemas.domain import kinds_where
 
 from .behaviours import Condition, Latched, Motion, Run
 from .motions import Recipes
-from .world import CONTAINERS, FIXED, World
+from .world import World
 
 Selector = py_trees.composites.Selector
 Sequence = py_trees.composites.Sequence
@@ -48,11 +49,11 @@ class Planner:
         need = {"pick": 1, "put": 2, "pour": 2, "swap": 2, "open": 1, "close": 1, "push": 1, "stack": 2, "tidy": 1}
         if len(objs) < need.get(a, 0):
             raise Infeasible(f"{a} needs {need[a]} object(s), got {len(objs)}")
-        if a in ("pick", "swap", "push", "stack", "tidy", "rotate", "pour") and any(k in FIXED for k in kinds[:1 if a == "pour" else None]):
+        if a in ("pick", "swap", "push", "stack", "tidy", "rotate", "pour") and any(k in kinds_where(fixed=True) for k in kinds[:1 if a == "pour" else None]):
             raise Infeasible(f"cannot {a} the drawer")
-        if a == "put" and kinds[-1] not in CONTAINERS:
+        if a == "put" and kinds[-1] not in kinds_where(container=True):
             raise Infeasible(f"cannot put into the {objs[-1]}: it is not a container")
-        if a in ("open", "close") and kinds[0] != "drawer":
+        if a in ("open", "close") and kinds[0] not in kinds_where(drawer=True):
             raise Infeasible(f"cannot {a} the {objs[0]}: only drawers open")
         if a == "place" and held is None:
             raise Infeasible("nothing is held to place")

@@ -14,9 +14,7 @@ import msgspec
 import numpy as np
 
 from schemas import CommandStatus, RobotState, SceneObject, SceneObjects
-
-CONTAINERS = ("bowl", "drawer")
-FIXED = ("drawer",)
+from schemas.domain import domain
 
 
 class Track(msgspec.Struct, kw_only=True):
@@ -103,7 +101,7 @@ class World:
         held = self.robot.holding if self.robot is not None and self.robot.holding else \
             next((o.id for o in self.objects() if o.state.held), None)
         obj = self.get(held) if held else None
-        return None if obj is not None and obj.kind in FIXED else held
+        return None if obj is not None and domain().kind(obj.kind).fixed else held
 
     def is_open(self, oid: str, fraction: float = 0.8) -> bool:
         obj = self.get(oid)
@@ -159,16 +157,17 @@ class World:
                         best = (d, (float(x), float(y)))
         return best[1] if best else None
 
-    def spot_in(self, container: str, footprint: float, travel: float, margin: float = 0.012) -> tuple[float, float]:
+    def spot_in(self, container: str, footprint: float, margin: float = 0.012) -> tuple[float, float]:
         """Where in a container an object of radius ``footprint`` goes, as far as possible from
-        what is already inside: a bowl's centre; in a drawer, its open part (the front ``travel``
-        x open fraction of the tray)."""
+        what is already inside: a bowl's centre; in a drawer, its open part (the front travel x
+        open fraction of the tray)."""
         c = self.get(container)
         (cx, cy, _), (sx, sy, _) = c.pose.position, c.size
-        if c.kind != "drawer":
+        drawer = domain().kind(c.kind).drawer
+        if drawer is None:
             return (cx, cy)
         front = cx - sx / 2
-        exposed = min(sx, travel * (c.state.open_fraction or 0.0))
+        exposed = min(sx, drawer.travel * (c.state.open_fraction or 0.0))
         back = 0.04  # the hand must stay clear of the housing behind the open part
         xs = np.linspace(front + margin + footprint, front + max(exposed - back - footprint, margin + footprint), 4)
         fingers = 0.06  # the open fingers reach this far either side of the object's centre

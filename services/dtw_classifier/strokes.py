@@ -27,12 +27,12 @@ from typing import Optional
 import msgspec
 import numpy as np
 
+from schemas.domain import domain
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
 
 from .dtw import dtw_distance
 
-AXES = {"swipe_left": (-1.0, 0.0, 0.0), "swipe_right": (1.0, 0.0, 0.0),
-        "swipe_up": (0.0, 1.0, 0.0), "swipe_down": (0.0, -1.0, 0.0)}
+AXES = domain().swipe_directions
 _AX_NAMES = list(AXES)
 _AX = np.array([AXES[k] for k in _AX_NAMES])
 

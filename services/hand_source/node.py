@@ -33,6 +33,7 @@ from schemas.base import Pose
 from schemas.hand import HandFrame
 from schemas.bt import BtStatus
 from schemas.camera import CameraImage
+from schemas.domain import INTENT_ENDED
 from schemas.intent import Deixis, Feedback, Intent, Sentence
 from schemas.robot import RobotState
 from schemas.scene import SceneObjects
@@ -201,7 +202,7 @@ class HandSource(Node):
 
     @on("bt/status")
     def on_status(self, msg: BtStatus):
-        if msg.intent_id in self.pending and msg.state in ("succeeded", "failed", "refused", "cancelled"):
+        if msg.intent_id in self.pending and msg.state in INTENT_ENDED:
             self.pending.discard(msg.intent_id)
         return []
 

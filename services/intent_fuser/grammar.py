@@ -1,5 +1,6 @@
 """The sentence grammar (data/gestures/grammar.yaml): slots per action and the context-dependent
-mapping from gesture to action. Typed and validated when loaded."""
+mapping from gesture to action. Typed and validated when loaded: every object kind and gesture it
+names must be in the domain catalogue (schemas/domain.py), or it is refused, naming the word."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,6 +9,7 @@ from typing import Literal, Optional, Union
 import msgspec
 
 from runtime.config import load_struct, read_yaml
+from schemas.domain import DYNAMIC_GESTURES, STATIC_GESTURES, domain
 
 
 class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -48,13 +50,27 @@ class Rule(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 class Grammar(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     actions: dict[str, ActionSpec]
     gestures: dict[str, list[Rule]]
-    containers: list[str] = []
 
     def __post_init__(self) -> None:
         for gesture, rules in self.gestures.items():
+            if gesture not in STATIC_GESTURES + DYNAMIC_GESTURES:
+                raise ValueError(f"gestures.{gesture}: no such gesture in the domain catalogue; it knows: "
+                                 f"{', '.join(STATIC_GESTURES + DYNAMIC_GESTURES)}")
             for rule in rules:
                 if rule.action not in self.actions:
                     raise ValueError(f"gestures.{gesture}: action {rule.action!r} is not in actions")
+                named = [rule.when.last_kind] if isinstance(rule.when.last_kind, str) else rule.when.last_kind
+                _check_kinds(f"gestures.{gesture}.when.last_kind", named or [])
+        for action, spec in self.actions.items():
+            for slot in spec.slots:
+                _check_kinds(f"actions.{action}.slots.{slot.name}", slot.accepts + slot.rejects)
+
+
+def _check_kinds(where: str, kinds: list[str]) -> None:
+    for kind in kinds:
+        if kind not in domain().kinds:
+            raise ValueError(f"{where}: {kind!r} is no object kind of the domain catalogue; it knows: "
+                             f"{', '.join(domain().kinds)}")
 
 
 class Context(msgspec.Struct, kw_only=True):

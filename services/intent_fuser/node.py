@@ -20,6 +20,7 @@ from runtime.node import Node, Output, on
 from runtime.service import data_dir
 from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
                      SceneObjects, Sentence, StaticGesture)
+from schemas.domain import domain
 
 from .deixis import PointingCalibration, object_likelihoods, table_point
 from .grammar import Context, Grammar, actions_for, load_grammar
@@ -30,8 +31,6 @@ from .sentence import Gathered, Pointing, fill
 
 IMMEDIATE_ACTIONS = ("stop", "teleop")
 STILL_WINDOW_S = 0.1
-SWIPE_DIRECTIONS = {"swipe_left": (-1, 0, 0), "swipe_right": (1, 0, 0),  # sensor (Leap) axes
-                    "swipe_up": (0, 1, 0), "swipe_down": (0, -1, 0)}
 
 
 class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -476,7 +475,7 @@ class IntentFuser(Node):
     def _swipe_displacement(self, gesture: str, distance: float) -> dict[str, float]:
         """A swipe moves the gripper the way the hand moved, as the operator sees it: the swipe's
         direction in the sensor frame, turned into the world by the sensor's pose."""
-        d = quat_to_matrix(self.sensor_pose.orientation) @ np.asarray(SWIPE_DIRECTIONS[gesture], float) * distance
+        d = quat_to_matrix(self.sensor_pose.orientation) @ np.asarray(domain().swipe_directions[gesture], float) * distance
         return {"dx": float(d[0]), "dy": float(d[1]), "dz": float(d[2])}
 
 

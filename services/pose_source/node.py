@@ -4,12 +4,15 @@ In: sim/state. Out: scene/objects (SceneObjects) at ``rate_hz`` of sim time.
 
 Per object: id, kind, size, pose and semantic state, computed geometrically from the *perceived*
 poses (after faults), like a real estimator's downstream logic would:
-  * inside: the object's centre lies within the container's inner footprint (circle for bowl/mug/cup,
-    the tray rectangle in its own frame for a drawer) and between its floor and 1 cm above its rim;
+  * inside: the object's centre lies within the container's inner footprint (a circle for a round
+    container, its rectangle in its own frame otherwise: a drawer's tray) and between its floor and
+    1 cm above its rim;
   * on_top_of / below: the object's bottom is within ``stack_tol_m`` of another's top and its
     centre is over the other's footprint (not for objects inside a container);
-  * contains / occupied / full: a container's contents; full when the load (one per object, beads
-    count 1/``beads_per_unit``) reaches its capacity;
+  * contains / occupied / full: a container's contents; full when the load (one per object, granular
+    contents such as beads count 1/``beads_per_unit``) reaches its capacity;
+Kinds and their properties (container, capacity, wall, round, fixed, granular) come from the domain
+catalogue (schemas/domain.py).
   * open_fraction: a drawer's slide, 0 closed .. 1 open; held: the object in the gripper.
 Faults (seeded): position jitter (m, per axis), yaw jitter (deg), missed detections (per object per
 frame), ghosts (an object that is not there, for ``ghost_frames`` frames, low confidence).
@@ -29,12 +32,8 @@ import numpy as np
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from schemas.base import Pose
+from schemas.domain import domain, kinds_where
 from schemas.scene import ObjectState, SceneObject, SceneObjects, SimState
-
-# container kinds: capacity (objects) and wall thickness (m); kept here, not imported from sim_robot
-CONTAINERS = {"bowl": (2, 0.006), "mug": (1, 0.006), "cup": (1, 0.006), "drawer": (3, 0.006)}
-ROUND = ("bowl", "mug", "cup")
-GRANULAR = ("bead",)
 
 
 class PoseSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -46,12 +45,15 @@ class PoseSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
     ghost_rate: float = 0.0  # probability per frame that a ghost appears
     ghost_frames: int = 5  # frames a ghost persists
     ghost_kinds: list[str] = msgspec.field(default_factory=lambda: ["cube", "soup_can", "mug"])
-    hide_kinds: list[str] = msgspec.field(default_factory=lambda: ["bead"])  # contents, not reported
+    hide_kinds: list[str] = msgspec.field(default_factory=lambda: list(kinds_where(granular=True)))  # not reported
     stack_tol_m: float = 0.015
     beads_per_unit: int = 6  # beads that fill one object's worth of a container
-    capacity: dict[str, int] = {}  # override CONTAINERS capacities per kind
+    capacity: dict[str, int] = {}  # override the catalogue's capacities per kind
 
     def __post_init__(self) -> None:
+        for name in ("ghost_kinds", "hide_kinds", "capacity"):
+            for kind in getattr(self, name):
+                domain().kind(kind)  # an unknown kind is refused, named
         for name in ("miss_rate", "ghost_rate"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -90,7 +92,7 @@ class _Geo:
         c = other.p
         if not (self.bottom - 0.005 < c[2] < self.top + 0.01):
             return False
-        if self.o.kind in ROUND:
+        if domain().kind(self.o.kind).round:
             r = self.o.size[0] / 2 - wall
             return float(np.hypot(c[0] - self.p[0], c[1] - self.p[1])) < r
         return self.over(c[:2], -wall)
@@ -102,20 +104,20 @@ def annotate(objects: list[SceneObject], held: Optional[str] = None, stack_tol: 
     """Semantic state of each object from poses and sizes alone (the estimator adapter point).
 
     ``hidden`` are detections that count as contents but are not reported (beads)."""
-    caps = {k: c for k, (c, _) in CONTAINERS.items()}
-    caps.update(capacity or {})
+    kinds = {o.kind: domain().kind(o.kind) for o in objects + (hidden or [])}  # an unknown kind: named
+    caps = {k: domain().kind(k).container.capacity for k in kinds_where(container=True)} | (capacity or {})
     geos = [_Geo(o) for o in objects]
     extra = [_Geo(o) for o in (hidden or [])]
     states = {g.o.id: ObjectState() for g in geos}
     load = {g.o.id: 0.0 for g in geos}
     for c in geos:
-        if c.o.kind not in CONTAINERS:
+        walls = kinds[c.o.kind].container
+        if walls is None:
             continue
-        wall = CONTAINERS[c.o.kind][1]
         for g in geos + extra:
-            if g is c or g.o.id == held or not c.holds(g, wall):
+            if g is c or g.o.id == held or not c.holds(g, walls.wall):
                 continue
-            if g.o.kind in GRANULAR:
+            if kinds[g.o.kind].granular:
                 load[c.o.id] += 1.0 / beads_per_unit
             else:
                 if states[g.o.id].inside is not None:  # nested: keep the smaller container
@@ -124,11 +126,11 @@ def annotate(objects: list[SceneObject], held: Optional[str] = None, stack_tol: 
                 states[c.o.id].contains.append(g.o.id)
                 load[c.o.id] += 1.0
     for a in geos:
-        if states[a.o.id].inside is not None or a.o.id == held or a.o.kind == "drawer":
+        if states[a.o.id].inside is not None or a.o.id == held or kinds[a.o.kind].fixed:
             continue
         best = None
         for b in geos:
-            if b is a or b.o.id == held or b.o.kind == "drawer":
+            if b is a or b.o.id == held or kinds[b.o.kind].fixed:
                 continue
             if abs(a.bottom - b.top) < stack_tol and b.over(a.p[:2], 0.005):
                 if best is None or b.top > best.top:
@@ -139,11 +141,11 @@ def annotate(objects: list[SceneObject], held: Optional[str] = None, stack_tol: 
     out = []
     for g in geos:
         st = states[g.o.id]
-        if g.o.kind in CONTAINERS:
+        if kinds[g.o.kind].container:
             st.occupied = load[g.o.id] > 0
             st.full = load[g.o.id] >= caps.get(g.o.kind, 1) - 1e-9
         st.held = g.o.id == held
-        if g.o.kind == "drawer":
+        if kinds[g.o.kind].drawer:
             st.open_fraction = g.o.state.open_fraction
         out.append(msgspec.structs.replace(g.o, state=st))
     return out
@@ -202,8 +204,7 @@ class PoseSourceNode(Node):
     def _ghost(self) -> SceneObject:
         self.n_ghosts += 1
         kind = str(self.rng.choice(self.cfg.ghost_kinds))
-        size = {"cube": (0.05, 0.05, 0.05), "soup_can": (0.066, 0.066, 0.101), "mug": (0.07, 0.07, 0.085)}.get(
-            kind, (0.05, 0.05, 0.05))
+        size = domain().kind(kind).size
         x, y = self.rng.uniform(0.30, 0.80), self.rng.uniform(-0.40, 0.40)
         return SceneObject(id=f"ghost{self.n_ghosts}", kind=kind, size=size,
                            pose=Pose(position=(float(x), float(y), size[2] / 2)),

@@ -13,6 +13,7 @@ from typing import Optional
 
 import numpy as np
 
+from schemas.domain import domain
 from schemas.robot import (CommandStatus, Grasp, Home, MoveTo, Operation, Push, Release, RotateWrist,
                            SetGripper, Tilt)
 from schemas.scene import BodyState
@@ -20,7 +21,6 @@ from schemas.scene import BodyState
 from .ik import axis_angle, mat_to_quat, quat_to_mat
 from .node import SimRobotNode
 from .panda import MAX_WIDTH
-from .scene_builder import DRAWER_TRAVEL, HANDLE_STANDOFF
 
 DOWN = np.eye(3)
 # gripper pointing along +y (approach from the -y side), fingers closing along world x
@@ -82,7 +82,7 @@ class Client:
         if sy > sx:  # fingers across the narrow side
             yaw += math.pi / 2
         yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2  # the gripper is symmetric
-        if b.kind in ("soup_can", "mug", "cup"):
+        if domain().kind(b.kind).round:  # any yaw closes on it
             yaw = 0.0
         q = down(yaw)
         top = p[2] + sz / 2
@@ -124,9 +124,10 @@ class Client:
 
     # --- task skills used by the tests and the benchmark ----------------------------------------
     def handle(self, drawer: str) -> np.ndarray:
-        """Centre of a drawer's handle bar: in front (-x) of the tray by HANDLE_STANDOFF, at its rim."""
+        """Centre of a drawer's handle bar: in front (-x) of the tray by its standoff, at its rim."""
         b = self.body(drawer)
-        return np.array(b.pose.position) + np.array([-b.size[0] / 2 - HANDLE_STANDOFF, 0.0, b.size[2] / 2])
+        standoff = domain().kind(b.kind).drawer.handle_standoff
+        return np.array(b.pose.position) + np.array([-b.size[0] / 2 - standoff, 0.0, b.size[2] / 2])
 
     def slide_drawer(self, drawer: str, distance: float) -> None:
         """Grasp the handle (fingers along x), pull (-) or push (+) along x, let go, back off up."""
@@ -141,10 +142,13 @@ class Client:
         self.move(h + [distance, 0, 0.10], q)
 
     def open_drawer(self, drawer: str, fraction: float = 0.97) -> None:
-        self.slide_drawer(drawer, -DRAWER_TRAVEL * (fraction - (self.body(drawer).open_fraction or 0.0)))
+        self.slide_drawer(drawer, -self.travel(drawer) * (fraction - (self.body(drawer).open_fraction or 0.0)))
 
     def close_drawer(self, drawer: str) -> None:
-        self.slide_drawer(drawer, DRAWER_TRAVEL * (self.body(drawer).open_fraction or 0.0) + 0.003)
+        self.slide_drawer(drawer, self.travel(drawer) * (self.body(drawer).open_fraction or 0.0) + 0.003)
+
+    def travel(self, drawer: str) -> float:
+        return domain().kind(self.body(drawer).kind).drawer.travel
 
     def put_in_drawer(self, name: str, drawer: str) -> None:
         """Into the open part of the tray (its front half, which sticks out of the housing)."""

@@ -27,16 +27,16 @@ import mujoco
 import numpy as np
 
 from schemas.base import Pose
+from schemas.domain import domain
 from schemas.scene import BodyState, SimGeometry, SimLinks
 
 from . import geometry, panda
 from . import primitives as prim
 from .ik import mat_to_quat
-from .scene_builder import DRAWER_TRAVEL, HANDLE_DROP, HANDLE_STANDOFF, KINDS, WALL, Scene
+from .scene_builder import Scene, drawer_travel
 
 PAD_HALF_X = 0.011  # pad half-width along the EE x axis (m)
 PAD_Z = (-panda.PAD_HALF_HEIGHT, panda.HAND_OFFSET - 0.062)  # pads' span along the EE z axis (m)
-FLOORS = {"bowl": WALL, "drawer": WALL, "mug": 0.008, "cup": 0.008}  # container floor thickness (m)
 POUR_COS = 0.0  # a held container whose up axis points below horizontal pours out
 
 
@@ -55,6 +55,7 @@ class Body:
 
     def __init__(self, name: str, kind: str, size, pos, R) -> None:
         self.name, self.kind = name, kind
+        self.spec = domain().kind(kind)
         self.size = tuple(float(s) for s in size)
         self.half = np.asarray(self.size) / 2
         self.pos, self.R = np.asarray(pos, float), np.asarray(R, float)
@@ -64,10 +65,11 @@ class Body:
     def grip_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """(centre in the body frame, half extents) of the parts fingers can close on."""
         sx, sy, sz = self.half
-        if self.kind == "drawer":  # the handle bar in front (-x) of the tray
-            return [(np.array([-sx - HANDLE_STANDOFF, 0.0, sz + HANDLE_DROP]), np.array([0.006, 0.05, 0.006]))]
-        if self.kind == "bowl":  # wider than the gripper: its walls
-            w = WALL / 2
+        drawer = self.spec.drawer
+        if drawer is not None:  # the handle bar in front (-x) of the tray
+            return [(np.array([-sx - drawer.handle_standoff, 0.0, sz + drawer.handle_drop]), np.array([0.006, 0.05, 0.006]))]
+        if self.spec.grasp.at == "rim":  # wider than the gripper: its walls
+            w = self.spec.container.wall / 2
             return [(np.array([sgn * (sx - w), 0.0, 0.0]), np.array([w, sy / 2, sz])) for sgn in (1, -1)] + \
                    [(np.array([0.0, sgn * (sy - w), 0.0]), np.array([sx / 2, w, sz])) for sgn in (1, -1)]
         return [(np.zeros(3), self.half.copy())]
@@ -152,8 +154,8 @@ class KinematicBackend:
         self.drawers: dict[str, dict] = {}  # name -> closed position, travel, opening (m)
         for o in scene.objects:
             b = Body(o.id, o.kind, o.size, o.pos, _yaw_mat(o.yaw))
-            if o.kind == "drawer":
-                travel = float(o.extra.get("travel", DRAWER_TRAVEL))
+            if o.id in scene.drawers:
+                travel = drawer_travel(o)
                 self.drawers[o.id] = {"closed": b.pos.copy(), "travel": travel,
                                       "open": float(o.extra.get("open", 0.0)) * travel}
                 b.pos = self._drawer_pos(o.id)
@@ -200,7 +202,7 @@ class KinematicBackend:
         ax, ay, az = R[:, 0], R[:, 1], R[:, 2]
         best = None
         for b in self.bodies_by_name.values():
-            if not KINDS[b.kind].graspable or b.name == self.arm.held:
+            if not b.spec.graspable or b.name == self.arm.held:
                 continue
             for centre, half in b.grip_boxes():
                 c = b.pos + b.R @ centre
@@ -215,7 +217,7 @@ class KinematicBackend:
             return None
         name, need, offset = best
         body = self.bodies_by_name[name]
-        if body.kind != "drawer":
+        if not body.spec.fixed:
             self._move(body, body.pos - offset, body.R)
         return name, need
 
@@ -236,7 +238,7 @@ class KinematicBackend:
         """The highest surface below ``bottom`` under ``xy``: (height, the body it belongs to)."""
         best, on = 0.0, None
         for other in self.bodies_by_name.values():
-            if other.name in skip or not KINDS[other.kind].graspable:  # beads roll off: nothing rests on them
+            if other.name in skip or not other.spec.graspable:  # beads roll off: nothing rests on them
                 continue
             d = np.abs(np.asarray(xy) - other.pos[:2])
             hx = _extent(other.R, other.half, np.array([1.0, 0, 0]))
@@ -244,7 +246,7 @@ class KinematicBackend:
             if d[0] > hx or d[1] > hy:
                 continue
             base = other.pos[2] - other.half[2]
-            top = base + FLOORS[other.kind] if KINDS[other.kind].container else other.pos[2] + other.half[2]
+            top = base + other.spec.container.floor if other.spec.container else other.pos[2] + other.half[2]
             if top <= bottom + 0.01 and top > best:
                 best, on = top, other.name
         return best, on
@@ -274,7 +276,7 @@ class KinematicBackend:
             return
         u = move / dist
         for b in self.bodies_by_name.values():
-            if b.name == self.arm.held or b.kind == "drawer" or b.support is not None:
+            if b.name == self.arm.held or b.spec.fixed or b.support is not None:
                 continue
             if not b.pos[2] - b.half[2] - 0.005 < p[2] + PAD_Z[0] < b.pos[2] + b.half[2]:
                 continue
@@ -301,7 +303,7 @@ class KinematicBackend:
             else:
                 rel_p, rel_R = self._grip_rel
                 self._move(b, p + R @ rel_p, R @ rel_R)
-                if KINDS[b.kind].container and b.R[2, 2] < POUR_COS:
+                if b.spec.container and b.R[2, 2] < POUR_COS:
                     self._pour(b)
         self._push(ee_before)
         for n, b in self.bodies_by_name.items():

@@ -8,11 +8,12 @@ import mujoco
 import numpy as np
 
 from schemas.base import Pose
+from schemas.domain import domain
 from schemas.scene import BodyState, SimGeometry, SimLinks
 
 from . import geometry, panda
 from . import primitives as prim
-from .scene_builder import DRAWER_TRAVEL, KINDS, Scene
+from .scene_builder import Scene, drawer_travel
 
 
 class MujocoArm(prim.Arm):
@@ -111,7 +112,7 @@ class MujocoBackend:
         self.control_dt = self.n_sub * m.opt.timestep
         self.step_count = 0
         self._init_state()
-        graspable = [o.id for o in scene.objects if KINDS[o.kind].graspable]
+        graspable = [o.id for o in scene.objects if domain().kind(o.kind).graspable]
         self.arm = MujocoArm(m, d, graspable, vel_scale=cfg.vel_scale)
         self.arm.set_gripper(panda.MAX_WIDTH, cfg.grip_force)
         self.arm.set_arm(self.arm.q())
@@ -132,9 +133,8 @@ class MujocoBackend:
         for f in panda.FINGERS:
             d.qpos[m.jnt_qposadr[m.joint(f).id]] = panda.MAX_WIDTH / 2
         for o in self.scene.objects:
-            if o.kind == "drawer":
-                travel = float(o.extra.get("travel", DRAWER_TRAVEL))
-                d.qpos[m.jnt_qposadr[m.joint(o.id).id]] = float(o.extra.get("open", 0.0)) * travel
+            if o.id in self.scene.drawers:
+                d.qpos[m.jnt_qposadr[m.joint(o.id).id]] = float(o.extra.get("open", 0.0)) * drawer_travel(o)
         mujoco.mj_forward(m, d)
 
     @property

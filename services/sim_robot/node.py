@@ -52,6 +52,7 @@ import numpy as np
 from runtime.node import Node, on
 from runtime.run_state import run_state_path
 from schemas.base import Pose
+from schemas.domain import COMMAND_ENDED
 from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Operation, Push, Release,
                            RobotCommand, RobotState, RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest,
                            Tilt)
@@ -62,7 +63,6 @@ from .backend import Backend, make_backend
 from .protocol import Limits, check_op, peek
 from .ik import axis_angle, mat_to_quat, quat_to_mat
 
-TERMINAL = ("succeeded", "failed", "rejected", "preempted")
 
 
 class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -524,9 +524,9 @@ class SimRobotNode(Node):
             if isinstance(msg, RobotState) and msg.command and msg.command.id == cid \
                     and msg.command.state == "rejected":
                 return msg.command
-        self.run_until(lambda: self.status is None or self.status.id != cid or self.status.state in TERMINAL,
+        self.run_until(lambda: self.status is None or self.status.id != cid or self.status.state in COMMAND_ENDED,
                        timeout)
-        if self.status is not None and self.status.id == cid and self.status.state in TERMINAL:
+        if self.status is not None and self.status.id == cid and self.status.state in COMMAND_ENDED:
             return self.status
         return CommandStatus(id=cid, state="failed", reason=f"no result after {timeout} s (harness timeout)")
 

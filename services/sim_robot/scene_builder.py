@@ -1,8 +1,8 @@
 """MJCF generated in Python from a scene file (data/scenes/<name>.yaml): table, arm, objects, cameras.
 
-A scene file lists objects by kind and placement; every kind is built here from primitive geoms
-(no downloaded model files). Sizes follow the YCB objects they stand for, except where the robot
-needs otherwise (the mug is 70 mm wide so it fits the 80 mm gripper).
+A scene file lists objects by kind and placement; every kind is an entry of the domain catalogue
+(data/domain.yaml: size, mass, colour, shape, container walls, drawer travel), built here from
+primitive geoms by its shape (no downloaded model files).
 
 Scene file (YAML)::
 
@@ -30,44 +30,11 @@ from typing import Optional
 import numpy as np
 import yaml
 
+from schemas.domain import DomainError, Kind, domain
+
 from . import panda
 
 
-@dataclass
-class Kind:
-    """What an object kind is: extents (m, x y z in its own frame), mass (kg), grasp hints."""
-
-    size: tuple[float, float, float]
-    mass: float
-    rgba: tuple[float, float, float, float]
-    container: bool = False
-    capacity: int = 0  # objects a container holds before it counts as full
-    graspable: bool = True
-
-
-KINDS: dict[str, Kind] = {
-    # YCB 005 tomato soup can: 66 mm x 101 mm
-    "soup_can": Kind((0.066, 0.066, 0.101), 0.35, (0.8, 0.15, 0.1, 1)),
-    # YCB 010 potted meat can: 97 x 50 x 82 mm (long side along x)
-    "potted_meat": Kind((0.097, 0.050, 0.082), 0.37, (0.2, 0.35, 0.8, 1)),
-    # mug: 70 mm wide (a YCB 025 mug is 80+ mm, wider than the gripper), handle on +y (not in size)
-    "mug": Kind((0.070, 0.070, 0.085), 0.15, (0.9, 0.85, 0.3, 1), container=True, capacity=1),
-    # cup: a 60 mm tumbler (YCB 065 cups family)
-    "cup": Kind((0.060, 0.060, 0.075), 0.08, (0.3, 0.8, 0.4, 1), container=True, capacity=1),
-    "cube": Kind((0.05, 0.05, 0.05), 0.10, (0.85, 0.3, 0.3, 1)),
-    # YCB 024 bowl: 159 mm x 53 mm
-    "bowl": Kind((0.16, 0.16, 0.055), 0.45, (0.95, 0.95, 0.9, 1), container=True, capacity=2),
-    "bead": Kind((0.018, 0.018, 0.018), 0.004, (0.2, 0.6, 1.0, 1), graspable=False),
-    # the drawer's moving tray (its housing is fixed scenery)
-    "drawer": Kind((0.20, 0.26, 0.10), 0.6, (0.6, 0.45, 0.3, 1), container=True, capacity=3),
-}
-CUBE_COLORS = [(0.85, 0.25, 0.25, 1), (0.25, 0.7, 0.3, 1), (0.25, 0.4, 0.9, 1), (0.9, 0.8, 0.2, 1)]
-
-DRAWER_TRAVEL = 0.16  # m the tray slides out toward the robot (-x)
-DRAWER_LIFT = 0.012  # tray bottom above the table (housing floor + gap)
-HANDLE_STANDOFF = 0.045  # handle bar centre in front of the tray's front face (m)
-HANDLE_DROP = 0.0  # handle bar centre height relative to the tray's top rim (m)
-WALL = 0.006
 
 
 @dataclass
@@ -126,7 +93,7 @@ def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
     return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
 
 
-def _ring(r_out: float, h: float, z0: float, n: int, rgba, name: str, thick: float = WALL) -> list[str]:
+def _ring(r_out: float, h: float, z0: float, n: int, rgba, name: str, thick: float) -> list[str]:
     """A hollow cylinder wall of n boxes, bottom at z0 (body frame), height h."""
     out = []
     half_w = r_out * math.sin(math.pi / n) + 0.001
@@ -139,42 +106,44 @@ def _ring(r_out: float, h: float, z0: float, n: int, rgba, name: str, thick: flo
     return out
 
 
-def _object_geoms(p: Placed) -> list[str]:
+def _object_geoms(p: Placed, kind: Kind) -> list[str]:
+    """The geoms of a free object, by its kind's shape (a tray is built by ``_drawer_xml``)."""
     sx, sy, sz = p.size
     rgba = _f(p.rgba)
-    k = p.kind
-    if k == "soup_can":
-        return [f'<geom name="{p.id}" type="cylinder" size="{sx / 2} {sz / 2}" rgba="{rgba}"/>']
-    if k in ("potted_meat", "cube"):
-        return [f'<geom name="{p.id}" type="box" size="{sx / 2} {sy / 2} {sz / 2}" rgba="{rgba}"/>']
-    if k == "bead":
-        return [f'<geom name="{p.id}" type="sphere" size="{sx / 2}" rgba="{rgba}" friction="0.3 0.005 0.0001"/>']
-    if k in ("mug", "cup", "bowl"):
-        r, bottom = sx / 2, 0.008 if k != "bowl" else WALL
-        n = 16 if k == "bowl" else 12
-        g = [f'<geom name="{p.id}_bottom" type="cylinder" size="{r} {bottom / 2}" pos="0 0 {-sz / 2 + bottom / 2}" rgba="{rgba}"/>']
-        g += _ring(r, sz - bottom, -sz / 2 + bottom, n, p.rgba, p.id)
-        if k == "mug":
+    friction = f' friction="{_f(kind.friction)}"' if kind.friction else ""
+    if kind.shape == "cylinder":
+        return [f'<geom name="{p.id}" type="cylinder" size="{sx / 2} {sz / 2}" rgba="{rgba}"{friction}/>']
+    if kind.shape == "box":
+        return [f'<geom name="{p.id}" type="box" size="{sx / 2} {sy / 2} {sz / 2}" rgba="{rgba}"{friction}/>']
+    if kind.shape == "sphere":
+        return [f'<geom name="{p.id}" type="sphere" size="{sx / 2}" rgba="{rgba}"{friction}/>']
+    if kind.shape == "vessel":
+        r, c = sx / 2, kind.container
+        g = [f'<geom name="{p.id}_bottom" type="cylinder" size="{r} {c.floor / 2}" pos="0 0 {-sz / 2 + c.floor / 2}" '
+             f'rgba="{rgba}"/>']
+        g += _ring(r, sz - c.floor, -sz / 2 + c.floor, c.segments, p.rgba, p.id, c.wall)
+        if kind.handle:
             g.append(f'<geom name="{p.id}_handle" type="box" size="0.006 0.015 0.025" pos="0 {r + 0.013} 0" '
                      f'rgba="{rgba}" contype="1" conaffinity="1"/>')
         return g
-    raise ValueError(f"unknown object kind {k!r}")
+    raise ValueError(f"object {p.id!r}: a {kind.shape} is not a free body")
 
 
-def _drawer_xml(p: Placed, travel: float, open_frac: float) -> tuple[str, str]:
+def _drawer_xml(p: Placed, kind: Kind, travel: float) -> tuple[str, str]:
     """(housing geoms in worldbody, tray body with its slide joint)."""
     sx, sy, sz = p.size
     x, y = p.pos[0], p.pos[1]
-    zc = DRAWER_LIFT + sz / 2
+    lift, wall, standoff = kind.drawer.lift, kind.container.wall, kind.drawer.handle_standoff
+    zc = lift + sz / 2
     gap, t = 0.005, 0.01
     hx0, hx1 = x - sx / 2 - 0.005, x + sx / 2 + gap + t  # housing front edge .. back wall
     hy = sy / 2 + gap + t
-    top_z = DRAWER_LIFT + sz + 0.008
+    top_z = lift + sz + 0.008
     wood = "0.45 0.33 0.22 1"
     housing = [
         f'<body name="{p.id}_housing" pos="0 0 0">',
-        f'<geom name="{p.id}_h_floor" type="box" size="{(hx1 - hx0) / 2:.4f} {hy:.4f} {(DRAWER_LIFT - 0.002) / 2:.4f}" '
-        f'pos="{(hx0 + hx1) / 2:.4f} {y:.4f} {(DRAWER_LIFT - 0.002) / 2:.4f}" rgba="{wood}"/>',
+        f'<geom name="{p.id}_h_floor" type="box" size="{(hx1 - hx0) / 2:.4f} {hy:.4f} {(lift - 0.002) / 2:.4f}" '
+        f'pos="{(hx0 + hx1) / 2:.4f} {y:.4f} {(lift - 0.002) / 2:.4f}" rgba="{wood}"/>',
         f'<geom name="{p.id}_h_top" type="box" size="{(hx1 - hx0) / 2:.4f} {hy:.4f} {t / 2}" '
         f'pos="{(hx0 + hx1) / 2:.4f} {y:.4f} {top_z + t / 2:.4f}" rgba="{wood}"/>',
         f'<geom name="{p.id}_h_back" type="box" size="{t / 2} {hy:.4f} {(top_z + t) / 2:.4f}" '
@@ -189,25 +158,25 @@ def _drawer_xml(p: Placed, travel: float, open_frac: float) -> tuple[str, str]:
     tray = [f'<body name="{p.id}" pos="{x:.4f} {y:.4f} {zc:.4f}">',
             f'<joint name="{p.id}" type="slide" axis="-1 0 0" range="0 {travel}" damping="8" frictionloss="0.5" '
             f'ref="0"/>',
-            '<inertial pos="0 0 -0.02" mass="0.6" diaginertia="0.004 0.003 0.005"/>',
-            f'<geom name="{p.id}_floor" type="box" size="{sx / 2} {sy / 2} {WALL / 2}" pos="0 0 {-sz / 2 + WALL / 2}" rgba="{c}"/>']
-    wall_h = sz - WALL
-    wz = -sz / 2 + WALL + wall_h / 2
+            f'<inertial pos="0 0 -0.02" mass="{kind.mass}" diaginertia="0.004 0.003 0.005"/>',
+            f'<geom name="{p.id}_floor" type="box" size="{sx / 2} {sy / 2} {wall / 2}" pos="0 0 {-sz / 2 + wall / 2}" rgba="{c}"/>']
+    wall_h = sz - wall
+    wz = -sz / 2 + wall + wall_h / 2
     for name, size, pos in [
-        ("front", (WALL / 2, sy / 2, wall_h / 2), (-sx / 2 + WALL / 2, 0, wz)),
-        ("back", (WALL / 2, sy / 2, wall_h / 2), (sx / 2 - WALL / 2, 0, wz)),
-        ("left", (sx / 2, WALL / 2, wall_h / 2), (0, sy / 2 - WALL / 2, wz)),
-        ("right", (sx / 2, WALL / 2, wall_h / 2), (0, -sy / 2 + WALL / 2, wz)),
+        ("front", (wall / 2, sy / 2, wall_h / 2), (-sx / 2 + wall / 2, 0, wz)),
+        ("back", (wall / 2, sy / 2, wall_h / 2), (sx / 2 - wall / 2, 0, wz)),
+        ("left", (sx / 2, wall / 2, wall_h / 2), (0, sy / 2 - wall / 2, wz)),
+        ("right", (sx / 2, wall / 2, wall_h / 2), (0, -sy / 2 + wall / 2, wz)),
     ]:
         tray.append(f'<geom name="{p.id}_{name}" type="box" size="{_f(size)}" pos="{_f(pos)}" rgba="{c}"/>')
-    hz = sz / 2 + HANDLE_DROP
-    hxc = -sx / 2 - HANDLE_STANDOFF
+    hz = sz / 2 + kind.drawer.handle_drop
+    hxc = -sx / 2 - standoff
     metal = "0.7 0.7 0.75 1"
     tray.append(f'<geom name="{p.id}_handle" type="box" size="0.006 0.05 0.006" pos="{hxc:.4f} 0 {hz:.4f}" '
                 f'rgba="{metal}" friction="1.2 0.02 0.001"/>')
     for side in (1, -1):
-        tray.append(f'<geom name="{p.id}_post{side}" type="box" size="{HANDLE_STANDOFF / 2:.4f} 0.005 0.006" '
-                    f'pos="{-sx / 2 - HANDLE_STANDOFF / 2:.4f} {side * 0.045} {hz:.4f}" rgba="{metal}"/>')
+        tray.append(f'<geom name="{p.id}_post{side}" type="box" size="{standoff / 2:.4f} 0.005 0.006" '
+                    f'pos="{-sx / 2 - standoff / 2:.4f} {side * 0.045} {hz:.4f}" rgba="{metal}"/>')
     tray.append("</body>")
     return "\n".join(housing), "\n".join(tray)
 
@@ -236,34 +205,36 @@ def place(data: dict, rng: np.random.Generator) -> list[Placed]:
     jit = data.get("jitter") or {}
     jxy, jyaw = float(jit.get("xy", 0.0)), math.radians(float(jit.get("yaw_deg", 0.0)))
     placed: dict[str, Placed] = {}
-    n_cubes = 0
+    painted: dict[str, int] = {}  # objects of each kind given a palette colour so far
     for spec in data.get("objects", []):
         oid, kind = spec["id"], spec["kind"]
-        if kind not in KINDS:
-            raise ValueError(f"object {oid!r}: unknown kind {kind!r}; known: {', '.join(KINDS)}")
-        k = KINDS[kind]
+        try:
+            k = domain().kind(kind)
+        except DomainError as exc:
+            raise ValueError(f"object {oid!r}: {exc}") from None
         size = tuple(float(s) for s in spec.get("size", k.size))
-        if kind == "cube" and "color" not in spec:
-            rgba = CUBE_COLORS[n_cubes % len(CUBE_COLORS)]
-            n_cubes += 1
+        if k.palette and "color" not in spec:
+            rgba = k.palette[painted.get(kind, 0) % len(k.palette)]
+            painted[kind] = painted.get(kind, 0) + 1
         else:
-            rgba = tuple(spec.get("color", k.rgba))
+            rgba = tuple(spec.get("color", k.color))
         yaw = math.radians(float(spec.get("yaw_deg", 0.0)))
-        noisy = spec.get("jitter", True) and kind != "drawer"
+        noisy = spec.get("jitter", True) and not k.fixed
         dxy = rng.uniform(-jxy, jxy, 2) if noisy and jxy > 0 else np.zeros(2)
         dyaw = rng.uniform(-jyaw, jyaw) if noisy and jyaw > 0 else 0.0
         if "in" in spec or "on" in spec:
             base = placed[spec.get("in") or spec.get("on")]
             xy = np.array(spec.get("xy", base.pos[:2]), float)
             if "in" in spec:
-                floor = base.pos[2] - base.size[2] / 2 + (WALL if base.kind in ("bowl", "drawer") else 0.008)
+                holder = domain().kind(base.kind).container
+                floor = base.pos[2] - base.size[2] / 2 + (holder.floor if holder else 0.008)
                 z = floor + size[2] / 2 + 0.002
             else:
                 z = base.pos[2] + base.size[2] / 2 + size[2] / 2 + 0.001
             dxy *= 0.3
         else:
             xy = np.array(spec["xy"], float)
-            z = float(spec.get("z", size[2] / 2 + (DRAWER_LIFT if kind == "drawer" else 0.0)))
+            z = float(spec.get("z", size[2] / 2 + (k.drawer.lift if k.drawer else 0.0)))
         p = Placed(oid, kind, np.array([xy[0] + dxy[0], xy[1] + dxy[1], z]), yaw + dyaw, size, rgba, dict(spec))
         placed[oid] = p
         contents = spec.get("contents")
@@ -275,11 +246,12 @@ def place(data: dict, rng: np.random.Generator) -> list[Placed]:
 def _beads(holder: Placed, spec: dict, rng: np.random.Generator) -> list[Placed]:
     """Small spheres stacked inside a mug/cup/bowl (the pour's contents)."""
     kind = spec.get("kind", "bead")
-    size = KINDS[kind].size
+    size, color = domain().kind(kind).size, domain().kind(kind).color
+    walls = domain().kind(holder.kind).container
     r = size[0] / 2
     n = int(spec.get("count", 6))
-    inner = holder.size[0] / 2 - WALL - r - 0.002
-    floor = holder.pos[2] - holder.size[2] / 2 + 0.008
+    inner = holder.size[0] / 2 - walls.wall - r - 0.002
+    floor = holder.pos[2] - holder.size[2] / 2 + walls.floor
     out, per_layer = [], 4
     for i in range(n):
         layer, k = divmod(i, per_layer)
@@ -287,7 +259,7 @@ def _beads(holder: Placed, spec: dict, rng: np.random.Generator) -> list[Placed]
         rr = min(inner, 0.6 * inner)
         pos = holder.pos + np.array([rr * math.cos(a), rr * math.sin(a), 0.0])
         pos[2] = floor + r + 0.001 + layer * (2 * r + 0.002)
-        out.append(Placed(f"{holder.id}_{kind}{i}", kind, pos, 0.0, size, KINDS[kind].rgba, {"in": holder.id}))
+        out.append(Placed(f"{holder.id}_{kind}{i}", kind, pos, 0.0, size, color, {"in": holder.id}))
     return out
 
 
@@ -298,19 +270,18 @@ def build(scene: str | dict, seed: int = 0) -> Scene:
     objects = place(data, rng)
     bodies, housings, welds, drawers = [], [], [], []
     for p in objects:
-        if p.kind == "drawer":
-            travel = float(p.extra.get("travel", DRAWER_TRAVEL))
-            h, tray = _drawer_xml(p, travel, float(p.extra.get("open", 0.0)))
+        k = domain().kind(p.kind)
+        if k.drawer is not None:
+            h, tray = _drawer_xml(p, k, drawer_travel(p))
             housings.append(h)
             bodies.append(tray)
             drawers.append(p.id)
         else:
-            k = KINDS[p.kind]
             bodies.append(f'<body name="{p.id}" pos="{_f(p.pos)}" quat="{_f(_yaw_quat(p.yaw))}">'
                           f'<freejoint name="{p.id}"/>'
                           f'<inertial pos="0 0 0" mass="{k.mass}" diaginertia="{_box_inertia(k.mass, p.size)}"/>'
-                          + "".join(_object_geoms(p)) + "</body>")
-        if KINDS[p.kind].graspable:
+                          + "".join(_object_geoms(p, k)) + "</body>")
+        if k.graspable:
             welds.append(f'<weld name="grip_{p.id}" body1="hand" body2="{p.id}" active="false" '
                          f'solref="0.004 1" solimp="0.95 0.99 0.001"/>')
     cams = "\n".join(_camera(n, e, t) for n, (e, t) in CAMERAS.items())
@@ -345,6 +316,11 @@ def build(scene: str | dict, seed: int = 0) -> Scene:
 </actuator>
 </mujoco>"""
     return Scene(data["name"], xml, objects, drawers, data.get("description", ""), data.get("robot_q"))
+
+
+def drawer_travel(p: Placed) -> float:
+    """How far a drawer's tray slides: the scene's ``travel`` or its kind's."""
+    return float(p.extra.get("travel", domain().kind(p.kind).drawer.travel))
 
 
 def _box_inertia(m: float, size) -> str:

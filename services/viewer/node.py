@@ -40,6 +40,7 @@ from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from schemas import (BtStatus, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
                      SceneObjects, Sentence, SimGeometry, SimLinks, SimState, StaticGesture)
+from schemas.domain import NO_GESTURE, domain
 from schemas.scene import Geom
 
 from .draw import Draw
@@ -55,9 +56,6 @@ HAND = {"left": (90, 170, 255), "right": (255, 120, 160)}
 RAY = (255, 80, 80)
 ROBOT = (200, 200, 200)
 AXES = ((230, 60, 60), (60, 200, 60), (60, 110, 240))
-GESTURE = {"grab": (228, 26, 28), "pinch": (55, 126, 184), "point": (77, 175, 74), "two": (152, 78, 163),
-           "three": (255, 127, 0), "four": (166, 86, 40), "five": (247, 129, 191), "thumbsup": (0, 170, 170),
-           "none": (150, 150, 150)}
 
 # MediaPipe's 21 landmarks as bone chains: each finger from the wrist, and the palm's knuckle line
 LANDMARK_CHAINS = ((0, 1, 2, 3, 4), (0, 5, 6, 7, 8), (0, 9, 10, 11, 12), (0, 13, 14, 15, 16), (0, 17, 18, 19, 20),
@@ -263,18 +261,18 @@ class Viewer(Node):
                 path = f"gestures/static/{hand.side}/{label}"
                 if path not in self._series:  # one fixed colour per label, the same for both hands
                     self._series.add(path)
-                    out.append(Draw(path, "SeriesLines", {"colors": [GESTURE.get(label, (90, 90, 90))],
+                    out.append(Draw(path, "SeriesLines", {"colors": [domain().gesture_color(label)],
                                                           "names": [f"{hand.side} {label}"]}, static=True))
                 out.append(Draw(path, "Scalars", {"scalars": float(p)}))
         return out
 
     @on("gesture/dynamic")
     def on_dynamic(self, msg: DynamicGesture) -> list[Draw]:
-        if msg.label == "none":
+        if msg.label == NO_GESTURE:
             return []
         return [Draw("gestures/dynamic", "TextLog",
                      {"text": f"{msg.side} {msg.label} ({msg.confidence:.2f}, DTW {msg.distance:.2f})",
-                      "level": "INFO"})]
+                      "level": "INFO", "color": domain().gesture_color(msg.label)})]
 
     # ------------------------------------------------------------------ deixis and objects
     @on("deixis")
