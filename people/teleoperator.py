@@ -49,6 +49,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from schemas.domain import kinds_where
+
 from .operator import DOWN_D, DOWN_N, Activity, Key, Operator, blend, frame_of
 from .script import ScriptError, Step, parse_step
 
@@ -292,7 +294,7 @@ class Teleoperator(Operator):
         return float(self.objects[oid][2] + self.sizes[oid][2] / 2)
 
     def cruise(self) -> float:
-        tops = [self._top(o) for o in self.objects if o != self.holding and self.kinds.get(o) != "drawer"]
+        tops = [self._top(o) for o in self.objects if o != self.holding and self.kinds.get(o) not in kinds_where(fixed=True)]
         held = self.sizes[self.holding][2] if self.holding in self.sizes else 0.0
         return max(tops + [0.1]) + held + 0.10
 
@@ -423,7 +425,7 @@ class Teleoperator(Operator):
                 xy = p[:2]
             xy = xy + np.array([dx, dy])
             self.aim_xy = xy
-            self.support = oid if (step.kind == "over" and oid and self.kinds.get(oid) == "bowl") else None
+            self.support = oid if (step.kind == "over" and oid and self.kinds.get(oid) in kinds_where(container=True)) else None
             precise = step.kind == "reach" or self.holding is not None
             tol = step.opts.get("tol", 0.006 if precise else 0.012)
             yield from self._reach(np.array([xy[0], xy[1], step.opts.get("z", self.cruise())]), tol, 0.03)

@@ -11,7 +11,7 @@ from pipelines.training.static import CLASSES, generated_features
 from people import hand_model as hm
 from services.static_classifier import features as F
 from services.static_classifier.model import StaticModel, default_model_path
-from services.static_classifier.node import StaticClassifier
+from services.static_classifier.node import StaticClassifier, StaticClassifierConfig
 
 
 def test_native_features_invariant_to_pose_and_position():
@@ -105,6 +105,17 @@ def test_shipped_model_on_heldout_users(layout):
     pred = model.predict(X)
     recall = [np.mean(pred[y == k] == k) for k in range(len(CLASSES))]
     assert np.mean(recall) > 0.97, dict(zip(CLASSES, np.round(recall, 3)))
+
+
+def test_a_model_learnt_for_other_gestures_is_refused(tmp_path):
+    """The model must know exactly the catalogue's static gestures (a gesture added to
+    data/domain.yaml needs a retrained model), or the node refuses to start, naming the difference."""
+    from runtime.config import ConfigError
+    model = StaticModel.load(default_model_path("native"))
+    model.classes = [c if c != "thumbsup" else "wave" for c in model.classes]
+    model.save(tmp_path / "other.npz")
+    with pytest.raises(ConfigError, match="missing: thumbsup; unknown: wave.*gesturebot train static"):
+        StaticClassifier(StaticClassifierConfig(model=str(tmp_path / "other.npz")))
 
 
 def test_node_every_frame_and_bad_inputs():

@@ -44,7 +44,7 @@ class PoseSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
     miss_rate: float = 0.0  # probability an object is missing from a frame
     ghost_rate: float = 0.0  # probability per frame that a ghost appears
     ghost_frames: int = 5  # frames a ghost persists
-    ghost_kinds: list[str] = msgspec.field(default_factory=lambda: ["cube", "soup_can", "mug"])
+    ghost_kinds: list[str] = msgspec.field(default_factory=lambda: ["cube", "soup_can", "mug"])  # catalogue kinds
     hide_kinds: list[str] = msgspec.field(default_factory=lambda: list(kinds_where(granular=True)))  # not reported
     stack_tol_m: float = 0.015
     beads_per_unit: int = 6  # beads that fill one object's worth of a container

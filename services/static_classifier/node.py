@@ -13,8 +13,9 @@ from typing import Optional
 import msgspec
 import numpy as np
 
+from runtime.config import ConfigError
 from runtime.node import Node, on
-from schemas.gesture import NO_GESTURE, HandGesture, StaticGesture
+from schemas.gesture import NO_GESTURE, STATIC_GESTURES, HandGesture, StaticGesture
 from schemas.hand import HandFrame
 
 from . import features as F
@@ -33,8 +34,15 @@ class StaticClassifier(Node):
 
     def __init__(self, config: StaticClassifierConfig | None = None) -> None:
         self.config = config or StaticClassifierConfig()
-        self.model = StaticModel.load(self.config.model or default_model_path("native"))
+        path = self.config.model or default_model_path("native")
+        self.model = StaticModel.load(path)
         self.classes = self.model.classes
+        catalogue = STATIC_GESTURES + (NO_GESTURE,)
+        if set(self.classes) != set(catalogue):  # a model learnt for another set of gestures
+            raise ConfigError(f"static model {path}: its classes do not match the domain catalogue's static gestures "
+                              f"(missing: {', '.join(g for g in catalogue if g not in self.classes) or 'none'}; "
+                              f"unknown: {', '.join(c for c in self.classes if c not in catalogue) or 'none'}); "
+                              "retrain it: gesturebot train static")
 
     def classify(self, hands) -> list[HandGesture]:
         J, palm, wrist, d, n, sign = F.hand_arrays(hands)
