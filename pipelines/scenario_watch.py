@@ -11,10 +11,10 @@ import msgspec
 from pipelines.scenarios import Scenario, evaluate
 from runtime.codec import decode
 from runtime.geometry import in_world
-from schemas import BtStatus, Intent, RobotState, SimState
+from schemas import INTENT_ENDED, BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
-TERMINAL = ("succeeded", "failed", "refused", "cancelled")
+TERMINAL = INTENT_ENDED  # an intent the executor is done with
 WATCHED = ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback")
 
 

@@ -5,6 +5,7 @@ from typing import Literal, Optional, Union
 
 from .actions import ActionName
 from .base import Finite, Message, Record, Vec3
+from .domain import GestureName, SentenceState
 
 
 class DeixisCandidate(Record):
@@ -52,9 +53,9 @@ class Sentence(Message, kw_only=True):
 
     v: int = 2
     episode_id: int
-    state: Literal["building", "complete", "cancelled", "timeout", "rejected"]
+    state: SentenceState
     action: Optional[ActionName] = None
-    gesture: Optional[str] = None
+    gesture: Optional[GestureName] = None
     slots: list[Slot] = []
     missing: list[str] = []
     complexity: int = 0
@@ -86,7 +87,7 @@ class Intent(Message, kw_only=True):
     params: dict[str, Finite] = {}
     confidence: Finite = 1.0
     alternatives: list[IntentAlternative] = []
-    gestures: list[str] = []
+    gestures: list[GestureName] = []
     active: Optional[bool] = None
     side_grasp: bool = False
 

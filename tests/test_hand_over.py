@@ -10,9 +10,9 @@ import msgspec
 import pytest
 
 from pipelines.engines.catalog import make_node
-from schemas import Intent, RobotState
+from schemas import INTENT_ENDED, Intent, RobotState
 from tests.fuser_kit import frame, hand_pointing, of, perform
-from tests.test_bt_executor import TERMINAL, Rig
+from tests.test_bt_executor import Rig
 
 PALM = (0.65, 0.0, 0.22)
 UP = (0.0, 0.0, 1.0)
@@ -61,7 +61,7 @@ class Hand:
         self.step()  # held out before the gesture that asks for the object ends
         self.rig.loop.publish("intent", msgspec.structs.replace(intent, stamp=self.rig.loop.now))
         end = self.rig.loop.now + timeout
-        while self.rig.loop.now < end and not (self.rig.final(intent.id) and self.rig.final(intent.id).state in TERMINAL):
+        while self.rig.loop.now < end and not (self.rig.final(intent.id) and self.rig.final(intent.id).state in INTENT_ENDED):
             self.step()
         for _ in range(60):  # a second more: the let-go settles
             self.step()

@@ -16,6 +16,7 @@
 # pointed object, or a list of kinds), last_open (bool: the last pointed object is open),
 # palm_toward_robot (bool: the palm faces the robot now, as in a stop sign), palm_up (bool: the
 # palm faces up now, held out to receive something).
+# Every object kind and gesture named here must be in the domain catalogue (data/domain.yaml).
 
 actions:
   pick:   {slots: [{name: object, kind: object, rejects: [drawer], contents_first: true}]}

@@ -30,7 +30,7 @@ from runtime.geometry import in_world, quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from runtime.run_state import run_state_path
 from runtime.service import data_dir
-from schemas import BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
+from schemas import INTENT_ENDED, BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
 
 from schemas.actions import load_actions
 
@@ -57,7 +57,6 @@ class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     grammar: str = ""  # the actions to carry out (path; empty = data/gestures/grammar.yaml), checked at start
 
 
-ENDED = ("succeeded", "failed", "refused", "cancelled")
 CONTROL = ("stop", "teleop")  # actions the executor carries out itself, without a tree
 
 
@@ -169,7 +168,7 @@ class BtExecutor(Node):
     def _journaled(self, out: list[Output]) -> list[Output]:
         """Every intent that ends is written to the journal before its status goes out."""
         for topic, msg in out:
-            if topic == "bt/status" and msg.intent_id and msg.state in ENDED:
+            if topic == "bt/status" and msg.intent_id and msg.state in INTENT_ENDED:
                 self.journal.end(msg.intent_id, msg.state)
         return out
 
