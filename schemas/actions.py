@@ -11,16 +11,20 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal, Optional, Union
 
 import msgspec
 import yaml
 
+from .domain import domain, kinds_where
+
 
 class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """One slot of an action. kind: object (filled by pointing), location (a table point from
-    pointing), parameter (a metric gesture). ``accepts`` / ``rejects`` list the object kinds that
-    fit or do not (empty accepts: any kind); ``from_held`` fills it with what the gripper holds;
+    pointing), parameter (a metric gesture). The object kinds that fit: those with the catalogue
+    properties in ``where`` (schemas/domain.py, e.g. ``{fixed: false, graspable: true}``,
+    ``{shape: vessel}``), further narrowed by ``accepts`` and ``rejects`` (kind names; empty
+    accepts: any); ``from_held`` fills it with what the gripper holds;
     ``repeat`` > 0 lets it take every further pointed object, at least ``repeat`` of them;
     ``contents_first``: a pointed container that holds something means what it holds; a parameter
     reads ``source`` in ``unit``, ``default`` (SI) filling it when not shown."""
@@ -28,6 +32,7 @@ class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     name: str
     kind: Literal["object", "location", "parameter"]
     optional: bool = False
+    where: dict[str, Union[bool, str]] = {}
     accepts: list[str] = []
     rejects: list[str] = []
     from_held: bool = False
@@ -37,8 +42,16 @@ class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     unit: str = ""
     default: Optional[float] = None
 
+    def __post_init__(self) -> None:
+        kinds_where(**self.where)  # a property the catalogue's kinds lack is refused here, by name
+        unknown = [k for k in self.accepts + self.rejects if k not in domain().kinds]
+        if unknown:
+            raise ValueError(f"slot {self.name}: {', '.join(unknown)} no object kind of the domain catalogue; "
+                             f"it knows: {', '.join(domain().kinds)}")
+
     def fits(self, kind: str) -> bool:
-        return (not self.accepts or kind in self.accepts) and kind not in self.rejects
+        return ((not self.where or kind in kinds_where(**self.where))
+                and (not self.accepts or kind in self.accepts) and kind not in self.rejects)
 
     @property
     def needs(self) -> int:

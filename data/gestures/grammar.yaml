@@ -2,7 +2,9 @@
 # Loaded and validated by services/intent_fuser/grammar.py; edit freely, a mistake is refused at start.
 #
 # actions.<name>.slots: in sentence order. kind object (filled by pointing), location (a table
-# point from pointing), parameter (a metric gesture). `accepts` lists object kinds that fit;
+# point from pointing), parameter (a metric gesture). `where` names the catalogue properties of the
+# object kinds that fit (data/domain.yaml: fixed, graspable, container, drawer, shape...), `accepts`
+# and `rejects` narrow them by kind name;
 # `optional` slots may stay empty; `default` (SI units) fills an empty parameter; `from_held`
 # fills an object slot with what the gripper holds; `repeat` lets one slot take several objects;
 # `contents_first`: pointing at a container that holds something means the thing inside (picking
@@ -19,38 +21,40 @@
 # Every object kind and gesture named here must be in the domain catalogue (data/domain.yaml).
 
 actions:
-  pick:   {slots: [{name: object, kind: object, rejects: [drawer], contents_first: true}]}
+  # what the hand can move: a kind not fixed in place that the gripper can hold
+  pick:   {slots: [{name: object, kind: object, where: &movable {fixed: false, graspable: true}, contents_first: true}]}
   place:  {slots: [{name: location, kind: location, optional: true}]}
   put:
     slots:
-      - {name: object, kind: object, from_held: true, rejects: [drawer]}
-      - {name: container, kind: object, accepts: [bowl, drawer]}
+      - {name: object, kind: object, from_held: true, where: *movable}
+      # things are put into the bowl or the drawer; mugs and cups are poured into
+      - {name: container, kind: object, where: {container: true}, accepts: [bowl, drawer]}
   pour:
     slots:
-      - {name: objects, kind: object, from_held: true, repeat: 1, accepts: [mug, cup, soup_can, potted_meat, cube]}
-      - {name: container, kind: object, accepts: [bowl, mug, cup]}
+      - {name: objects, kind: object, from_held: true, repeat: 1, where: *movable, rejects: [bowl]}  # too wide to pour from
+      - {name: container, kind: object, where: {shape: vessel}}
       # the pouring angle: how far the container's axis dips below horizontal (0 = level, tilt 90 deg)
       - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 0.45}
   rotate:
     slots:
-      - {name: object, kind: object, from_held: true, rejects: [drawer]}
+      - {name: object, kind: object, from_held: true, where: *movable}
       - {name: angle, kind: parameter, source: roll, unit: rad, optional: true, default: 1.5708}
   swap:
     slots:
-      - {name: first, kind: object, rejects: [drawer]}
-      - {name: second, kind: object, rejects: [drawer]}
-  open:   {slots: [{name: drawer, kind: object, accepts: [drawer]}]}
-  close:  {slots: [{name: drawer, kind: object, accepts: [drawer]}]}
+      - {name: first, kind: object, where: *movable}
+      - {name: second, kind: object, where: *movable}
+  open:   {slots: [{name: drawer, kind: object, where: {drawer: true}}]}
+  close:  {slots: [{name: drawer, kind: object, where: {drawer: true}}]}
   push:
     slots:
-      - {name: object, kind: object, rejects: [drawer]}
+      - {name: object, kind: object, where: *movable}
       - {name: distance, kind: parameter, source: aperture, unit: m, optional: true, default: 0.1}
   move:
     slots:
       - {name: distance, kind: parameter, source: aperture, unit: m, optional: true, default: 0.1}
-  stack:  {slots: [{name: objects, kind: object, repeat: 2, rejects: [drawer, bowl]}]}
-  tidy:   {slots: [{name: objects, kind: object, repeat: 1, rejects: [drawer, bowl]}]}
-  hand_over: {slots: [{name: object, kind: object, from_held: true, rejects: [drawer]}], immediate: true}
+  stack:  {slots: [{name: objects, kind: object, repeat: 2, where: *movable, rejects: [bowl]}]}
+  tidy:   {slots: [{name: objects, kind: object, repeat: 1, where: *movable, rejects: [bowl]}]}
+  hand_over: {slots: [{name: object, kind: object, from_held: true, where: *movable}], immediate: true}
   teleop: {slots: [], immediate: true}
   stop:   {slots: [], immediate: true}
 

@@ -19,6 +19,7 @@ from py_trees.behaviour import Behaviour
 
 from schemas import Intent
 from schemas.actions import ActionSpec, distribute
+from schemas.domain import domain
 
 from .behaviours import Condition, Motion, Run
 from .motions import Recipes
@@ -26,6 +27,10 @@ from .world import World
 
 Selector = py_trees.composites.Selector
 Sequence = py_trees.composites.Sequence
+
+
+def is_drawer(kind: str) -> bool:
+    return domain().kind(kind).drawer is not None
 
 
 class Infeasible(Exception):
@@ -103,7 +108,7 @@ class Planner:
         # holding it the wrong way counts as not holding it: put it down and take it again
         steps = [self.hand_free(run, keep=oid, side=side), clear]
         container = self.container_of(run, oid)
-        if container is not None and run.world.get(container).kind == "drawer":
+        if container is not None and is_drawer(run.world.get(container).kind):
             steps.append(self.drawer_state(run, container, opening=True))
             steps.append(self.hand_free(run, keep=oid, side=side))
         steps.append(Motion(f"pick {oid}", run, lambda: self.recipes.pick(oid, side=side), watch=(oid,)))
@@ -122,7 +127,7 @@ class Planner:
         return self.achieve(f"{did} {verb}", goal, self.hand_free(run), slide)
 
     def container_ready(self, run: Run, cid: str, for_object: str) -> Behaviour:
-        if run.world.get(cid).kind == "drawer":
+        if is_drawer(run.world.get(cid).kind):
             return self.drawer_state(run, cid, opening=True)
 
         def clear_container():

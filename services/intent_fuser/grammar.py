@@ -47,9 +47,6 @@ class Grammar(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                     raise ValueError(f"gestures.{gesture}: action {rule.action!r} is not in actions")
                 named = [rule.when.last_kind] if isinstance(rule.when.last_kind, str) else rule.when.last_kind
                 _check_kinds(f"gestures.{gesture}.when.last_kind", named or [])
-        for action, spec in self.actions.items():
-            for slot in spec.slots:
-                _check_kinds(f"actions.{action}.slots.{slot.name}", slot.accepts + slot.rejects)
 
 
 def _check_kinds(where: str, kinds: list[str]) -> None:

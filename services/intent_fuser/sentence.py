@@ -64,8 +64,8 @@ def fill(spec: ActionSpec, gathered: Gathered, kinds: dict[str, str], held: Opti
             if spec_slot.contents_first and contents:
                 values = [_content_meant(obj, gathered, contents) for obj in values]
             for obj in values:
-                kind = kinds.get(obj, "unknown")
-                if not spec_slot.fits(kind):
+                kind = kinds.get(obj)  # None: not in the scene (the gripper's content may be hidden)
+                if kind is not None and not spec_slot.fits(kind):
                     problems.append(f"{obj} ({kind}) cannot be the {spec_slot.name}")
             objects += values
             need = max(1, spec_slot.repeat)
