@@ -152,3 +152,21 @@ print(step.arg, int(np.argmax(np.abs(moved))), moved[2] < 0, decode(encode(msg),
     static = run_with_catalogue(tmp_path, lambda d: d["gestures"]["static"].update(wave={"color": [9, 9, 9]}),
                                 "import people.hand_model")
     assert static.returncode != 0 and "no hand shape for the catalogue's static gesture 'wave'" in static.stderr
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda g: g["actions"]["put"]["slots"][1]["accepts"].append("spoon"),
+     r"actions\.put\.slots\.container: 'spoon' is no object kind of the domain catalogue"),
+    (lambda g: g["gestures"]["pinch"][0]["when"].update(last_kind="spoon"), r"gestures\.pinch\.when\.last_kind: 'spoon'"),
+    (lambda g: g["gestures"].update(wave=[{"action": "move"}]), r"gestures\.wave: no such gesture in the domain catalogue"),
+])
+def test_the_grammar_is_refused_when_it_names_a_kind_or_gesture_the_catalogue_lacks(tmp_path, edit, message):
+    from runtime.config import ConfigError
+    from services.intent_fuser.grammar import load_grammar
+
+    grammar = yaml.safe_load((PROJECT / "data" / "gestures" / "grammar.yaml").read_text())
+    edit(grammar)
+    path = tmp_path / "grammar.yaml"
+    path.write_text(yaml.safe_dump(grammar))
+    with pytest.raises(ConfigError, match=message):
+        load_grammar(path)
