@@ -61,6 +61,13 @@ def test_a_bad_entry_is_refused_naming_it(tmp_path, edit, message):
         load_domain(write_catalogue(tmp_path, edit))
 
 
+def test_a_bad_catalogue_stops_the_cli_before_anything_starts(tmp_path):
+    run = run_with_catalogue(tmp_path, lambda d: d["kinds"]["mug"]["container"].update(capacity=0),
+                             "import sys; from pipelines.cli import main; sys.exit(main(['ps']))")
+    assert run.returncode == 2 and "gesturebot: domain catalogue" in run.stderr and "kinds.mug" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
 def test_words_on_the_wire_come_from_the_catalogue():
     """A scene object of a kind the catalogue lacks, or a gesture it does not define, is refused."""
     scene = msgspec.to_builtins(SAMPLES["scene/objects"])
