@@ -20,7 +20,7 @@ from runtime.node import Node, Output, on
 from runtime.service import data_dir
 from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
                      SceneObjects, Sentence, StaticGesture)
-from schemas.domain import domain
+from schemas.domain import StaticLabel, domain
 
 from .deixis import PointingCalibration, object_likelihoods, table_point
 from .grammar import Context, Grammar, actions_for, load_grammar
@@ -55,7 +55,7 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     aperture_range: tuple[float, float] = (0.012, 0.15)
     aperture_tolerance: float = 0.012
     swipe_evidence_s: float = 0.6
-    neutral_gesture: str = "five"  # the relaxed open hand: an action only when nothing else was shown
+    neutral_gesture: StaticLabel = "five"  # the relaxed open hand: an action only when nothing else was shown
     entry_grace_s: float = 0.5  # what the hand does while entering does not trigger stop or teleop
     immediate_hold_s: float = 0.45  # stop and teleop fire after this much deliberate hold
     swipe_min_confidence: float = 0.5

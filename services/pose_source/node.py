@@ -32,7 +32,7 @@ import numpy as np
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from schemas.base import Pose
-from schemas.domain import domain, kinds_where
+from schemas.domain import ObjectKind, domain, kinds_where
 from schemas.scene import ObjectState, SceneObject, SceneObjects, SimState
 
 
@@ -44,16 +44,13 @@ class PoseSourceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True)
     miss_rate: float = 0.0  # probability an object is missing from a frame
     ghost_rate: float = 0.0  # probability per frame that a ghost appears
     ghost_frames: int = 5  # frames a ghost persists
-    ghost_kinds: list[str] = msgspec.field(default_factory=lambda: ["cube", "soup_can", "mug"])  # catalogue kinds
-    hide_kinds: list[str] = msgspec.field(default_factory=lambda: list(kinds_where(granular=True)))  # not reported
+    ghost_kinds: list[ObjectKind] = msgspec.field(default_factory=lambda: ["cube", "soup_can", "mug"])
+    hide_kinds: list[ObjectKind] = msgspec.field(default_factory=lambda: list(kinds_where(granular=True)))  # not reported
     stack_tol_m: float = 0.015
     beads_per_unit: int = 6  # beads that fill one object's worth of a container
-    capacity: dict[str, int] = {}  # override the catalogue's capacities per kind
+    capacity: dict[ObjectKind, int] = {}  # override the catalogue's capacities per kind
 
     def __post_init__(self) -> None:
-        for name in ("ghost_kinds", "hide_kinds", "capacity"):
-            for kind in getattr(self, name):
-                domain().kind(kind)  # an unknown kind is refused, named
         for name in ("miss_rate", "ghost_rate"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
