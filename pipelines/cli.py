@@ -23,7 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
-        import schemas  # noqa: F401  reads and checks the domain catalogue, before any command
+        from schemas.domain import domain
+        domain()  # the domain catalogue, read and checked before any command
     except ValueError as exc:  # schemas.domain.DomainError: the catalogue's bad entry, named
         print(f"gesturebot: {exc}", file=sys.stderr)
         return 2
