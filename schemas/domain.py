@@ -1,7 +1,7 @@
 """The domain catalogue (data/domain.yaml): object kinds, gestures and state words, defined once.
 
-Loaded and validated once per process (``domain()``); a bad entry is refused with its path named
-(``kinds.mug.container.capacity: ...``). The wire's words are built from it at import: ``ObjectKind``,
+Loaded and validated once per process (``domain()``); a bad entry is refused, named
+(``kinds.mug: Expected `int` >= 1 - at `$.container.capacity```). The wire's words are built from it at import: ``ObjectKind``,
 ``StaticLabel``, ``DynamicLabel`` and the state Literals, so a message naming a kind or gesture
 the catalogue lacks is refused by the codec like any other bad value. ``GB_DOMAIN`` names another
 catalogue file (tests use it to show that a new kind needs nothing but its entry).
