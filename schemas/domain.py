@@ -186,7 +186,7 @@ def load_domain(path: str | Path) -> Domain:
     """Read and validate a catalogue file; DomainError naming the file and the bad entry."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # every process reads it
     except (OSError, yaml.YAMLError) as exc:
         raise DomainError(f"domain catalogue {path}: {exc}") from None
     try:
