@@ -1,7 +1,7 @@
 """The domain catalogue (data/domain.yaml): object kinds, gestures and state words, defined once.
 
-Loaded and validated once per process (``domain()``); a bad entry is refused with its path named
-(``kinds.mug.container.capacity: ...``). The wire's words are built from it at import: ``ObjectKind``,
+Loaded and validated once per process (``domain()``); a bad entry is refused, named
+(``kinds.mug: Expected `int` >= 1 - at `$.container.capacity```). The wire's words are built from it at import: ``ObjectKind``,
 ``StaticLabel``, ``DynamicLabel`` and the state Literals, so a message naming a kind or gesture
 the catalogue lacks is refused by the codec like any other bad value. ``GB_DOMAIN`` names another
 catalogue file (tests use it to show that a new kind needs nothing but its entry).
@@ -186,7 +186,7 @@ def load_domain(path: str | Path) -> Domain:
     """Read and validate a catalogue file; DomainError naming the file and the bad entry."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # every process reads it
     except (OSError, yaml.YAMLError) as exc:
         raise DomainError(f"domain catalogue {path}: {exc}") from None
     try:

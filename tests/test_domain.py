@@ -61,6 +61,13 @@ def test_a_bad_entry_is_refused_naming_it(tmp_path, edit, message):
         load_domain(write_catalogue(tmp_path, edit))
 
 
+def test_a_bad_catalogue_stops_the_cli_before_anything_starts(tmp_path):
+    run = run_with_catalogue(tmp_path, lambda d: d["kinds"]["mug"]["container"].update(capacity=0),
+                             "import sys; from pipelines.cli import main; sys.exit(main(['ps']))")
+    assert run.returncode == 2 and "gesturebot: domain catalogue" in run.stderr and "kinds.mug" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
 def test_words_on_the_wire_come_from_the_catalogue():
     """A scene object of a kind the catalogue lacks, or a gesture it does not define, is refused."""
     scene = msgspec.to_builtins(SAMPLES["scene/objects"])
@@ -152,3 +159,21 @@ print(step.arg, int(np.argmax(np.abs(moved))), moved[2] < 0, decode(encode(msg),
     static = run_with_catalogue(tmp_path, lambda d: d["gestures"]["static"].update(wave={"color": [9, 9, 9]}),
                                 "import people.hand_model")
     assert static.returncode != 0 and "no hand shape for the catalogue's static gesture 'wave'" in static.stderr
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda g: g["actions"]["put"]["slots"][1]["accepts"].append("spoon"),
+     r"container: '?spoon'? (is )?no object kind of the domain catalogue"),
+    (lambda g: g["gestures"]["pinch"][0]["when"].update(last_kind="spoon"), r"gestures\.pinch\.when\.last_kind: 'spoon'"),
+    (lambda g: g["gestures"].update(wave=[{"action": "move"}]), r"gestures\.wave: no such gesture in the domain catalogue"),
+])
+def test_the_grammar_is_refused_when_it_names_a_kind_or_gesture_the_catalogue_lacks(tmp_path, edit, message):
+    from runtime.config import ConfigError
+    from services.intent_fuser.grammar import load_grammar
+
+    grammar = yaml.safe_load((PROJECT / "data" / "gestures" / "grammar.yaml").read_text())
+    edit(grammar)
+    path = tmp_path / "grammar.yaml"
+    path.write_text(yaml.safe_dump(grammar))
+    with pytest.raises(ConfigError, match=message):
+        load_grammar(path)
