@@ -335,7 +335,10 @@ def test_sigkill_the_simulator_while_it_carries(tmp_path, bus_config):
     robot_after = next(m for t, m in tap.robots if t > back)
     can = lambda st: next(b.pose.position for b in st.bodies if b.name == "can")  # noqa: E731
     jump = float(sum((a - b) ** 2 for a, b in zip(can(after), can(before))) ** 0.5)
-    assert before.stamp - 0.2 <= after.stamp <= before.stamp + 0.2, (before.stamp, after.stamp)  # not back to 0
+    # the restarted clock carries on from the last snapshot (every 0.1 sim s): never back to 0, nor back
+    # by more than a snapshot (how far ahead the first state after `back` is depends on load, not judged)
+    resumed_from = min(m.stamp for t, m in tap.sims if t > fault["killed_at"])
+    assert resumed_from >= before.stamp - 0.2, (before.stamp, resumed_from)
     assert after.grasped == "can" and jump < 0.03, (after.grasped, jump)
     cmd = robot_before.command
     if cmd.state in ("accepted", "running"):
