@@ -21,6 +21,7 @@ from typing import Iterator
 
 import msgspec
 
+from runtime.codec import known_version
 from schemas.keys import MAX_PAYLOAD_BYTES
 
 _MARK = "\x00hostile\x00"  # a string no real message holds: its encoding is replaced by raw bytes
@@ -29,7 +30,7 @@ _MARK_BYTES = msgspec.msgpack.encode(_MARK)
 DEPTHS = (40, 1_000, 100_000)
 BOUNDARY = (2 ** 63 - 1, -2 ** 63, 2 ** 64 - 1, 1.7976931348623157e308, -1.7976931348623157e308, 5e-324, -0.0,
             1e12, -1e12, 1.0000000000001e12, math.nan, math.inf, -math.inf, 0, -1)
-BAD_VERSIONS = (0, -1, 2, 99, 2 ** 63 - 1, -2 ** 63, "1", 1.5, None, [1])
+BAD_VERSIONS = (0, -1, 99, 2 ** 63 - 1, -2 ** 63, "1", 1.5, None, [1])  # and the message's next version
 
 
 def deep(depth: int, kind: str) -> bytes:
@@ -95,6 +96,7 @@ def hostile(topic: str, message: msgspec.Struct, rng: random.Random, n: int) -> 
     paths = list(_paths(raw))
     numeric = [p for p in paths if isinstance(_get(raw, p), (int, float)) and not isinstance(_get(raw, p), bool)]
     limit = MAX_PAYLOAD_BYTES[topic]
+    bad_versions = BAD_VERSIONS + (known_version(type(message)) + 1,)
     chunks = ([(f"deep {k} {d}", deep(d, k)) for d in DEPTHS for k in ("array", "map")]
               + [(f"huge {name}", b) for name, b in huge_headers()]
               + [(f"ext {name}", b) for name, b in ext_values()])
@@ -108,7 +110,7 @@ def hostile(topic: str, message: msgspec.Struct, rng: random.Random, n: int) -> 
                 payload = payload[:limit + 1]  # the size cap must refuse it unread
             yield name, payload, True
         elif family == 3:
-            yield "version", msgspec.msgpack.encode({**raw, "v": rng.choice(BAD_VERSIONS)}), True
+            yield "version", msgspec.msgpack.encode({**raw, "v": rng.choice(bad_versions)}), True
         elif numeric:
             value = rng.choice(BOUNDARY)
             yield "boundary", msgspec.msgpack.encode(_with(raw, rng.choice(numeric), value)), False
