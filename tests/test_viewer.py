@@ -167,6 +167,14 @@ def test_sentence_gives_text_with_filled_and_missing_slots_and_selects_objects()
     assert not v.draw("sentence", sentence(0.3))  # unchanged text is not re-sent
 
 
+def test_a_refused_sentence_shows_its_refusal_not_as_missing_slots():
+    v = Viewer()
+    reason = "teleoperating: the hand drives the arm (thumbs up hands it back)"
+    text = by_path(v.draw("sentence", Sentence(stamp=0.5, episode_id=2, state="rejected",
+                                               refusal=reason)))["sentence"].data["text"]
+    assert "rejected" in text and f"**refused:** {reason}" in text and "missing" not in text
+
+
 def test_plan_marks_done_active_and_reason():
     v = Viewer()
     msg = BtStatus(stamp=1.0, intent_id="i1", state="running", active_node="MoveTo", plan_index=1,
