@@ -11,7 +11,7 @@ import pytest
 
 from pipelines.engines.catalog import make_node
 from schemas import INTENT_ENDED, Intent, RobotState
-from tests.fuser_kit import frame, hand_pointing, of, perform
+from tests.fuser_kit import frame, hand_pointing, of, perform, scene
 from tests.test_bt_executor import Rig
 
 PALM = (0.65, 0.0, 0.22)
@@ -25,6 +25,15 @@ def test_an_open_palm_held_up_asks_for_what_the_robot_holds():
     intents = of(out, "intent")
     assert [(i.action, i.objects) for i in intents] == [("hand_over", ["spam"])]
     assert intents[0].stamp < 1.25  # immediate: while the hand is held out, not when it leaves
+
+
+def test_an_object_pointed_at_before_is_the_one_handed_over():
+    fuser = make_node("intent_fuser")
+    fuser.handle("scene/objects", scene(("can", "soup_can", (0.45, -0.2, 0.05)), ("spam", "potted_meat", (0.65, 0.0, 0.04))))
+    fuser.handle("robot/state", RobotState(q=[0.0] * 7))
+    out = perform(fuser, [("none", 0.5, None), ("point", 0.8, (0.45, -0.2, 0.05)), ("none", 0.2, None),
+                          ("five", 1.0, None, UP)])
+    assert [(i.action, i.objects) for i in of(out, "intent")] == [("hand_over", ["can"])]
 
 
 def test_an_open_palm_held_up_with_nothing_held_nor_pointed_is_refused():
