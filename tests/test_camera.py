@@ -52,6 +52,46 @@ def test_a_world_shape_turned_against_the_camera_needs_the_rotation_fit():
     assert np.mean(errors(views, K, rotate=True)["ray_deg"]) < 0.8 * np.mean(errors(views, K, rotate=False)["ray_deg"])
 
 
+def fist_landmarks(thumb_depth_behind: float, thumb_straight: bool = True) -> np.ndarray:
+    """21 optical-frame landmarks of a fist 0.5 m away seen from the thumb side, hand size 9 cm:
+    the thumb's tip on the image ray of the index PIP, ``thumb_depth_behind`` m behind it."""
+    P = np.tile([0.0, 0.0, 0.5], (21, 1))
+    P[0] = [0.0, 0.05, 0.5]                                   # wrist below
+    P[9] = [0.0, -0.04, 0.5]                                  # middle knuckle above
+    P[6] = [0.01, -0.05, 0.48]                                # index PIP, the front of the fist
+    P[2] = [0.005, 0.01, 0.5]                                 # thumb MCP
+    P[4] = P[6] * (P[6, 2] + thumb_depth_behind) / P[6, 2]    # the tip on the PIP's ray
+    P[3] = (P[2] + P[4]) / 2 + ([0.0, 0.0, 0.0] if thumb_straight else [0.03, 0.0, 0.0])
+    return P
+
+
+def test_a_thumb_hidden_behind_a_fist_is_laid_on_its_fingers():
+    """MediaPipe gives a fist seen from the side a thumb pointing away from the camera, its tip
+    on the fingers in the image and 5-10 cm behind them: the tip is brought onto the fingers, on
+    its own image ray; a thumb near them in depth, or a folded one, keeps its landmarks."""
+    from services.hand_source.camera_geometry import rest_hidden_thumb
+
+    P = fist_landmarks(0.07)
+    out = rest_hidden_thumb(P)
+    assert out[4, 2] == pytest.approx(P[6, 2])                         # on the fingers' front
+    assert np.allclose(out[4, :2] / out[4, 2], P[4, :2] / P[4, 2])     # where the image shows it
+    assert np.allclose(out[3, :2] / out[3, 2], P[3, :2] / P[3, 2])     # the IP joint on its ray too,
+    assert min(P[2, 2], out[4, 2]) <= out[3, 2] <= max(P[2, 2], out[4, 2])   # between MCP and tip
+    assert np.array_equal(out[:3], P[:3]) and np.array_equal(out[5:], P[5:])
+    for kept in (fist_landmarks(0.015), fist_landmarks(0.07, thumb_straight=False)):
+        assert np.array_equal(rest_hidden_thumb(kept), kept)
+
+
+def test_a_raised_fist_seen_from_its_little_finger_side_stays_a_fist():
+    """Rendered fists raised fingers up, the thumb side to the user (the sample footage's view),
+    through the camera geometry and the shipped static model."""
+    from pipelines.evaluation.camera_views import classified
+
+    views = make_views(120, K, 640, 480, world_tilt_deg=12.0, pose="fist_raised", seed=7)
+    fists = np.array(views.gestures) == "grab"
+    assert fists.sum() > 30 and np.mean(classified(views, K)[fists] == "grab") >= 0.95
+
+
 def test_intrinsics_from_the_field_of_view():
     k = Intrinsics.from_fov(640, 480, 90.0)
     assert (k.fx, k.cx, k.cy) == pytest.approx((320.0, 320.0, 240.0))
@@ -114,6 +154,23 @@ def test_held_gestures_on_real_footage_are_recognised(shared_data, video):
     for seg in run.segments():
         if seg["kind"] == "held":
             assert seg["rate"] >= 0.95, seg
+
+
+@pytest.mark.shared_data
+def test_the_raised_fist_of_the_sample_footage_is_no_longer_a_thumbs_up(shared_data):
+    """MediaPipe's own landmarks of the sample videos (mediapipe_landmarks.csv), through the camera
+    geometry and the static model: folding the hidden thumb turns most of the raised fist (frames
+    24-51, 7 of 28 recognised without it) into a fist and changes nothing where the thumbs up and
+    the open palm are held."""
+    from pipelines.evaluation.camera_footage import landmark_rows_recognised
+
+    csv_path = shared_data / "mediapipe_samples" / "mediapipe_landmarks.csv"
+    before = landmark_rows_recognised(csv_path, fold_hidden_thumb=False)
+    after = landmark_rows_recognised(csv_path, fold_hidden_thumb=True)
+    fist = "gesture_recognizer_test_video.mp4:24-51:grab"
+    assert before[fist][0] <= 8 and after[fist][0] >= 15
+    for held in ("gesture_recognizer_test_video.mp4:64-194:thumbsup", "hand_landmarker_test_video.mp4:40-201:five"):
+        assert after[held] == before[held] and after[held][0] == after[held][1]
 
 
 # ----------------------------------------------------------------------------- a never-ending stream

@@ -12,15 +12,19 @@ shape formed), and the moving stretches around them, reported apart:
 """
 from __future__ import annotations
 
+import csv
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 SAMPLES = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "mediapipe_samples"
 SEGMENTS = {
     "hand_landmarker_test_video.mp4": [(40, 201, "five", "held")],
     "gesture_recognizer_test_video.mp4": [(24, 51, "grab", "moving"), (64, 194, "thumbsup", "held")],
 }
+SIZES = {"hand_landmarker_test_video.mp4": (640, 360), "gesture_recognizer_test_video.mp4": (1280, 720)}
 
 
 @dataclass
@@ -53,13 +57,14 @@ class FootageRun:
         return out
 
 
-def run_footage(video: str, folder: Path | None = None) -> FootageRun:
-    """Every frame of ``video`` through hand_source (camera, as fast as possible) and the static
-    classifier, in-process, on this thread and the source's two."""
+def run_footage(video: str, folder: Path | None = None, settings: dict | None = None) -> FootageRun:
+    """Every frame of ``video`` through hand_source (camera, as fast as possible, with ``settings``
+    added) and the static classifier, in-process, on this thread and the source's two."""
     from pipelines.engines.catalog import make_node
 
     path = (folder or SAMPLES) / video
-    src = make_node("hand_source", {"source": "camera", "path": str(path), "realtime": False, "image_hz": 0})
+    src = make_node("hand_source", {"source": "camera", "path": str(path), "realtime": False, "image_hz": 0,
+                                    **(settings or {})})
     clf = make_node("static_classifier")
     run = FootageRun(video)
     classify_s = 0.0
@@ -83,3 +88,30 @@ def run_footage(video: str, folder: Path | None = None) -> FootageRun:
         src.close()
     run.classify_ms = 1000.0 * classify_s / max(run.frames, 1)
     return run
+
+
+def landmark_rows_recognised(csv_path: Path, fold_hidden_thumb: bool = True,
+                             hfov_deg: float = 60.0) -> dict[str, tuple[int, int]]:
+    """The static classifier on MediaPipe's own landmarks of the sample videos
+    (mediapipe_landmarks.csv: image and world landmarks per frame), through the camera geometry:
+    ``video:frames:gesture`` -> (frames recognised, frames in the segment). No MediaPipe run, so
+    it isolates the conversion from the tracker."""
+    from services.hand_source.camera_geometry import Intrinsics, locate, to_sensor
+    from services.hand_source.importers import landmarks_to_hand
+    from services.static_classifier.node import StaticClassifier
+
+    clf = StaticClassifier()
+    labels: dict[tuple[str, int], str] = {}
+    with open(csv_path, newline="") as f:
+        for row in csv.DictReader(f):
+            if row["source"] not in SEGMENTS or row["hand"] != "0":
+                continue
+            w, h = SIZES[row["source"]]
+            uv = np.array([[float(row[f"x{k}"]) * w, float(row[f"y{k}"]) * h] for k in range(21)])
+            world = np.array([[float(row[f"w{a}{k}"]) for a in "xyz"] for k in range(21)])
+            side = "left" if row["handedness"].lower().startswith("l") else "right"
+            points = locate(uv, world, Intrinsics.from_fov(w, h, hfov_deg), fold_hidden_thumb=fold_hidden_thumb)
+            labels[row["source"], int(row["frame"])] = clf.classify([landmarks_to_hand(to_sensor(points), side)])[0].label
+    return {f"{video}:{first}-{last}:{label}": (sum(labels.get((video, i)) == label for i in range(first, last + 1)),
+                                                last - first + 1)
+            for video, segments in SEGMENTS.items() for first, last, label, _ in segments}

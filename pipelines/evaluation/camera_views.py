@@ -21,6 +21,7 @@ from services.hand_source.importers import landmarks_to_hand
 
 INDEX_KNUCKLE, INDEX_TIP = 5, 8
 INDEX_EXTENDED = ("point", "two", "three", "four", "five")   # shapes a pointing ray is read from
+POSES = ("shown", "pointing", "fist_raised")
 
 
 def skeleton_landmarks(J: np.ndarray, wrist: np.ndarray) -> np.ndarray:
@@ -43,20 +44,26 @@ def make_views(n: int, K: Intrinsics, width: int, height: int, distance: float =
                px_noise: float = 2.0, world_noise_m: float = 0.005, world_tilt_deg: float = 0.0,
                pose: str = "shown", seed: int = 0) -> Views:
     """``pose``: ``shown`` (every static shape, fingers up and the palm to the camera, turned up to
-    45 deg: the index lies across the line of sight, the worst case for depth noise) or ``pointing``
+    45 deg: the index lies across the line of sight, the worst case for depth noise), ``pointing``
     (the point shape, the index aimed past the camera at the scene behind it, up to 60 deg off the
-    line of sight, as a user facing the camera points at the table). ``world_tilt_deg``: the world landmarks turned by this much about a random axis against the
+    line of sight, as a user facing the camera points at the table) or ``fist_raised`` (a fist or a
+    thumbs up raised fingers up, the palm toward the body's middle, so the thumb side faces the
+    user and the camera sees the little finger's side, turned up to 30 deg: the sample footage's
+    raised fist). ``world_tilt_deg``: the world landmarks turned by this much about a random axis against the
     camera (MediaPipe's are not aligned with it: on the sample footage a fit turns them 12-15 deg)."""
     rng = np.random.default_rng(seed)
     users = hm.sample_users(rng, n)
-    if pose not in ("shown", "pointing"):
-        raise ValueError(f"pose must be shown or pointing, got {pose!r}")
-    gestures = rng.choice(hm.STATIC_GESTURES, size=n) if pose == "shown" else np.full(n, "point")
+    if pose not in POSES:
+        raise ValueError(f"pose must be one of {POSES}, got {pose!r}")
+    gestures = {"shown": lambda: rng.choice(hm.STATIC_GESTURES, size=n), "pointing": lambda: np.full(n, "point"),
+                "fist_raised": lambda: rng.choice(["grab", "thumbsup"], size=n)}[pose]()
     P = np.concatenate([hm.sample_shape(rng, g, 1, users=users.take([i])) for i, g in enumerate(gestures)])
     if pose == "shown":   # fingers up, palm to the camera (sensor z points from the scene to the camera)
         d0, n0, spread = np.tile([0.0, 1.0, 0.0], (n, 1)), np.tile([0.0, 0.0, 1.0], (n, 1)), 45
-    else:                 # fingers toward the camera, palm down
+    elif pose == "pointing":   # fingers toward the camera, palm down
         d0, n0, spread = np.tile([0.0, 0.0, 1.0], (n, 1)), np.tile([0.0, -1.0, 0.0], (n, 1)), 60
+    else:                 # fingers up, the palm toward the body's middle (sideways)
+        d0, n0, spread = np.tile([0.0, 1.0, 0.0], (n, 1)), np.tile([1.0, 0.0, 0.0], (n, 1)), 30
     R = hm.rot_axis(rng.normal(size=(n, 3)), np.radians(rng.uniform(0, spread, n)))
     d, nrm = np.einsum("nij,nj->ni", R, d0), np.einsum("nij,nj->ni", R, n0)
     # palm anywhere in the middle 60 % of the image at ``distance`` along the line of sight
@@ -65,6 +72,8 @@ def make_views(n: int, K: Intrinsics, width: int, height: int, distance: float =
     ray = K.rays(np.stack([u, v], 1))
     palm = to_sensor(ray / np.linalg.norm(ray, axis=1, keepdims=True) * distance)
     sign = np.where(rng.uniform(size=n) < 0.5, -1.0, 1.0)
+    if pose == "fist_raised":   # a right hand's palm faces the image's right, a left hand's its left
+        nrm = sign[:, None] * nrm
     hb = hm.pose_hands(users, P, palm, d, nrm, sign)
     truth = skeleton_landmarks(hb.J, hb.wrist)
     optical = to_sensor(truth)                                        # the same flip both ways
@@ -97,3 +106,12 @@ def errors(views: Views, K: Intrinsics, rotate: bool = True) -> dict[str, np.nda
             cos = float(np.clip(np.dot(_ray(truth), _ray(est)), -1.0, 1.0))
             ray_err.append(math.degrees(math.acos(cos)))
     return {"palm_m": np.array(palm_err), "ray_deg": np.array(ray_err), "depth_m": np.array(depth_err)}
+
+
+def classified(views: Views, K: Intrinsics) -> np.ndarray:
+    """The static classifier's top class (its shipped model) for each view's estimated hand."""
+    from services.static_classifier.node import StaticClassifier
+
+    hands = [landmarks_to_hand(to_sensor(locate(uv, world, K)), side)
+             for uv, world, side in zip(views.uv, views.world, views.sides)]
+    return np.array([g.label for g in StaticClassifier().classify(hands)])

@@ -46,7 +46,9 @@ class CameraSettings:
     track_width: int = 640             # frames wider than this are scaled down for the tracker
     model: Optional[str] = None        # HandLandmarker .task bundle (default: the packaged one)
     max_hands: int = 2
+    search_every: int = 10             # tracking fewer than max_hands: look for more every N frames
     min_confidence: float = 0.5
+    fold_hidden_thumb: bool = True     # a straight thumb hidden behind its fist is folded (fist, not thumbs up)
 
 
 @dataclass
@@ -97,7 +99,8 @@ class CameraSource:
         self.clock = clock
         self.is_file = isinstance(s.target, str) and "://" not in s.target
         self._cap = open_capture(s.target)
-        self._detector = LandmarkDetector(s.model, max_hands=s.max_hands, min_confidence=s.min_confidence)
+        self._detector = LandmarkDetector(s.model, max_hands=s.max_hands, min_confidence=s.min_confidence,
+                                          search_every=s.search_every)
         self.status = CameraStatus(fps=float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0) or 30.0)
         self._K: Optional[Intrinsics] = None
         self._frame: queue.Queue = queue.Queue(maxsize=1)     # grabber -> tracker: the newest frame
@@ -239,7 +242,7 @@ class CameraSource:
         for det in detections:
             side, uv, world = _unmirrored(det, w) if s.mirrored else (_side(det.label), det.image, det.world)
             try:
-                points = to_sensor(locate(uv, world, self._K))
+                points = to_sensor(locate(uv, world, self._K, fold_hidden_thumb=s.fold_hidden_thumb))
             except ValueError:
                 continue                                     # a fit behind the camera: not a hand
             hand = landmarks_to_hand(points, side, confidence=det.score)

@@ -12,6 +12,11 @@ Frames: the optical frame (OpenCV: x right in the image, y down, z along the lin
 fit; hand frames are published in the camera's *sensor frame* (x right in the image, y up, z out of
 the lens toward the scene's viewer, i.e. OpenGL's camera frame), a proper rotation of the optical
 frame, so `HandFrame.sensor_pose` is the camera's pose in the world and chirality is kept.
+
+One correction of MediaPipe's depth: a fist raised with its little finger's side to the camera
+(the thumb hidden behind it) is given a straight thumb pointing away from the camera, its tip on
+the image ray of the curled fingers but 5-12 cm behind them (measured on the sample footage): the
+shape of a thumbs up. ``rest_hidden_thumb`` folds such a thumb onto the fingers.
 """
 from __future__ import annotations
 
@@ -109,14 +114,51 @@ def fit_pose(uv: np.ndarray, shape: np.ndarray, K: Intrinsics, rotate: bool = Tr
     return R, t
 
 
-def locate(uv: np.ndarray, shape: np.ndarray, K: Intrinsics, rotate: bool = True) -> np.ndarray:
+def locate(uv: np.ndarray, shape: np.ndarray, K: Intrinsics, rotate: bool = True,
+           fold_hidden_thumb: bool = True) -> np.ndarray:
     """The 21 landmarks (N, 3) in metres in the optical frame: the fitted shape's depth, on each
-    landmark's own image ray."""
+    landmark's own image ray (with ``fold_hidden_thumb``, rest_hidden_thumb applied)."""
     uv = np.asarray(uv, float)
     shape = np.asarray(shape, float)
     R, t = fit_pose(uv, shape - shape.mean(axis=0), K, rotate=rotate)
     depth = (shape - shape.mean(axis=0)) @ R.T[:, 2] + t[2]
-    return K.rays(uv) * depth[:, None]
+    P = K.rays(uv) * depth[:, None]
+    return rest_hidden_thumb(P) if fold_hidden_thumb else P
+
+
+THUMB_MCP, THUMB_IP, THUMB_TIP, WRIST, MIDDLE_MCP = 2, 3, 4, 0, 9
+FINGER_BACKS = [6, 7, 10, 11]        # index and middle PIP and DIP: where a fist's thumb lies
+THUMB_ON_FINGERS = 0.25              # image distance, hand sizes (wrist to middle knuckle)
+THUMB_HIDDEN_BEHIND = 0.35           # depth behind those joints, hand sizes (about 3 cm)
+THUMB_STRAIGHT = 0.95                # MCP-to-tip distance over the two bones' length: an extended thumb
+
+
+def rest_hidden_thumb(P: np.ndarray) -> np.ndarray:
+    """Landmarks (21, 3, optical frame, each on its image ray) with an extended thumb whose tip
+    is on the curled fingers in the image and far behind them in depth, hidden by its own fist,
+    read as a thumb folded over the fingers: its IP joint and tip slide along their image rays,
+    their depth beyond the thumb's MCP scaled so the tip lies on the fingers' front. Such a thumb
+    is MediaPipe's guess for a fist seen from its little finger's side (the thumb it cannot see
+    made a thumbs up aimed away from the camera); a thumbs up aimed away from the camera really is
+    read as a fist too, the price (a thumbs up is shown to a camera, not hidden from it). A tip
+    off the fingers in the image, near them in depth, or a bent thumb is left alone."""
+    size = float(np.linalg.norm(P[MIDDLE_MCP] - P[WRIST]))
+    direction = P[:, :2] / P[:, 2:3]                              # image rays, at unit depth
+    apart = np.linalg.norm(direction[FINGER_BACKS] - direction[THUMB_TIP], axis=1) * P[FINGER_BACKS, 2]
+    under = [j for j, d in zip(FINGER_BACKS, apart) if d <= THUMB_ON_FINGERS * size]
+    if not under:
+        return P
+    front = min(under, key=lambda j: P[j, 2])                    # the surface the camera sees there
+    z_mcp, z_tip = P[THUMB_MCP, 2], P[THUMB_TIP, 2]
+    bones = np.linalg.norm(P[THUMB_IP] - P[THUMB_MCP]) + np.linalg.norm(P[THUMB_TIP] - P[THUMB_IP])
+    straight = np.linalg.norm(P[THUMB_TIP] - P[THUMB_MCP]) / max(float(bones), 1e-9)
+    if z_tip - P[front, 2] < THUMB_HIDDEN_BEHIND * size or straight < THUMB_STRAIGHT:
+        return P
+    scale = float(np.clip((P[front, 2] - z_mcp) / max(z_tip - z_mcp, 1e-9), -1.0, 1.0))
+    out = P.copy()
+    for j in (THUMB_IP, THUMB_TIP):
+        out[j] = P[j] * (z_mcp + (P[j, 2] - z_mcp) * scale) / P[j, 2]
+    return out
 
 
 def to_sensor(P_optical: np.ndarray) -> np.ndarray:

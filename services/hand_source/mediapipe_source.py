@@ -36,10 +36,19 @@ def packaged_model() -> Path:
 
 
 class LandmarkDetector:
-    """One video stream's detector (MediaPipe's VIDEO mode tracks hands from frame to frame, so
-    timestamps must increase)."""
+    """One video stream's detector (MediaPipe's VIDEO mode, so timestamps must increase).
 
-    def __init__(self, model: Optional[str] = None, max_hands: int = 2, min_confidence: float = 0.5) -> None:
+    VIDEO mode tracks the hands it has from frame to frame, but while it tracks fewer than its
+    ``num_hands`` it runs the palm detector on every frame, which doubles the cost (measured on the
+    sample footage, one hand in view: 31 ms of CPU a frame with num_hands=2, 16 ms with 1). So with
+    ``max_hands`` > 1 a one-hand landmarker tracks, and every ``search_every`` frames a
+    ``max_hands`` landmarker takes the frame instead, looking for more; while it finds more than one
+    hand it keeps the frames (it tracks them all without detecting), and it hands back once it has
+    one or none. A second hand is seen at most ``search_every`` frames after it enters
+    (``search_every=1``: every frame searches)."""
+
+    def __init__(self, model: Optional[str] = None, max_hands: int = 2, min_confidence: float = 0.5,
+                 search_every: int = 10) -> None:
         try:
             import mediapipe as mp
             from mediapipe.tasks.python import BaseOptions, vision
@@ -49,19 +58,38 @@ class LandmarkDetector:
         if not path.is_file():
             raise ValueError(f"hand model {path} does not exist")
         self._mp = mp
-        options = vision.HandLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=str(path)), running_mode=vision.RunningMode.VIDEO,
-            num_hands=max_hands, min_hand_detection_confidence=min_confidence,
-            min_hand_presence_confidence=min_confidence, min_tracking_confidence=min_confidence)
-        self._landmarker = vision.HandLandmarker.create_from_options(options)
+
+        def landmarker(hands: int):
+            return vision.HandLandmarker.create_from_options(vision.HandLandmarkerOptions(
+                base_options=BaseOptions(model_asset_path=str(path)), running_mode=vision.RunningMode.VIDEO,
+                num_hands=hands, min_hand_detection_confidence=min_confidence,
+                min_hand_presence_confidence=min_confidence, min_tracking_confidence=min_confidence))
+
+        self._single = landmarker(1)
+        self._multi = landmarker(max_hands) if max_hands > 1 else None
+        self._search_every = search_every
+        self._multi_tracking = False          # the max_hands landmarker holds more than one hand
+        self._since_search = 0
         self._last_ms = -1
+
+    def _landmarker(self):
+        if self._multi is None:
+            return self._single
+        if self._multi_tracking or self._since_search + 1 >= self._search_every:
+            return self._multi
+        return self._single
 
     def detect(self, rgb: np.ndarray, t_ms: int) -> list[Detection]:
         t_ms = max(int(t_ms), self._last_ms + 1)
         self._last_ms = t_ms
         h, w = rgb.shape[:2]
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
-        res = self._landmarker.detect_for_video(image, t_ms)
+        landmarker = self._landmarker()
+        res = landmarker.detect_for_video(image, t_ms)
+        if landmarker is self._multi:
+            self._multi_tracking, self._since_search = len(res.hand_landmarks) > 1, 0
+        else:
+            self._since_search += 1
         out = []
         for lm, world, hd in zip(res.hand_landmarks, res.hand_world_landmarks, res.handedness):
             out.append(Detection(label=hd[0].category_name,
@@ -70,4 +98,6 @@ class LandmarkDetector:
         return out
 
     def close(self) -> None:
-        self._landmarker.close()
+        self._single.close()
+        if self._multi is not None:
+            self._multi.close()
