@@ -47,6 +47,13 @@ def test_palm_and_pointing_ray_within_the_targets_at_half_a_metre(pose):
         assert np.mean(e["ray_deg"]) <= 5.0
 
 
+def test_with_exact_world_landmarks_a_shown_hand_ray_is_as_good_as_the_image():
+    """The ray of a hand held fingers up errs by the world landmarks' depth noise, not the fit: with
+    2 px on the image landmarks alone it is within 2.5 deg (mean), turned world shape and all."""
+    views = make_views(200, K, 640, 480, world_noise_m=0.0, world_tilt_deg=12.0, pose="shown", seed=5)
+    assert np.mean(errors(views, K)["ray_deg"]) <= 2.5
+
+
 def test_a_world_shape_turned_against_the_camera_needs_the_rotation_fit():
     views = make_views(200, K, 640, 480, world_tilt_deg=12.0, pose="shown", seed=6)
     assert np.mean(errors(views, K, rotate=True)["ray_deg"]) < 0.8 * np.mean(errors(views, K, rotate=False)["ray_deg"])

@@ -5,9 +5,13 @@
    landmarks, 5 mm per coordinate on the world landmarks; palm position and pointing-ray direction
    error of the PnP fit (and of a translation-only fit, for comparison), with the world landmarks
    aligned with the camera and turned 12 deg against it (as MediaPipe's are on real footage).
+   Raised fists and thumbs up seen from the little finger's side (pose ``fist_raised``): classes
+   with and without folding a thumb hidden behind its fist.
 2. Real footage (../shared/data/mediapipe_samples, skipped when absent): shown static gestures
    recognised per labelled segment (pipelines/evaluation/camera_footage.py), frames per second as
-   fast as possible, tracker and classifier time per frame.
+   fast as possible, tracker and classifier time per frame; and MediaPipe's own landmarks of the
+   footage (mediapipe_landmarks.csv) through the geometry and the classifier, hidden thumb folded
+   or not.
 3. A never-ending source (an MJPEG stream on loopback: the open-palm sample looped at 25 fps, or
    generated frames without it): time to the first hand frame, frames tracked per second, frames
    skipped, capture-to-hand-frame latency, time to stop.
@@ -48,6 +52,44 @@ def geometry(n: int) -> tuple[list, dict]:
                                                          "palm_cm_median": float(np.median(palm)),
                                                          "ray_deg_mean": float(np.mean(ray)),
                                                          "ray_deg_median": float(np.median(ray))}
+    return rows, result
+
+
+def raised_fists(n: int) -> tuple[list, dict]:
+    from pipelines.evaluation.camera_views import classified, make_views
+    from services.hand_source import camera_geometry
+    from services.hand_source.camera_geometry import Intrinsics
+
+    K = Intrinsics.from_fov(WIDTH, HEIGHT, FOV)
+    views = make_views(n, K, WIDTH, HEIGHT, world_tilt_deg=12.0, pose="fist_raised", seed=1)
+    truth = np.array(views.gestures)
+    rows, result = [], {}
+    fold = camera_geometry.rest_hidden_thumb
+    for folded in (False, True):
+        if not folded:
+            camera_geometry.rest_hidden_thumb = lambda P: P
+        try:
+            labels = classified(views, K)
+        finally:
+            camera_geometry.rest_hidden_thumb = fold
+        for gesture in ("grab", "thumbsup"):
+            rate = float(np.mean(labels[truth == gesture] == gesture))
+            rows.append(("folded" if folded else "as MediaPipe gives it", gesture, int(np.sum(truth == gesture)), rate))
+            result[f"{gesture}_{'folded' if folded else 'kept'}"] = rate
+    return rows, result
+
+
+def footage_landmarks() -> tuple[list, dict]:
+    from pipelines.evaluation.camera_footage import SAMPLES, landmark_rows_recognised
+
+    csv_path = SAMPLES / "mediapipe_landmarks.csv"
+    if not csv_path.is_file():
+        return [], {}
+    rows, result = [], {}
+    for folded in (False, True):
+        for key, (hits, n) in landmark_rows_recognised(csv_path, fold_hidden_thumb=folded).items():
+            rows.append(("folded" if folded else "as MediaPipe gives it", key, n, hits, hits / n))
+            result[f"{key}:{'folded' if folded else 'kept'}"] = hits / n
     return rows, result
 
 
@@ -115,6 +157,15 @@ def main(argv=None) -> int:
     text = [table(("pose", "world tilt deg", "fit", "palm cm median", "mean", "p90", "ray deg median", "mean", "p90"),
                   rows, title=f"Hands 0.5 m from a {WIDTH}x{HEIGHT} {FOV:.0f} deg pinhole, 2 px / 5 mm noise, "
                               f"{args.hands} hands per row (targets: ray <= 5 deg, palm <= 3 cm)")]
+    fist_rows, fists = raised_fists(args.hands)
+    text.append(table(("hidden thumb", "shown", "n", "recognised"), fist_rows,
+                      title=f"Raised fists and thumbs up, the little finger's side to the camera, 0.5 m, "
+                            f"2 px / 5 mm noise, {args.hands} hands"))
+    csv_rows, csv_seen = footage_landmarks()
+    if csv_rows:
+        text.append(table(("hidden thumb", "video:frames:shown", "n", "recognised", "rate"), csv_rows,
+                          title="MediaPipe's landmarks of the sample footage (mediapipe_landmarks.csv) through "
+                                "the camera geometry and the static model"))
     seg_rows, speed_rows, seen = footage()
     if seg_rows:
         text.append(table(("video", "frames", "gesture", "kind", "n", "with hand", "recognised", "rate"), seg_rows,
@@ -131,5 +182,5 @@ def main(argv=None) -> int:
                       [(live["source"], live["first_frame_s"], live["fps"], live["read"], live["skipped"],
                         live["latency_ms_median"], live["latency_ms_p90"], live["stop_s"])],
                       title=f"Never-ending MJPEG stream at 25 fps, {args.seconds:.0f} s (target: first frame < 1 s)"))
-    emit({"geometry": result, "footage": seen, "endless": live, "cores": args.cores}, args.json, "\n\n".join(text))
+    emit({"geometry": result, "raised_fists": fists, "footage_landmarks": csv_seen, "footage": seen, "endless": live, "cores": args.cores}, args.json, "\n\n".join(text))
     return 0

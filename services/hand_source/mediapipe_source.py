@@ -41,11 +41,13 @@ class LandmarkDetector:
     VIDEO mode tracks the hands it has from frame to frame, but while it tracks fewer than its
     ``num_hands`` it runs the palm detector on every frame, which doubles the cost (measured on the
     sample footage, one hand in view: 31 ms of CPU a frame with num_hands=2, 16 ms with 1). So with
-    ``max_hands`` > 1 a one-hand landmarker tracks, and every ``search_every`` frames a
-    ``max_hands`` landmarker takes the frame instead, looking for more; while it finds more than one
-    hand it keeps the frames (it tracks them all without detecting), and it hands back once it has
-    one or none. A second hand is seen at most ``search_every`` frames after it enters
-    (``search_every=1``: every frame searches)."""
+    ``max_hands`` > 1 a one-hand landmarker tracks every frame, and every ``search_every`` frames a
+    ``max_hands`` landmarker looks at the frame too; when it finds more than one hand its result is
+    taken, and it keeps the frames (tracking them all without detecting) until it has one or none.
+    Its own landmarks of a single hand are not used: found afresh, not tracked, they are worse (on
+    the sample footage a held thumbs up was read as pointing on those frames). A second hand is
+    seen at most ``search_every`` frames after it enters (``search_every=1``: every frame).
+    """
 
     def __init__(self, model: Optional[str] = None, max_hands: int = 2, min_confidence: float = 0.5,
                  search_every: int = 10) -> None:
@@ -69,27 +71,25 @@ class LandmarkDetector:
         self._multi = landmarker(max_hands) if max_hands > 1 else None
         self._search_every = search_every
         self._multi_tracking = False          # the max_hands landmarker holds more than one hand
-        self._since_search = 0
+        self._since_search = 0                # one-hand frames since the last search
         self._last_ms = -1
-
-    def _landmarker(self):
-        if self._multi is None:
-            return self._single
-        if self._multi_tracking or self._since_search + 1 >= self._search_every:
-            return self._multi
-        return self._single
 
     def detect(self, rgb: np.ndarray, t_ms: int) -> list[Detection]:
         t_ms = max(int(t_ms), self._last_ms + 1)
         self._last_ms = t_ms
         h, w = rgb.shape[:2]
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
-        landmarker = self._landmarker()
-        res = landmarker.detect_for_video(image, t_ms)
-        if landmarker is self._multi:
-            self._multi_tracking, self._since_search = len(res.hand_landmarks) > 1, 0
+        if self._multi_tracking:
+            res = self._multi.detect_for_video(image, t_ms)
+            self._multi_tracking = len(res.hand_landmarks) > 1
         else:
+            res = self._single.detect_for_video(image, t_ms)
             self._since_search += 1
+            if self._multi is not None and self._since_search >= self._search_every:
+                self._since_search = 0
+                found = self._multi.detect_for_video(image, t_ms)
+                if len(found.hand_landmarks) > 1:
+                    res, self._multi_tracking = found, True
         out = []
         for lm, world, hd in zip(res.hand_landmarks, res.hand_world_landmarks, res.handedness):
             out.append(Detection(label=hd[0].category_name,
