@@ -180,6 +180,29 @@ def test_the_raised_fist_of_the_sample_footage_is_no_longer_a_thumbs_up(shared_d
         assert after[held] == before[held] and after[held][0] == after[held][1]
 
 
+@pytest.mark.shared_data
+def test_a_second_hand_is_found_within_search_every_frames_and_let_go(shared_data):
+    """Real MediaPipe on the sample still: one hand tracked alone (no palm detection per frame),
+    its mirror image added beside it is found at the next search, and when it goes the one-hand
+    tracker takes over again."""
+    import cv2
+
+    from services.hand_source.mediapipe_source import LandmarkDetector
+
+    image = cv2.cvtColor(cv2.imread(str(shared_data / "mediapipe_samples" / "hand_landmarker_test_image.jpg")),
+                         cv2.COLOR_BGR2RGB)
+    one, both = np.concatenate([image, np.zeros_like(image)], 1), np.concatenate([image, image[:, ::-1]], 1)
+    detector = LandmarkDetector(max_hands=2, search_every=5)
+    try:
+        frames = [one] * 6 + [both] * 8 + [one] * 3
+        seen = [len(detector.detect(frame, 40 * i)) for i, frame in enumerate(frames)]
+    finally:
+        detector.close()
+    found = seen.index(2)
+    assert seen[:6] == [1] * 6 and 6 <= found <= 6 + 5 and seen[found:14] == [2] * (14 - found)
+    assert seen[14:] == [1] * 3
+
+
 # ----------------------------------------------------------------------------- a never-ending stream
 
 def test_a_never_ending_stream_publishes_reports_its_loss_and_the_service_stops(bus_config):

@@ -5,6 +5,7 @@
    landmarks, 5 mm per coordinate on the world landmarks; palm position and pointing-ray direction
    error of the PnP fit (and of a translation-only fit, for comparison), with the world landmarks
    aligned with the camera and turned 12 deg against it (as MediaPipe's are on real footage).
+   Where the ray error comes from: the same hands with only one of the two noises.
    Raised fists and thumbs up seen from the little finger's side (pose ``fist_raised``): classes
    with and without folding a thumb hidden behind its fist.
 2. Real footage (../shared/data/mediapipe_samples, skipped when absent): shown static gestures
@@ -52,6 +53,22 @@ def geometry(n: int) -> tuple[list, dict]:
                                                          "palm_cm_median": float(np.median(palm)),
                                                          "ray_deg_mean": float(np.mean(ray)),
                                                          "ray_deg_median": float(np.median(ray))}
+    return rows, result
+
+
+def noise_sources(n: int) -> tuple[list, dict]:
+    from pipelines.evaluation.camera_views import errors, make_views
+    from services.hand_source.camera_geometry import Intrinsics
+
+    K = Intrinsics.from_fov(WIDTH, HEIGHT, FOV)
+    rows, result = [], {}
+    for pose in ("pointing", "shown"):
+        for px, world_mm in ((2.0, 5.0), (2.0, 0.0), (0.0, 5.0), (2.0, 2.5)):
+            views = make_views(n, K, WIDTH, HEIGHT, px_noise=px, world_noise_m=world_mm / 1000, world_tilt_deg=12.0,
+                               pose=pose, seed=1)
+            ray = errors(views, K)["ray_deg"]
+            rows.append((pose, px, world_mm, float(np.median(ray)), float(np.mean(ray)), float(np.percentile(ray, 90))))
+            result[f"{pose}_px{px:g}_world{world_mm:g}mm_ray_deg_mean"] = float(np.mean(ray))
     return rows, result
 
 
@@ -157,6 +174,10 @@ def main(argv=None) -> int:
     text = [table(("pose", "world tilt deg", "fit", "palm cm median", "mean", "p90", "ray deg median", "mean", "p90"),
                   rows, title=f"Hands 0.5 m from a {WIDTH}x{HEIGHT} {FOV:.0f} deg pinhole, 2 px / 5 mm noise, "
                               f"{args.hands} hands per row (targets: ray <= 5 deg, palm <= 3 cm)")]
+    noise_rows, noise = noise_sources(args.hands)
+    text.append(table(("pose", "image px", "world mm", "ray deg median", "mean", "p90"), noise_rows,
+                      title="The pointing ray with one noise at a time (world shape turned 12 deg): the error of "
+                            "a hand shown fingers up is the world landmarks' depth noise on the index"))
     fist_rows, fists = raised_fists(args.hands)
     text.append(table(("hidden thumb", "shown", "n", "recognised"), fist_rows,
                       title=f"Raised fists and thumbs up, the little finger's side to the camera, 0.5 m, "
@@ -182,5 +203,5 @@ def main(argv=None) -> int:
                       [(live["source"], live["first_frame_s"], live["fps"], live["read"], live["skipped"],
                         live["latency_ms_median"], live["latency_ms_p90"], live["stop_s"])],
                       title=f"Never-ending MJPEG stream at 25 fps, {args.seconds:.0f} s (target: first frame < 1 s)"))
-    emit({"geometry": result, "raised_fists": fists, "footage_landmarks": csv_seen, "footage": seen, "endless": live, "cores": args.cores}, args.json, "\n\n".join(text))
+    emit({"geometry": result, "noise_sources": noise, "raised_fists": fists, "footage_landmarks": csv_seen, "footage": seen, "endless": live, "cores": args.cores}, args.json, "\n\n".join(text))
     return 0
