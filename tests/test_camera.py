@@ -167,7 +167,7 @@ def test_held_gestures_on_real_footage_are_recognised(shared_data, video):
 def test_the_raised_fist_of_the_sample_footage_is_no_longer_a_thumbs_up(shared_data):
     """MediaPipe's own landmarks of the sample videos (mediapipe_landmarks.csv), through the camera
     geometry and the static model: folding the hidden thumb turns most of the raised fist (frames
-    24-51, 7 of 28 recognised without it) into a fist and changes nothing where the thumbs up and
+    24-51, 7 of 28 recognised without it; 27 with it) into a fist and changes nothing where the thumbs up and
     the open palm are held."""
     from pipelines.evaluation.camera_footage import landmark_rows_recognised
 
@@ -175,7 +175,7 @@ def test_the_raised_fist_of_the_sample_footage_is_no_longer_a_thumbs_up(shared_d
     before = landmark_rows_recognised(csv_path, fold_hidden_thumb=False)
     after = landmark_rows_recognised(csv_path, fold_hidden_thumb=True)
     fist = "gesture_recognizer_test_video.mp4:24-51:grab"
-    assert before[fist][0] <= 8 and after[fist][0] >= 15
+    assert before[fist][0] <= 8 and after[fist][0] >= 25
     for held in ("gesture_recognizer_test_video.mp4:64-194:thumbsup", "hand_landmarker_test_video.mp4:40-201:five"):
         assert after[held] == before[held] and after[held][0] == after[held][1]
 

@@ -74,21 +74,14 @@ def noise_sources(n: int) -> tuple[list, dict]:
 
 def raised_fists(n: int) -> tuple[list, dict]:
     from pipelines.evaluation.camera_views import classified, make_views
-    from services.hand_source import camera_geometry
     from services.hand_source.camera_geometry import Intrinsics
 
     K = Intrinsics.from_fov(WIDTH, HEIGHT, FOV)
     views = make_views(n, K, WIDTH, HEIGHT, world_tilt_deg=12.0, pose="fist_raised", seed=1)
     truth = np.array(views.gestures)
     rows, result = [], {}
-    fold = camera_geometry.rest_hidden_thumb
     for folded in (False, True):
-        if not folded:
-            camera_geometry.rest_hidden_thumb = lambda P: P
-        try:
-            labels = classified(views, K)
-        finally:
-            camera_geometry.rest_hidden_thumb = fold
+        labels = classified(views, K, fold_hidden_thumb=folded)
         for gesture in ("grab", "thumbsup"):
             rate = float(np.mean(labels[truth == gesture] == gesture))
             rows.append(("folded" if folded else "as MediaPipe gives it", gesture, int(np.sum(truth == gesture)), rate))

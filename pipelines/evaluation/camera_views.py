@@ -108,10 +108,10 @@ def errors(views: Views, K: Intrinsics, rotate: bool = True) -> dict[str, np.nda
     return {"palm_m": np.array(palm_err), "ray_deg": np.array(ray_err), "depth_m": np.array(depth_err)}
 
 
-def classified(views: Views, K: Intrinsics) -> np.ndarray:
+def classified(views: Views, K: Intrinsics, fold_hidden_thumb: bool = True) -> np.ndarray:
     """The static classifier's top class (its shipped model) for each view's estimated hand."""
     from services.static_classifier.node import StaticClassifier
 
-    hands = [landmarks_to_hand(to_sensor(locate(uv, world, K)), side)
+    hands = [landmarks_to_hand(to_sensor(locate(uv, world, K, fold_hidden_thumb=fold_hidden_thumb)), side)
              for uv, world, side in zip(views.uv, views.world, views.sides)]
     return np.array([g.label for g in StaticClassifier().classify(hands)])

@@ -136,8 +136,8 @@ THUMB_STRAIGHT = 0.95                # MCP-to-tip distance over the two bones' l
 def rest_hidden_thumb(P: np.ndarray) -> np.ndarray:
     """Landmarks (21, 3, optical frame, each on its image ray) with an extended thumb whose tip
     is on the curled fingers in the image and far behind them in depth, hidden by its own fist,
-    read as a thumb folded over the fingers: its IP joint and tip slide along their image rays,
-    their depth beyond the thumb's MCP scaled so the tip lies on the fingers' front. Such a thumb
+    read as a thumb folded over the fingers: its IP joint and tip slide forward along their image
+    rays, the tip onto the fingers' front, the IP by its share of the thumb's length from the MCP. Such a thumb
     is MediaPipe's guess for a fist seen from its little finger's side (the thumb it cannot see
     made a thumbs up aimed away from the camera); a thumbs up aimed away from the camera really is
     read as a fist too, the price (a thumbs up is shown to a camera, not hidden from it). A tip
@@ -149,15 +149,15 @@ def rest_hidden_thumb(P: np.ndarray) -> np.ndarray:
     if not under:
         return P
     front = min(under, key=lambda j: P[j, 2])                    # the surface the camera sees there
-    z_mcp, z_tip = P[THUMB_MCP, 2], P[THUMB_TIP, 2]
-    bones = np.linalg.norm(P[THUMB_IP] - P[THUMB_MCP]) + np.linalg.norm(P[THUMB_TIP] - P[THUMB_IP])
-    straight = np.linalg.norm(P[THUMB_TIP] - P[THUMB_MCP]) / max(float(bones), 1e-9)
-    if z_tip - P[front, 2] < THUMB_HIDDEN_BEHIND * size or straight < THUMB_STRAIGHT:
+    proximal = float(np.linalg.norm(P[THUMB_IP] - P[THUMB_MCP]))
+    bones = proximal + float(np.linalg.norm(P[THUMB_TIP] - P[THUMB_IP]))
+    straight = float(np.linalg.norm(P[THUMB_TIP] - P[THUMB_MCP])) / max(bones, 1e-9)
+    forward = P[front, 2] - P[THUMB_TIP, 2]                       # negative: the tip is behind
+    if -forward < THUMB_HIDDEN_BEHIND * size or straight < THUMB_STRAIGHT:
         return P
-    scale = float(np.clip((P[front, 2] - z_mcp) / max(z_tip - z_mcp, 1e-9), -1.0, 1.0))
     out = P.copy()
-    for j in (THUMB_IP, THUMB_TIP):
-        out[j] = P[j] * (z_mcp + (P[j, 2] - z_mcp) * scale) / P[j, 2]
+    for j, along in ((THUMB_IP, proximal / max(bones, 1e-9)), (THUMB_TIP, 1.0)):   # more toward the tip
+        out[j] = P[j] * (P[j, 2] + forward * along) / P[j, 2]
     return out
 
 
