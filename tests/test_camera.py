@@ -131,6 +131,7 @@ def test_camera_targets_from_the_command_line():
     (["source=camera", "device=0", "path=a.mp4"], "not both"),
     (["source=camera", "hfov_deg=5"], "hfov_deg"),
     (["source=camera", "max_hands=9"], "max_hands"),
+    (["source=camera", "search_every=0"], "search_every"),
     (["source=mediapipe", "path=0"], "needs path"),
 ])
 def test_bad_camera_settings_are_refused(pairs, message):
