@@ -22,6 +22,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    try:
+        from schemas.domain import domain
+        domain()  # the domain catalogue, read and checked before any command
+    except ValueError as exc:  # schemas.domain.DomainError: the catalogue's bad entry, named
+        print(f"gesturebot: {exc}", file=sys.stderr)
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -10,9 +10,8 @@ from pipelines.engines.catalog import make_node
 from pipelines.engines.closed_loop import ClosedLoop
 from pipelines.scenarios import inside_box
 from runtime.codec import decode
-from schemas import BtStatus, Intent, RobotCommand
+from schemas import INTENT_ENDED, BtStatus, Intent, RobotCommand
 
-TERMINAL = ("succeeded", "failed", "refused", "cancelled")
 
 
 class Rig:
@@ -40,7 +39,7 @@ class Rig:
         intent = Intent(stamp=self.loop.now, id=f"{action}-{len(self.status)}", action=action,
                         objects=list(objects), params=params)
         self.loop.publish("intent", intent)
-        done = lambda: self.final(intent.id) is not None and self.final(intent.id).state in TERMINAL  # noqa: E731
+        done = lambda: self.final(intent.id) is not None and self.final(intent.id).state in INTENT_ENDED  # noqa: E731
         if during is not None:
             self.loop.run_until(lambda: done() or during(self), timeout)
         self.loop.run_until(done, timeout)
@@ -133,8 +132,9 @@ def test_vanished_object_is_reported():
 def test_infeasible_intents_are_refused_with_a_reason():
     rig = Rig("bowl_can")
     assert "not in the scene" in rig.run("pick", "teapot").reason
-    assert "not a container" in rig.run("put", "can", "spam").reason
-    assert "only drawers open" in rig.run("open", "bowl").reason
+    assert "a potted_meat cannot be the container" in rig.run("put", "can", "spam").reason
+    assert "a bowl cannot be the drawer" in rig.run("open", "bowl").reason
+    assert "needs the second" in rig.run("swap", "can").reason
     assert not rig.commands
 
 
@@ -174,7 +174,7 @@ def test_ambiguous_intent_asks_the_user_to_take_over_and_teleop_hands_back():
     assert rig.sim.robot_state().mode == "teleop"
     moved = rig.sim.robot_state().ee_pose.position[1] - ee0[1]
     assert moved < -0.08  # scale 1.5 x 10 cm, limited by the workspace and speed clamps
-    rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="back", action="teleop", params={"active": 0.0}))
+    rig.loop.publish("intent", Intent(stamp=rig.loop.now, id="back", action="teleop", active=False))
     rig.loop.run_until(lambda: False, 0.2)
     assert teleop[-1].active is False and rig.sim.robot_state().mode == "idle"
 
@@ -197,3 +197,17 @@ def test_a_slip_in_transport_is_regrasped():
     assert result.state == "succeeded", result.reason
     assert rig.inside("can", "bowl")
     assert result.plan.count("pick can") >= 2  # picked again after the slip
+
+
+def test_a_grammar_that_disagrees_with_the_builders_is_refused_naming_both_sides(tmp_path):
+    from runtime.config import ConfigError
+    from schemas.actions import grammar_path
+
+    text = grammar_path().read_text().replace("  tidy:", "  juggle:")
+    path = tmp_path / "grammar.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as refused:
+        make_node("bt_executor", {"grammar": str(path), "journal": ""})
+    message = str(refused.value)
+    assert "grammar action(s) without a builder: juggle" in message
+    assert "builder(s) without a grammar entry: tidy" in message

@@ -19,14 +19,15 @@ def test_plan_grammar():
 
 def test_teleoperator_moves_end_effector_to_target():
     from pipelines.engines.catalog import make_node
-    from pipelines.scenario_run import Trace, build_loop
+    from pipelines.scenario_run import build_loop
+    from pipelines.scenario_watch import Watch
     from pipelines.scenarios import load_scenario
 
     target = np.array([0.58, -0.05, 0.25])
-    trace = Trace()
+    trace = Watch()
     loop, _ = build_loop(load_scenario("put_into_bowl"), 0, trace)
     try:
-        loop.run_until(lambda: trace.sim is not None, 1.0)
+        loop.run_until(lambda: trace.last_sim is not None, 1.0)
         loop.run_until(lambda: False, 0.3)
         hand = make_node("hand_source", {"source": "teleop", "seed": 0,
                                          "plan": f"thumbsup | over {target[0]},{target[1]} z={target[2]}; wait 3"})
@@ -60,16 +61,19 @@ def test_teleop_pick_and_put_succeeds():
 
 
 @pytest.mark.parametrize("plot", [True])
-def test_bench_json_keys(tmp_path, capsys, plot):
+def test_bench_reports_each_mode_and_the_study_finding(tmp_path, capsys, plot):
     from pipelines.bench import scenarios
 
     assert scenarios.main(["--tasks", "put_into_bowl", "--seeds", "1", "--json", "--out", str(tmp_path)]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert set(res["modes"]) == {"teleop", "low_level", "high_level"}
-    for mode in res["modes"].values():
-        m = mode["put_into_bowl"]
-        assert {"completion_s", "user_s", "success_rate"} <= set(m)
-        assert 0.0 <= m["success_rate"] <= 1.0
+    modes = {name: mode["put_into_bowl"] for name, mode in res["modes"].items()}
+    assert set(modes) == {"teleop", "low_level", "high_level"}
+    for name, m in modes.items():
+        assert m["success_rate"] == 1.0, (name, m)
+        assert 0.0 < m["user_s"] <= m["completion_s"], (name, m)
+    # the study's finding, on one seed: one sentence beats steering the arm, and leaves the user free
+    assert modes["high_level"]["completion_s"] < modes["teleop"]["completion_s"], modes
+    assert modes["high_level"]["user_s"] < 0.5 * modes["teleop"]["user_s"], modes
     assert (tmp_path / "scenarios_times.png").exists()
 
 

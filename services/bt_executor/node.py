@@ -26,11 +26,15 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from runtime.geometry import quat_to_matrix, yaw_of
+from runtime.geometry import in_world, quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from runtime.run_state import run_state_path
-from schemas import BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
+from runtime.service import data_dir
+from schemas import INTENT_ENDED, BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
 
+from schemas.actions import load_actions
+
+from .actions import BUILDERS, check_against
 from .behaviours import Run, halt
 from .motions import MotionConfig, Recipes
 from .planner import Infeasible, Planner
@@ -50,9 +54,10 @@ class ExecutorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     status_period_s: float = 0.2
     ambiguity_ratio: float = 0.8  # an alternative object this close in confidence: ask the user to take over
     journal: str = "auto"  # intents started / ended, kept across restarts: a path, "" (none), auto (the run's)
+    grammar: str = ""  # the actions to carry out (path; empty = data/gestures/grammar.yaml), checked at start
 
 
-ENDED = ("succeeded", "failed", "refused", "cancelled")
+CONTROL = ("stop", "teleop")  # actions the executor carries out itself, without a tree
 
 
 class Journal:
@@ -113,9 +118,8 @@ class Teleop:
         if hand is None:
             self.anchor = None  # clutch: the arm holds still until the hand is back
             return None
-        rot = quat_to_matrix(msg.sensor_pose.orientation)
-        palm = rot @ np.asarray(hand.palm_position) + np.asarray(msg.sensor_pose.position)
-        direction = rot @ np.asarray(hand.direction)
+        palm = in_world(msg.sensor_pose, hand.palm_position)
+        direction = quat_to_matrix(msg.sensor_pose.orientation) @ np.asarray(hand.direction)
         hand_yaw = math.atan2(direction[1], direction[0])
         if self.anchor is None:  # clutch in: from here on, motion is relative
             self.anchor = (palm, np.asarray(robot.ee_pose.position), yaw_of(robot.ee_pose.orientation), hand_yaw)
@@ -135,7 +139,10 @@ class BtExecutor(Node):
     def __init__(self, config: ExecutorConfig) -> None:
         self.cfg = config
         self.world = World(config.world)
-        self.planner = Planner(Recipes(config.motion))
+        grammar = config.grammar or str(data_dir() / "gestures" / "grammar.yaml")
+        actions = load_actions(grammar)
+        check_against(actions, CONTROL, grammar)
+        self.planner = Planner(Recipes(config.motion), actions, BUILDERS)
         self.run: Optional[Run] = None
         self.root: Optional[py_trees.behaviour.Behaviour] = None
         self.journal = Journal(run_state_path("bt_executor.journal", config.journal))
@@ -161,7 +168,7 @@ class BtExecutor(Node):
     def _journaled(self, out: list[Output]) -> list[Output]:
         """Every intent that ends is written to the journal before its status goes out."""
         for topic, msg in out:
-            if topic == "bt/status" and msg.intent_id and msg.state in ENDED:
+            if topic == "bt/status" and msg.intent_id and msg.state in INTENT_ENDED:
                 self.journal.end(msg.intent_id, msg.state)
         return out
 
@@ -193,6 +200,7 @@ class BtExecutor(Node):
 
     @on("hand/frame")
     def on_hand(self, msg: HandFrame) -> list[Output]:
+        self.world.update_hand(msg)
         if self.teleop is None or self.world.robot is None:
             return []
         target = self.teleop.target(msg, self.world.robot)
@@ -208,10 +216,8 @@ class BtExecutor(Node):
 
     def _start(self, msg: Intent) -> list[Output]:
         out = self._cancel(msg.stamp, f"superseded by {msg.id}") if self.run is not None else []
-        if msg.action == "stop":
-            return out + self._stop(msg)
-        if msg.action == "teleop":
-            return out + self._teleop(msg)
+        if msg.action in CONTROL:
+            return out + (self._stop(msg) if msg.action == "stop" else self._teleop(msg))
         if self.world.robot is None:
             return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason="no robot state yet"))]
         if self.teleop is not None:
@@ -298,7 +304,7 @@ class BtExecutor(Node):
             ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="stopped"))]
 
     def _teleop(self, intent: Intent) -> list[Output]:
-        if intent.params.get("active", 1.0) < 0.5 or self.teleop is not None:
+        if intent.active is False or self.teleop is not None:
             return self._end_teleop(intent.stamp) + [
                 ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="control back to the robot"))]
         self.teleop = Teleop(self.cfg.teleop)

@@ -8,21 +8,29 @@ poses so a single flickering detection does not flip a precondition.
 from __future__ import annotations
 
 import math
-from typing import Iterable, Optional
+from typing import Iterable, Literal, Optional
 
 import msgspec
 import numpy as np
 
-from schemas import CommandStatus, RobotState, SceneObject, SceneObjects
-
-CONTAINERS = ("bowl", "drawer")
-FIXED = ("drawer",)
+from runtime.geometry import in_world
+from schemas import CommandStatus, HandFrame, RobotState, SceneObject, SceneObjects
+from schemas.domain import domain
 
 
 class Track(msgspec.Struct, kw_only=True):
     obj: SceneObject
     first_seen: float
     last_seen: float
+
+
+class UserHand(msgspec.Struct, kw_only=True):
+    """The user's hand as last seen: palm centre in the world (m), how closed it is (0 open .. 1
+    fist), and when."""
+
+    palm: tuple[float, float, float]
+    grab: float
+    stamp: float
 
 
 class ObjectGone(LookupError):
@@ -40,6 +48,8 @@ class WorldConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     workspace_x: tuple[float, float] = (0.30, 0.80)
     workspace_y: tuple[float, float] = (-0.40, 0.40)
     free_spot_clearance: float = 0.04
+    user_hand: Literal["right", "left"] = "right"  # the hand things are handed to
+    hand_lost_s: float = 0.3  # unseen this long, the hand is gone (a tracker drops a frame or two)
 
 
 class World:
@@ -50,6 +60,7 @@ class World:
         self.robot: Optional[RobotState] = None
         self.stamp = 0.0
         self.command_log: dict[str, CommandStatus] = {}
+        self.last_hand: Optional[UserHand] = None
 
     # ---- updates -------------------------------------------------------------------------
     def update_scene(self, msg: SceneObjects) -> None:
@@ -76,7 +87,21 @@ class World:
         if msg.command is not None:
             self.command_log[msg.command.id] = msg.command
 
+    def update_hand(self, msg: HandFrame) -> None:
+        # (the world's time stays the robot's and the scene's: trees tick on robot states)
+        hand = next((h for h in msg.hands if h.side == self.cfg.user_hand), None)
+        if hand is not None:
+            palm = in_world(msg.sensor_pose, hand.palm_position)
+            self.last_hand = UserHand(palm=tuple(float(v) for v in palm), grab=float(hand.grab_strength or 0.0),
+                                      stamp=msg.stamp)
+
     # ---- queries ---------------------------------------------------------------------------
+    @property
+    def user_hand(self) -> Optional[UserHand]:
+        """The user's hand, while it is in view."""
+        hand = self.last_hand
+        return hand if hand is not None and self.stamp - hand.stamp <= self.cfg.hand_lost_s else None
+
     def believed(self, track: Track) -> bool:
         """Seen continuously for confirm_s (a one-frame ghost never is)."""
         return track.last_seen - track.first_seen >= self.cfg.confirm_s
@@ -103,7 +128,7 @@ class World:
         held = self.robot.holding if self.robot is not None and self.robot.holding else \
             next((o.id for o in self.objects() if o.state.held), None)
         obj = self.get(held) if held else None
-        return None if obj is not None and obj.kind in FIXED else held
+        return None if obj is not None and domain().kind(obj.kind).fixed else held
 
     def is_open(self, oid: str, fraction: float = 0.8) -> bool:
         obj = self.get(oid)
@@ -159,16 +184,17 @@ class World:
                         best = (d, (float(x), float(y)))
         return best[1] if best else None
 
-    def spot_in(self, container: str, footprint: float, travel: float, margin: float = 0.012) -> tuple[float, float]:
+    def spot_in(self, container: str, footprint: float, margin: float = 0.012) -> tuple[float, float]:
         """Where in a container an object of radius ``footprint`` goes, as far as possible from
-        what is already inside: a bowl's centre; in a drawer, its open part (the front ``travel``
-        x open fraction of the tray)."""
+        what is already inside: a bowl's centre; in a drawer, its open part (the front travel x
+        open fraction of the tray)."""
         c = self.get(container)
         (cx, cy, _), (sx, sy, _) = c.pose.position, c.size
-        if c.kind != "drawer":
+        drawer = domain().kind(c.kind).drawer
+        if drawer is None:
             return (cx, cy)
         front = cx - sx / 2
-        exposed = min(sx, travel * (c.state.open_fraction or 0.0))
+        exposed = min(sx, drawer.travel * (c.state.open_fraction or 0.0))
         back = 0.04  # the hand must stay clear of the housing behind the open part
         xs = np.linspace(front + margin + footprint, front + max(exposed - back - footprint, margin + footprint), 4)
         fingers = 0.06  # the open fingers reach this far either side of the object's centre
