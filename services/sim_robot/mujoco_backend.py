@@ -19,7 +19,7 @@ class MujocoArm(prim.Arm):
     """The simulated arm's servos, gripper, pad contacts and grasp weld in MuJoCo's model/data."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, graspable: list[str],
-                 vel_scale: float = 0.8) -> None:
+                 vel_scale: float = 0.8, brake_torque_scale: float = 4.0) -> None:
         super().__init__(vel_scale)
         self.m, self.d = model, data
         self.jq = np.array([model.jnt_qposadr[model.joint(j).id] for j in panda.JOINTS])
@@ -35,6 +35,9 @@ class MujocoArm(prim.Arm):
         self.graspable = {model.body(n).id: n for n in graspable}
         self.welds = {n: model.equality(f"grip_{n}").id for n in graspable}
         self.default_force = float(model.actuator_forcerange[self.fact[0], 1])
+        self.torque_limits = model.actuator_forcerange[self.act].copy()
+        self.brake_limits = self.torque_limits * brake_torque_scale
+        self.braked = False
         self._ready()
 
     def q(self) -> np.ndarray:
@@ -54,6 +57,17 @@ class MujocoArm(prim.Arm):
 
     def _servo(self, q: np.ndarray, dq: np.ndarray) -> None:
         self.d.ctrl[self.act] = q + self.kv_over_kp * dq
+
+    def brakes(self, engaged: bool) -> None:
+        """A stopped arm holds with up to ``brake_torque_scale`` x its joint torque limits, as
+        engaged brakes hold a real one. Why: a servo held at its torque limit is integrated
+        explicitly (MuJoCo's implicit step treats a clamped force as constant), and where a joint's
+        inertia is low (joint 1 of a folded arm, ~0.3 kg m^2) KV x timestep / inertia exceeds 2, the
+        explicit limit: a hold entered at 0.3 rad/s then chatters between +-87 N m every step and
+        never settles. Unclamped, the damping is implicit and the arm is still within a cycle."""
+        if engaged != self.braked:
+            self.braked = engaged
+            self.m.actuator_forcerange[self.act] = self.brake_limits if engaged else self.torque_limits
 
     def set_gripper(self, width: float, force: Optional[float] = None) -> None:
         self.grip_target = float(np.clip(width, 0.0, panda.MAX_WIDTH))
@@ -112,7 +126,7 @@ class MujocoBackend:
         self.step_count = 0
         self._init_state()
         graspable = [o.id for o in scene.objects if KINDS[o.kind].graspable]
-        self.arm = MujocoArm(m, d, graspable, vel_scale=cfg.vel_scale)
+        self.arm = MujocoArm(m, d, graspable, vel_scale=cfg.vel_scale, brake_torque_scale=cfg.brake_torque_scale)
         self.arm.set_gripper(panda.MAX_WIDTH, cfg.grip_force)
         self.arm.set_arm(self.arm.q())
         self._bodies = [(o.id, o.kind, m.body(o.id).id, tuple(o.size)) for o in scene.objects]

@@ -92,6 +92,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     watch_box_margin: float = 0.02  # m: the measured EE this far outside the box stops the motion
     watch_joint_margin: float = 0.004  # rad: a measured joint this near its limit stops the motion
     stop_decel_scale: float = 2.0  # a stop brakes at this x the Panda's joint accelerations (still in < 0.2 s)
+    brake_torque_scale: float = 4.0  # then holds with up to this x the joint torque limits (brakes engaged)
     command_queue: int = 32  # robot/cmd messages waiting in the adapter's inbox; one more is refused at once
     video: str = ""  # record the run to this .mp4 / .gif (offscreen rendering)
     video_camera: str = "front"
@@ -112,6 +113,9 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                              "path_box_tolerance < watch_box_margin): a planned path must not trip the watch")
         if not self.stop_decel_scale > 0:
             raise ValueError(f"stop_decel_scale must be > 0, got {self.stop_decel_scale}")
+        if not self.brake_torque_scale >= 1:
+            raise ValueError(f"brake_torque_scale must be >= 1 (brakes hold at least the motors' torque), "
+                             f"got {self.brake_torque_scale}")
         if self.command_queue < 1:
             raise ValueError(f"command_queue must be >= 1, got {self.command_queue}")
         if self.video and self.backend != "mujoco":

@@ -94,9 +94,14 @@ class Arm:
 
     # --- commands ----------------------------------------------------------------------------
     def set_arm(self, q: np.ndarray, dq: Optional[np.ndarray] = None) -> None:
+        self.brakes(False)  # the arm is driven again
         self.q_des = np.clip(q, panda.Q_MIN, panda.Q_MAX)
         self.dq_des = np.zeros(7) if dq is None else dq
         self._servo(self.q_des, self.dq_des)
+
+    def brakes(self, engaged: bool) -> None:
+        """Engage (or release) the joint brakes of a stopped arm (the backend's; none by default:
+        a servo that tracks exactly, like the kinematic world's, needs none)."""
 
     def _servo(self, q: np.ndarray, dq: np.ndarray) -> None:
         """Drive the joints toward ``q`` with velocity feed-forward ``dq`` (the backend's)."""
@@ -315,6 +320,7 @@ class Brake(Motion):
         q = self.q0 + self.v0 * (el - el * frac / 2)
         if el >= self.T:
             arm.hold()  # where it is: the servo's lag would otherwise creep on for ~0.1 s
+            arm.brakes(True)  # stopped: a torque-limited hold can chatter (MujocoArm.brakes)
             return "succeeded", ""
         arm.set_arm(q, self.v0 * (1 - frac))
         return None
