@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from collections import Counter, defaultdict
 from typing import Optional
@@ -257,13 +258,13 @@ class Sequence:
 WEIGHTS = {"normal": 0.3, "push": 0.2, "teleop": 0.25, "reused_id": 0.23, "flood": 0.02}
 
 
-def run_block(seed: int, first: int, count: int, cases=CASES) -> dict:
+def run_block(seed: int, first: int, count: int, cases=CASES, backend: str = "mujoco") -> dict:
     """Sequences ``first`` .. ``first + count - 1`` on one fresh node (seeded by ``first``), so the
     figures do not depend on how the blocks are spread over workers."""
     names = list(cases)
     p = np.array([WEIGHTS[c] for c in names], float)
     p /= p.sum()
-    h = Harness(seed=seed + first)
+    h = Harness(seed=seed + first, backend=backend)
     out = {"results": defaultdict(list), "failures": [], "ends": 0, "outside": 0}
     for i in range(first, first + count):
         rng = np.random.default_rng([seed, i])
@@ -272,14 +273,14 @@ def run_block(seed: int, first: int, count: int, cases=CASES) -> dict:
         res = Sequence(h, rng, f"s{i}").run(case)
         out["results"][case].append(res)
         if not (res["acked"] and math.isfinite(res["still_ms"]) and res["stayed"]):
-            out["failures"].append(f"sequence {i} ({case}): {res}")
+            out["failures"].append(f"sequence {i} ({case}, seed {seed}, backend {backend}): {res}")
         new_ends = h.motion_ends[n_ends:]
         out["ends"] += len(new_ends)
         out["outside"] += sum(e > 0.001 for e in new_ends)
     missing = h.unanswered()
     if missing:
         out["failures"].append(f"no status for {len(missing)} command(s), e.g. {missing[:3]}")
-    out.update(max_excess=h.max_excess, unanswered=len(missing), results=dict(out["results"]))
+    out.update(first=first, max_excess=h.max_excess, unanswered=len(missing), results=dict(out["results"]))
     return out
 
 
@@ -287,21 +288,35 @@ def _block(args: tuple) -> dict:
     return run_block(*args)
 
 
-def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cases=CASES) -> dict:
-    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures."""
-    jobs = [(seed, first, min(per_node, sequences - first), cases) for first in range(0, sequences, per_node)]
+def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cases=CASES,
+        backend: str = "mujoco", progress: bool = False) -> dict:
+    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures. With
+    ``progress``, a line on stderr per block done."""
+    jobs = [(seed, first, min(per_node, sequences - first), cases, backend) for first in range(0, sequences, per_node)]
+    blocks: list[dict] = []
+    w0 = time.perf_counter()
+
+    def done(block: dict) -> None:
+        blocks.append(block)
+        if progress:
+            n = sum(len(v) for b in blocks for v in b["results"].values())
+            print(f"robot_fuzz {backend}: {n}/{sequences} sequences, {sum(len(b['failures']) for b in blocks)} "
+                  f"failures, {time.perf_counter() - w0:.0f} s", file=sys.stderr, flush=True)
     if workers > 1:
         import multiprocessing
 
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            blocks = pool.map(_block, jobs)
+            for block in pool.imap_unordered(_block, jobs):
+                done(block)
     else:
-        blocks = [_block(j) for j in jobs]
+        for job in jobs:
+            done(_block(job))
+    blocks.sort(key=lambda b: b["first"])  # the same figures and failure order however they were spread
     per_case: dict[str, list[dict]] = defaultdict(list)
     for b in blocks:
         for case, results in b["results"].items():
             per_case[case] += results
-    return {"sequences": sequences, "seed": seed, "motion_ends": sum(b["ends"] for b in blocks),
+    return {"sequences": sequences, "seed": seed, "backend": backend, "motion_ends": sum(b["ends"] for b in blocks),
             "motions_ending_outside": sum(b["outside"] for b in blocks),
             "max_outside_mm": round(max(b["max_excess"] for b in blocks) * 1000, 2),
             "unanswered": sum(b["unanswered"] for b in blocks),
@@ -400,12 +415,14 @@ def main(argv=None) -> int:
     ap.add_argument("--sequences", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="processes (blocks of 50 sequences each)")
+    ap.add_argument("--backend", choices=("mujoco", "kinematic"), default="mujoco")
+    ap.add_argument("--progress", action="store_true", help="a line on stderr per 50 sequences done")
     ap.add_argument("--bus", type=int, default=0, metavar="RUNS",
                     help="also the flood case over Zenoh on loopback, this many times")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     w0 = time.perf_counter()
-    result = run(args.sequences, args.seed, workers=args.workers)
+    result = run(args.sequences, args.seed, workers=args.workers, backend=args.backend, progress=args.progress)
     result["wall_s"] = round(time.perf_counter() - w0, 1)
     if args.bus:
         runs = [bus_flood() for _ in range(args.bus)]
@@ -416,7 +433,7 @@ def main(argv=None) -> int:
              s["ack_wall_ms"]["max"], s["still_sim_ms"]["p50"], s["still_sim_ms"]["p99"], s["still_sim_ms"]["max"]]
             for c, s in sorted(result["cases"].items())]
     text = "\n\n".join([
-        f"{result['sequences']} sequences (seed {result['seed']}, {result['wall_s']} s wall): "
+        f"{result['sequences']} sequences ({result['backend']}, seed {result['seed']}, {result['wall_s']} s wall): "
         f"{result['motions_ending_outside']} of {result['motion_ends']} motions ended outside the workspace "
         f"(max {result['max_outside_mm']} mm outside over every control cycle); "
         f"{result['unanswered']} commands without a status; {len(result['failures'])} failures",
