@@ -66,14 +66,19 @@ class Bus:
         pub.put(payload)
 
     def wait_matched(self, topics: Iterable[str], timeout: float) -> bool:
-        """Wait until every topic's publisher has a subscriber; True when all do."""
+        """Wait until every topic's publisher has a subscriber; True when all do. Either way the
+        topics' first ``put`` waits no more (this was its wait)."""
+        topics = list(topics)
         deadline = time.monotonic() + timeout
         pubs = [self.publisher(t) for t in topics]
-        while time.monotonic() < deadline:
-            if all(p.matching_status.matching for p in pubs):
-                return True
-            time.sleep(0.01)
-        return False
+        try:
+            while time.monotonic() < deadline:
+                if all(p.matching_status.matching for p in pubs):
+                    return True
+                time.sleep(0.01)
+            return False
+        finally:
+            self._matched.update(topics)
 
     def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
         """Subscribe to a key expression; ``callback(key, payload)`` runs on a Zenoh thread."""

@@ -77,6 +77,10 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
+        if hasattr(node, "urgent"):
+            # a first put waits up to match_timeout for a reader (sim/links may have none): a stop's
+            # answer must never wait behind that, so a service with stops waits once, here
+            bus.wait_matched(node.publishes, bus.match_timeout)
         for topic in dispatcher.inputs:
             bus.subscribe_topic(topic, inbox.put)
         awaited = [t for t in os.environ.get(AWAIT_HEALTHY_ENV, "").split(",") if t]
@@ -84,7 +88,7 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
         if missing:
             log.warning("%s: no health token of %s after %.0f s: starting anyway", node.name,
                         ", ".join(missing), AWAIT_HEALTHY_S)
-        bus.serve_stats(node.name, dispatcher.stats)
+        bus.serve_stats(node.name, lambda: {**dispatcher.stats(), **inbox.stats()})
         bus.declare_health(node.name)
         log.info("%s up: in %s, out %s, clock %s, namespace %s", node.name,
                  list(dispatcher.inputs), list(node.publishes), clock, bus_cfg.namespace)
@@ -97,7 +101,11 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
         while not stop.is_set() and node.exit_code is None:
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
             item = inbox.get(timeout=min(timeout, 0.1))
-            outputs = [] if item is None else deliver(dispatcher, item)
+            if item is not None:
+                # published before the tick: a stop's state must not wait for a physics step
+                publish(bus, deliver(dispatcher, item))
+                inbox.served()
+            outputs = []
             if wall_ticks and time.monotonic() >= next_tick:
                 next_tick += period
                 outputs += dispatcher.tick(time.time())

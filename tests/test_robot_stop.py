@@ -6,16 +6,25 @@ Driven in-process in sim time through the adapter's code path (runtime/inbox.py,
 the Dispatcher), so every figure is deterministic."""
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
+from types import SimpleNamespace
 
+import mujoco
 import numpy as np
 import pytest
 
 from pipelines.bench.robot_fuzz import CASES, FLOOD, STILL, Harness, run
+from runtime import inbox as inbox_module
 from runtime.codec import encode
+from runtime.inbox import Inbox
 from schemas.robot import Home, MoveJoints, MoveTo, Push, RobotCommand, Stop, StopRequest, Tilt
 from services.sim_robot import panda
+from services.sim_robot.node import SimRobotConfig, SimRobotNode
 from services.sim_robot.protocol import Limits
+
+CHATTER_STATE = Path(__file__).parent / "data" / "stop_chatter_state.json"
 
 pytestmark = pytest.mark.reliability
 
@@ -130,6 +139,68 @@ def test_the_teleop_dead_man_brakes_the_arm(h):
     h.command(Home(), "after")  # commands are taken again
     h.step(0.05)
     assert h.statuses["after"] in ("accepted", "running")
+
+
+@pytest.mark.parametrize("brake_torque_scale, settles", [(4.0, True), (1.0, False)])
+def test_a_stop_that_saturates_a_servo_ends_still_with_the_brakes_on(brake_torque_scale, settles):
+    """Fuzz sequence 291's stop (a push at table height): braking from 0.34 rad/s saturates joint 1's
+    servo, a clamped (so explicitly integrated) damper at KV x dt / inertia ~3.4 > 2; held at the
+    torque limits it chatters at +-87 N m for ever (the case with 1.0), with the brakes on it is
+    still at once. A new command releases them."""
+    saved = json.loads(CHATTER_STATE.read_text())
+    node = SimRobotNode(SimRobotConfig(scene="stack", seed=250, snapshot="", brake_torque_scale=brake_torque_scale))
+    arm, m, d = node.arm, node.model, node.data
+    m.actuator_forcerange[arm.fact] = saved["finger_forcerange"]
+    mujoco.mj_setState(m, d, np.array(saved["state"]), saved["spec"])
+    mujoco.mj_forward(m, d)
+    arm.q_des, arm.dq_des = np.array(saved["q_des"]), np.array(saved["dq_des"])
+    node.stop("halt")
+    speeds = []
+    for _ in range(50):
+        q0 = arm.q()
+        node.advance(node.control_dt)
+        speeds.append(float(np.abs(arm.q() - q0).max()) / node.control_dt)
+    assert (max(speeds[20:]) < STILL) == settles, speeds
+    if settles:
+        assert arm.braked
+        node.send(MoveTo(position=(0.5, 0.0, 0.3), speed=0.3))
+        node.advance(0.3)
+        assert not arm.braked and node.status.state == "running"
+
+
+def test_the_inbox_bounds_what_waits_to_be_answered():
+    """A flood faster than the node answers: refusals wait up to MAX_REFUSAL_BYTES, the rest are
+    counted and dropped; a stop still goes first and overtakes; its time in the inbox is in the stats."""
+    box = Inbox(SimpleNamespace(urgent=SimRobotNode.urgent, inbox_bounds={"robot/cmd": 2},
+                                urgent_overtakes=("robot/cmd",)))
+    cmd = encode(RobotCommand(id="x" * 1000, op=Home()))
+    room = inbox_module.MAX_REFUSAL_BYTES // len(cmd)
+    for _ in range(2 + room + 10):
+        box.put("robot/cmd", cmd)
+    assert box.counts["overflow"] == room + 10 and box.counts["unanswered"] == 10
+    box.put("robot/cmd", encode(RobotCommand(id="halt", op=Stop())))
+    topic, payload, refusal = box.get(0.0)
+    assert refusal is None and b"halt" in payload and box.urgent_arrival is not None
+    box.served()
+    assert box.stats()["urgent_path"]["n"] == 1
+    assert box.counts["overtaken"] == 2 and box.counts["unanswered"] == 12  # no room left for their answers
+    rest = list(iter(lambda: box.get(0.0), None))
+    assert len(rest) == room and all(r[2].startswith("queue full") for r in rest)
+
+
+def test_a_tick_gives_way_to_a_waiting_stop_and_keeps_its_time(h):
+    """A stop waiting in the inbox ends the physics tick after one control cycle (the adapter
+    hands it over at once); the sim time left is carried into the next tick."""
+    node = h.node
+    node.cfg.speed = 1.0
+    node.tick(100.0)
+    h.command(Stop(), "halt")  # waits: the adapter has not taken it yet
+    t0 = node.time
+    node.tick(100.0 + node.cfg.max_chunk_s)
+    assert node.time == pytest.approx(t0 + node.control_dt)
+    h.pump()
+    node.tick(100.0 + node.cfg.max_chunk_s)  # no clock time passed: the rest of the last one
+    assert node.time == pytest.approx(t0 + node.cfg.max_chunk_s)
 
 
 def test_non_finite_commands_are_refused_with_their_id(h):

@@ -299,6 +299,8 @@ def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cas
     def done(block: dict) -> None:
         blocks.append(block)
         if progress:
+            for failure in block["failures"]:
+                print(f"robot_fuzz {backend}: {failure}", file=sys.stderr, flush=True)
             n = sum(len(v) for b in blocks for v in b["results"].values())
             print(f"robot_fuzz {backend}: {n}/{sequences} sequences, {sum(len(b['failures']) for b in blocks)} "
                   f"failures, {time.perf_counter() - w0:.0f} s", file=sys.stderr, flush=True)
@@ -416,7 +418,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="processes (blocks of 50 sequences each)")
     ap.add_argument("--backend", choices=("mujoco", "kinematic"), default="mujoco")
-    ap.add_argument("--progress", action="store_true", help="a line on stderr per 50 sequences done")
+    ap.add_argument("--progress", action="store_true", help="a line on stderr per 50 sequences done, and each failure")
     ap.add_argument("--bus", type=int, default=0, metavar="RUNS",
                     help="also the flood case over Zenoh on loopback, this many times")
     ap.add_argument("--json", action="store_true")

@@ -191,13 +191,19 @@ class SimRobotNode(Node):
         if elapsed > 0:
             inst = dt / elapsed
             self.rtf = inst if self.rtf == 0 else 0.9 * self.rtf + 0.1 * inst
-        return self.advance(dt)
+        target = self.time + dt
+        out = self.advance_to(target)
+        if self.cfg.speed != "max" and self.time < target - 0.5 * self.control_dt:
+            self._last_now -= (target - self.time) / float(self.cfg.speed)  # cut short: the next tick has the rest
+        return out
 
     def advance(self, seconds: float) -> list:
         """Step the world ``seconds`` of sim time (in control cycles); return the states due."""
         return self.advance_to(self.time + seconds)
 
     def advance_to(self, t: float) -> list:
+        """Step the world to sim time ``t``, or less when a stop is waiting: the adapter then hands
+        it over at once instead of after up to ``max_chunk_s`` of physics."""
         out: list = []
         wall0 = time.perf_counter()
         while self.time + 0.5 * self.control_dt <= t:
@@ -208,6 +214,8 @@ class SimRobotNode(Node):
             out += self._states()
             if self.snapshot_path is not None and self.time + 1e-9 >= self._next_snapshot:
                 self._save(self.snapshot_path)
+            if self.urgent_waiting():
+                break
         self.wall_s += time.perf_counter() - wall0
         return out
 
