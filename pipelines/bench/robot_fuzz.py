@@ -30,7 +30,6 @@ import time
 from collections import Counter, defaultdict
 from typing import Optional
 
-import msgspec
 import numpy as np
 
 from pipelines.bench._report import emit, table
@@ -342,52 +341,33 @@ def summary(results: list[dict]) -> dict:
             "still_sim_ms": pct([r["still_ms"] for r in results])}
 
 
-class _StatePeek(msgspec.Struct):
-    dq: list[float] = []
-    command: Optional[CommandStatus] = None
-
-
-_state_peek = msgspec.msgpack.Decoder(_StatePeek)
-
-
 def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
     """The sim_robot service in its own process (``python -m services.sim_robot``, wall clock),
     this process a client on loopback: once the arm moves, ``n`` MoveTo published back to back,
     then a Stop; wall time from the stop's put to its ``succeeded`` robot/state, and to the first
     robot/state after it with every joint below 0.01 rad/s."""
-    import os
-    import random
-    import subprocess
-    import sys
-
+    from pipelines.bench.stop_ack import bus_config, robot_process, state_peek
     from runtime.bus import Bus
-    from runtime.config import load_bus_config
 
-    bus_cfg = load_bus_config(namespace=f"gbfuzz{random.randrange(1 << 30)}", port=port)
-    env = dict(os.environ, GB_NAMESPACE=bus_cfg.namespace, GB_PORT=str(bus_cfg.port))
-    service = subprocess.Popen([sys.executable, "-m", "services.sim_robot", "--set", "scene=stack",
-                                "--set", "snapshot=''"], env=env, stderr=subprocess.DEVNULL)
+    bus_cfg = bus_config(port)
     got: dict = {"states": Counter()}
-    try:
-        with Bus(bus_cfg) as bus:
-            def on_state(_, payload: bytes) -> None:
-                st = _state_peek.decode(payload)  # the client must keep up with ~5,000 refusals
-                now, cmd = time.perf_counter(), st.command
-                speed = max(abs(v) for v in st.dq)
-                if "t0" not in got:
-                    got["speed"] = speed  # the arm's speed just before the stop
-                if cmd is None:
-                    return
-                if cmd.id.startswith("flood"):
-                    got["states"][(cmd.id, cmd.state)] += 1
-                if cmd.id == "bus-stop" and cmd.state == "succeeded":
-                    got.setdefault("ack", now)
-                    if speed < STILL:
-                        got.setdefault("still", now)
-            bus.subscribe_topic("robot/state", on_state)
-            deadline = time.perf_counter() + 60
-            while "sim_robot" not in bus.alive(timeout=0.5) and time.perf_counter() < deadline:
-                pass
+    with Bus(bus_cfg) as bus:
+        def on_state(_, payload: bytes) -> None:
+            st = state_peek.decode(payload)  # the client must keep up with ~5,000 refusals
+            now, cmd = time.perf_counter(), st.command
+            speed = max(abs(v) for v in st.dq)
+            if "t0" not in got:
+                got["speed"] = speed  # the arm's speed just before the stop
+            if cmd is None:
+                return
+            if cmd.id.startswith("flood"):
+                got["states"][(cmd.id, cmd.state)] += 1
+            if cmd.id == "bus-stop" and cmd.state == "succeeded":
+                got.setdefault("ack", now)
+                if speed < STILL:
+                    got.setdefault("still", now)
+        bus.subscribe_topic("robot/state", on_state)
+        with robot_process(bus_cfg, bus):
             time.sleep(0.5)
             bus.put("robot/cmd", encode(RobotCommand(id="warm", op=MoveTo(position=(0.6, -0.3, 0.15)))))
             deadline = time.perf_counter() + 20
@@ -403,9 +383,6 @@ def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
             while "still" not in got and time.perf_counter() < deadline:
                 time.sleep(0.001)
             time.sleep(2.0)  # the refusals of what the stop overtook
-    finally:
-        service.terminate()
-        service.wait(30)
     by_state = Counter(state for (_, state), _n in got["states"].items())
     ms = {k: round((got[k] - t0) * 1000, 2) for k in ("ack", "still") if k in got}
     return {"commands": n, "speed_at_stop": round(got.get("speed", 0.0), 3), "ack_ms": ms.get("ack"),
