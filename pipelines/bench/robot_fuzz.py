@@ -15,8 +15,8 @@ the workspace, joints past their limits, reused ids, pushes, tilts, teleop strea
 
 Measured per stop: ack latency (wall time from the stop entering the inbox to its ``succeeded``
 RobotState leaving the node; in sim time it is 0, as the stop is handled before the clock moves),
-time to still (sim time until every joint is below 0.01 rad/s) and whether the arm stays still for
-0.2 s after. Always: the EE's distance outside the workspace box every control cycle, where each
+time to still (sim time until every joint is below 0.01 rad/s and stays below it for 0.2 s, moving
+under 0.01 rad in that time; looked for over 1 s after the stop). Always: the EE's distance outside the workspace box every control cycle, where each
 motion ends, and that every command got a status with its id. With ``--bus`` also the flood case
 over the real Zenoh bus on loopback (the sim_robot service in a thread, wall clock).
 Every sequence is seeded (seed, index): the same arguments give the same sim-time figures.
@@ -42,6 +42,7 @@ from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Push,
 
 CASES = ("normal", "push", "teleop", "reused_id", "flood")
 STILL = 0.01  # rad/s: every joint slower than this is still
+STAY_S = 0.2  # s: still means still for this long
 FLOOD = 5000
 ENDS = ("succeeded", "failed", "preempted")  # how a motion that was under way ends (a rejected one never moved)
 MOTIONS = (MoveTo, MoveJoints, Push, Tilt, RotateWrist, Home)
@@ -132,23 +133,26 @@ class Harness:
         return True
 
     def stop(self, cmd_id: str, stream=None) -> dict:
-        """Inject a Stop; its ack latency, time to still and whether it stayed still."""
+        """Inject a Stop; its ack latency and time to still: from the stop until every joint is
+        below STILL and stays there for STAY_S (the stream, if any, going on), looked for over
+        1 s; an arm pressed into something relaxes out of the contact first, which counts."""
         moving = self.speed()
         self.command(Stop(), cmd_id)
         ack_s = self.pump(until=cmd_id)
-        t0 = self.time
-        while self.speed() >= STILL and self.time - t0 < 1.0:
+        t0, still_since, q_still = self.time, None, None
+        while self.time - t0 < 1.0 + STAY_S:
+            if self.speed() >= STILL:
+                still_since = None
+            elif still_since is None:
+                still_since, q_still = self.time, self.node.arm.q()
+            elif self.time - still_since >= STAY_S - 1e-9:
+                break
             if stream:
                 stream()
             self.step(self.node.control_dt)
-        still_s = self.time - t0 if self.speed() < STILL else math.inf
-        q0, stayed = self.node.arm.q(), True
-        for _ in range(20):  # 0.2 s more, the stream (if any) going on
-            if stream:
-                stream()
-            self.step(self.node.control_dt)
-            stayed &= self.speed() < 5 * STILL
-        stayed &= float(np.abs(self.node.arm.q() - q0).max()) < 0.01
+        stayed = still_since is not None and self.time - still_since >= STAY_S - 1e-9
+        stayed = stayed and float(np.abs(self.node.arm.q() - q_still).max()) < 0.01
+        still_s = still_since - t0 if stayed else math.inf
         return {"ack_ms": None if ack_s is None else ack_s * 1000, "still_ms": still_s * 1000,
                 "stayed": stayed, "acked": self.statuses.get(cmd_id) == "succeeded", "moving": moving}
 
