@@ -146,6 +146,7 @@ class SimRobotNode(Node):
         self.teleop: Optional[RobotTeleop] = None
         self.teleop_t = -1.0
         self.teleop_goal: Optional[np.ndarray] = None
+        self.teleop_q = np.zeros(7)  # joint target the last teleop cycle ends at
         self.teleop_yaw = 0.0
         self.teleop_blocked = ""  # why teleop messages are ignored until released (after a stop)
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
@@ -439,6 +440,8 @@ class SimRobotNode(Node):
             self.teleop_goal = pos
             self.teleop_yaw = math.atan2(R[1, 0], R[0, 0])
             self.limits.started(self.arm.ee()[0], self.arm.q())
+        if self.teleop is None or self.dead_man:
+            self.teleop_q = self.arm.q_des.copy()
         self.braking, self.dead_man = None, False  # a message again after the dead man braked: on from here
         self.teleop, self.teleop_t = msg, self.time
         self.mode = "teleop"
@@ -461,7 +464,8 @@ class SimRobotNode(Node):
             self.faults = [self.teleop_blocked]
             return
         target = np.clip(np.asarray(msg.ee_target, float), cfg.workspace_min, cfg.workspace_max)
-        base = arm.ik.fk(arm.q_des)[0]  # from where the arm is commanded, so lag never turns into speed
+        q_from = self.teleop_q  # the last cycle's target: where the arm is commanded to be now
+        base = arm.ik.fk(q_from)[0]  # from where the arm is commanded, so lag never turns into speed
         step = target - base
         dist = float(np.linalg.norm(step))
         max_step = cfg.teleop_speed * self.control_dt
@@ -471,15 +475,25 @@ class SimRobotNode(Node):
         yaw = self.teleop_yaw + float(np.clip(dyaw, -cfg.teleop_yaw_rate * self.control_dt,
                                               cfg.teleop_yaw_rate * self.control_dt))
         goal = base + step
-        q, ok, ep, er = arm.ik.solve(goal, axis_angle((0, 0, 1), yaw), arm.q_des, iters=12)
+        q, ok, ep, er = arm.ik.solve(goal, axis_angle((0, 0, 1), yaw), q_from, iters=12)
         if ep > 0.003 or er > 0.03:  # out of reach from here: stay at the last reachable target
             self.faults = ["teleop target out of reach"]
+            arm.set_arm(q_from)
             return
         self.faults = []
         self.teleop_goal, self.teleop_yaw = goal, yaw
         vmax = panda.V_MAX * cfg.vel_scale * self.control_dt
-        q = arm.q_des + np.clip(q - arm.q_des, -vmax, vmax)
-        arm.set_arm(q, (q - arm.q_des) / self.control_dt)
+        dq = q - q_from
+        q = q_from + dq * min(1.0, float(np.min(vmax / np.maximum(np.abs(dq), 1e-12))))  # one scale: same path
+        if self.limits.box_excess(arm.ik.fk(q)[0]) > max(self.limits.box_excess(base), 0.0) + 1e-4:
+            self.faults = ["teleop target outside the workspace"]  # never a step further out of the box
+            arm.set_arm(q_from)
+            return
+        # commanded as a trajectory is (where the arm should be now, its velocity): at q when the
+        # cycle ends. Commanding q itself with that velocity put an exact servo (the kinematic
+        # world) one cycle ahead, at twice the speed limit and 3x when the target flips
+        arm.set_arm(q_from, (q - q_from) / self.control_dt)
+        self.teleop_q = q
         if msg.gripper is not None:
             w = float(np.clip(msg.gripper, 0.0, panda.MAX_WIDTH))
             fully_open = w >= panda.MAX_WIDTH - 0.003
