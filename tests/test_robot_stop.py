@@ -127,6 +127,22 @@ def test_stop_during_teleoperation_holds_until_released(h):
     assert h.node.robot_state().mode == "teleop" and np.abs(h.node.arm.q() - q).max() > 0.01  # re-armed
 
 
+@pytest.mark.parametrize("backend", ["mujoco", "kinematic"])
+def test_teleop_toward_a_target_outside_the_box_stays_inside_within_the_speed_limit(backend):
+    """Fuzz sequence 40 (kinematic): teleop toward a target below the table ran one cycle ahead at
+    2-3x the joint speed limit on an exact servo, and its per-joint clipped steps drifted out of the
+    box. Now no step goes further out and no joint faster than its limit."""
+    h = Harness(backend=backend)
+    fastest = 0.0
+    for k in range(300):
+        if k % 3 == 0:
+            h.teleop((0.8, -0.1, -0.3) if k < 150 else (0.95, 0.6, 0.3))
+        h.step(h.node.control_dt)
+        fastest = max(fastest, h.speed())
+    assert h.max_excess < 1e-3 and h.node.robot_state().mode == "teleop"
+    assert fastest <= float(np.max(panda.V_MAX)) * h.node.cfg.vel_scale * 1.1
+
+
 def test_the_teleop_dead_man_brakes_the_arm(h):
     for k in range(45):
         if k % 3 == 0:
