@@ -485,7 +485,8 @@ class SimRobotNode(Node):
         vmax = panda.V_MAX * cfg.vel_scale * self.control_dt
         dq = q - q_from
         q = q_from + dq * min(1.0, float(np.min(vmax / np.maximum(np.abs(dq), 1e-12))))  # one scale: same path
-        if self.limits.box_excess(arm.ik.fk(q)[0]) > max(self.limits.box_excess(base), 0.0) + 1e-4:
+        q = self._inside_when_braked(q_from, q, self.limits.box_excess(base))
+        if q is None:
             self.faults = ["teleop target outside the workspace"]  # never a step further out of the box
             arm.set_arm(q_from)
             return
@@ -506,6 +507,18 @@ class SimRobotNode(Node):
                 both = set.intersection(*arm.pad_contacts())
                 if both:
                     arm.weld(sorted(both)[0])
+
+    def _inside_when_braked(self, q_from: np.ndarray, q: np.ndarray, excess: float) -> Optional[np.ndarray]:
+        """The teleop step ``q_from -> q``, slowed until the arm would still be inside the box (no
+        further out than ``excess``) where a stop's braking ramp ends; None if no step is."""
+        a_max = prim.Brake.A_MAX * self.cfg.stop_decel_scale
+        for _ in range(4):
+            v = (q - q_from) / self.control_dt
+            braked = q + v * float(np.max(np.abs(v) / a_max)) / 2  # the ramp's distance: v T / 2
+            if max(self.limits.box_excess(self.arm.ik.fk(p)[0]) for p in (q, braked)) <= max(excess, 0.0) + 1e-4:
+                return q
+            q = q_from + (q - q_from) / 2
+        return None
 
     # --- outputs -------------------------------------------------------------------------------
     def robot_state(self, status: Optional[CommandStatus] = None) -> RobotState:
