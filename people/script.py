@@ -7,10 +7,13 @@ sentence starts with the hand entering the field and ends with it leaving (no ha
 
 Steps (``key=value`` options may follow any step: ``hold=1.2``, ``error=2`` deg, ``gap=1.5`` s):
   point TARGET        TARGET = an object id from scene/objects, or a world point ``x,y,z`` (m)
-  grab | point | two | three | four | five | thumbsup   hold a static gesture (``hold`` s)
+  grab | two | three | four | five | thumbsup ...   hold a static gesture of the domain catalogue (``hold`` s)
   stop                the stop sign: open hand raised, palm toward the robot
+  offer [X,Y,Z]       the open hand held out palm up at a world point (m; default: just above
+                      where the hand rests), to be handed something; the steps after it (grab to
+                      take the thing) keep the hand there, palm up
   pinch [WIDTH]       pinch shape with the thumb-index tip distance WIDTH m (default 0.01)
-  swipe left|right|up|down
+  swipe left|right|up|down   (a dynamic gesture of the catalogue: swipe_<direction>)
   roll DEG            rotate the hand about its direction by DEG (positive: counter-clockwise
                       seen from behind the hand, i.e. right-hand rule about the direction)
   tap | shake | circle | v | zigzag | square | triangle | wave | push   other motions
@@ -28,9 +31,11 @@ from dataclasses import dataclass, field
 
 import yaml
 
-STATIC_STEPS = ("grab", "point", "two", "three", "four", "five", "thumbsup", "pinch", "stop")
+from schemas.gesture import DYNAMIC_GESTURES, STATIC_GESTURES
+
+STATIC_STEPS = STATIC_GESTURES + ("stop",)  # the stop sign: an open hand raised, palm toward the robot
 MOTION_STEPS = ("tap", "shake", "circle", "v", "zigzag", "square", "triangle", "wave", "push")
-SWIPE_DIRS = ("left", "right", "up", "down")
+SWIPE_DIRS = tuple(name.removeprefix("swipe_") for name in DYNAMIC_GESTURES)
 
 
 class ScriptError(ValueError):
@@ -54,6 +59,13 @@ def _number(text: str, what: str) -> float:
         raise ScriptError(f"{what}: expected a number, got {text!r}") from None
 
 
+def _world_point(text: str, what: str) -> tuple[float, float, float]:
+    xyz = [_number(c, what) for c in text.split(",")]
+    if len(xyz) != 3:
+        raise ScriptError(f"{what} {text!r}: a world point is x,y,z")
+    return tuple(xyz)
+
+
 def parse_step(text: str) -> Step | None:
     """One step from text (None for a sentence boundary)."""
     words = text.split()
@@ -75,12 +87,9 @@ def parse_step(text: str) -> Step | None:
         if not args:
             return Step("point", None, opts)
         target = " ".join(args)
-        if "," in target:
-            xyz = [_number(c, "point") for c in target.split(",")]
-            if len(xyz) != 3:
-                raise ScriptError(f"point {target!r}: a world point is x,y,z")
-            return Step("point", tuple(xyz), opts)
-        return Step("point", target, opts)
+        return Step("point", _world_point(target, "point") if "," in target else target, opts)
+    if head == "offer":
+        return Step("offer", _world_point(" ".join(args), "offer") if args else None, opts)
     if head == "pinch":
         return Step("pinch", _number(args[0], "pinch width") if args else 0.01, opts)
     if head in STATIC_STEPS:

@@ -10,10 +10,11 @@ import msgspec
 
 from pipelines.scenarios import Scenario, evaluate
 from runtime.codec import decode
-from schemas import BtStatus, Intent, RobotState, SimState
+from runtime.geometry import in_world
+from schemas import INTENT_ENDED, BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
-TERMINAL = ("succeeded", "failed", "refused", "cancelled")
+TERMINAL = INTENT_ENDED  # an intent the executor is done with
 WATCHED = ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback")
 
 
@@ -53,6 +54,8 @@ class Watch:
         self.first_hand: Optional[float] = None
         self.last_hand: Optional[float] = None
         self._plan_len: dict[str, int] = {}
+        self.palm: Optional[tuple] = None  # the operator's palm in the world while in view
+        self.palm_at_release: dict[str, tuple] = {}  # object -> the palm when the robot let go of it
 
     def __call__(self, now: float, topic: str, payload: bytes) -> None:
         if self.sink is not None:
@@ -67,10 +70,16 @@ class Watch:
             self._take(topic, msg, now)
 
     def _take(self, topic: str, msg, now: Optional[float]) -> None:
-        if topic == "hand/frame" and msg.hands:
-            self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
-            self.last_hand = msg.stamp
+        if topic == "hand/frame":
+            self.palm = tuple(in_world(msg.sensor_pose, msg.hands[0].palm_position)) if msg.hands else None
+            if msg.hands:
+                self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
+                self.last_hand = msg.stamp
         elif topic == "robot/state":
+            last = self.last_robot
+            let_go = last.holding if last is not None and last.holding != msg.holding else None
+            if let_go and self.palm is not None:
+                self.palm_at_release[let_go] = self.palm
             self.last_robot = msg
             self.first_robot = self.first_robot or msg
         elif topic == "sim/state":
@@ -117,7 +126,7 @@ def judge(scenario: Scenario, seed: int, watch: Watch, start: SimState, end: Sim
     """The scenario's success checks on the world at start and end, and the study's times."""
     checks = []
     for check in scenario.success:
-        ok, detail = evaluate(check, start, end, robot_start, robot_end)
+        ok, detail = evaluate(check, start, end, robot_start, robot_end, watch.palm_at_release)
         checks.append((describe(check), ok, detail))
     user = watch.user_intents()
     t0 = watch.first_hand if watch.first_hand is not None else start.stamp
