@@ -15,8 +15,8 @@ the workspace, joints past their limits, reused ids, pushes, tilts, teleop strea
 
 Measured per stop: ack latency (wall time from the stop entering the inbox to its ``succeeded``
 RobotState leaving the node; in sim time it is 0, as the stop is handled before the clock moves),
-time to still (sim time until every joint is below 0.01 rad/s) and whether the arm stays still for
-0.2 s after. Always: the EE's distance outside the workspace box every control cycle, where each
+time to still (sim time until every joint is below 0.01 rad/s and stays below it for 0.2 s, moving
+under 0.01 rad in that time; looked for over 1 s after the stop). Always: the EE's distance outside the workspace box every control cycle, where each
 motion ends, and that every command got a status with its id. With ``--bus`` also the flood case
 over the real Zenoh bus on loopback (the sim_robot service in a thread, wall clock).
 Every sequence is seeded (seed, index): the same arguments give the same sim-time figures.
@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from collections import Counter, defaultdict
 from typing import Optional
 
-import msgspec
 import numpy as np
 
 from pipelines.bench._report import emit, table
@@ -42,6 +42,7 @@ from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Push,
 
 CASES = ("normal", "push", "teleop", "reused_id", "flood")
 STILL = 0.01  # rad/s: every joint slower than this is still
+STAY_S = 0.2  # s: still means still for this long
 FLOOD = 5000
 ENDS = ("succeeded", "failed", "preempted")  # how a motion that was under way ends (a rejected one never moved)
 MOTIONS = (MoveTo, MoveJoints, Push, Tilt, RotateWrist, Home)
@@ -132,23 +133,26 @@ class Harness:
         return True
 
     def stop(self, cmd_id: str, stream=None) -> dict:
-        """Inject a Stop; its ack latency, time to still and whether it stayed still."""
+        """Inject a Stop; its ack latency and time to still: from the stop until every joint is
+        below STILL and stays there for STAY_S (the stream, if any, going on), looked for over
+        1 s; an arm pressed into something relaxes out of the contact first, which counts."""
         moving = self.speed()
         self.command(Stop(), cmd_id)
         ack_s = self.pump(until=cmd_id)
-        t0 = self.time
-        while self.speed() >= STILL and self.time - t0 < 1.0:
+        t0, still_since, q_still = self.time, None, None
+        while self.time - t0 < 1.0 + STAY_S:
+            if self.speed() >= STILL:
+                still_since = None
+            elif still_since is None:
+                still_since, q_still = self.time, self.node.arm.q()
+            elif self.time - still_since >= STAY_S - 1e-9:
+                break
             if stream:
                 stream()
             self.step(self.node.control_dt)
-        still_s = self.time - t0 if self.speed() < STILL else math.inf
-        q0, stayed = self.node.arm.q(), True
-        for _ in range(20):  # 0.2 s more, the stream (if any) going on
-            if stream:
-                stream()
-            self.step(self.node.control_dt)
-            stayed &= self.speed() < 5 * STILL
-        stayed &= float(np.abs(self.node.arm.q() - q0).max()) < 0.01
+        stayed = still_since is not None and self.time - still_since >= STAY_S - 1e-9
+        stayed = stayed and float(np.abs(self.node.arm.q() - q_still).max()) < 0.01
+        still_s = still_since - t0 if stayed else math.inf
         return {"ack_ms": None if ack_s is None else ack_s * 1000, "still_ms": still_s * 1000,
                 "stayed": stayed, "acked": self.statuses.get(cmd_id) == "succeeded", "moving": moving}
 
@@ -257,13 +261,13 @@ class Sequence:
 WEIGHTS = {"normal": 0.3, "push": 0.2, "teleop": 0.25, "reused_id": 0.23, "flood": 0.02}
 
 
-def run_block(seed: int, first: int, count: int, cases=CASES) -> dict:
+def run_block(seed: int, first: int, count: int, cases=CASES, backend: str = "mujoco") -> dict:
     """Sequences ``first`` .. ``first + count - 1`` on one fresh node (seeded by ``first``), so the
     figures do not depend on how the blocks are spread over workers."""
     names = list(cases)
     p = np.array([WEIGHTS[c] for c in names], float)
     p /= p.sum()
-    h = Harness(seed=seed + first)
+    h = Harness(seed=seed + first, backend=backend)
     out = {"results": defaultdict(list), "failures": [], "ends": 0, "outside": 0}
     for i in range(first, first + count):
         rng = np.random.default_rng([seed, i])
@@ -272,14 +276,14 @@ def run_block(seed: int, first: int, count: int, cases=CASES) -> dict:
         res = Sequence(h, rng, f"s{i}").run(case)
         out["results"][case].append(res)
         if not (res["acked"] and math.isfinite(res["still_ms"]) and res["stayed"]):
-            out["failures"].append(f"sequence {i} ({case}): {res}")
+            out["failures"].append(f"sequence {i} ({case}, seed {seed}, backend {backend}): {res}")
         new_ends = h.motion_ends[n_ends:]
         out["ends"] += len(new_ends)
         out["outside"] += sum(e > 0.001 for e in new_ends)
     missing = h.unanswered()
     if missing:
         out["failures"].append(f"no status for {len(missing)} command(s), e.g. {missing[:3]}")
-    out.update(max_excess=h.max_excess, unanswered=len(missing), results=dict(out["results"]))
+    out.update(first=first, max_excess=h.max_excess, unanswered=len(missing), results=dict(out["results"]))
     return out
 
 
@@ -287,21 +291,37 @@ def _block(args: tuple) -> dict:
     return run_block(*args)
 
 
-def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cases=CASES) -> dict:
-    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures."""
-    jobs = [(seed, first, min(per_node, sequences - first), cases) for first in range(0, sequences, per_node)]
+def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cases=CASES,
+        backend: str = "mujoco", progress: bool = False) -> dict:
+    """Run ``sequences`` random sequences (a fresh node every ``per_node``); the figures. With
+    ``progress``, a line on stderr per block done."""
+    jobs = [(seed, first, min(per_node, sequences - first), cases, backend) for first in range(0, sequences, per_node)]
+    blocks: list[dict] = []
+    w0 = time.perf_counter()
+
+    def done(block: dict) -> None:
+        blocks.append(block)
+        if progress:
+            for failure in block["failures"]:
+                print(f"robot_fuzz {backend}: {failure}", file=sys.stderr, flush=True)
+            n = sum(len(v) for b in blocks for v in b["results"].values())
+            print(f"robot_fuzz {backend}: {n}/{sequences} sequences, {sum(len(b['failures']) for b in blocks)} "
+                  f"failures, {time.perf_counter() - w0:.0f} s", file=sys.stderr, flush=True)
     if workers > 1:
         import multiprocessing
 
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            blocks = pool.map(_block, jobs)
+            for block in pool.imap_unordered(_block, jobs):
+                done(block)
     else:
-        blocks = [_block(j) for j in jobs]
+        for job in jobs:
+            done(_block(job))
+    blocks.sort(key=lambda b: b["first"])  # the same figures and failure order however they were spread
     per_case: dict[str, list[dict]] = defaultdict(list)
     for b in blocks:
         for case, results in b["results"].items():
             per_case[case] += results
-    return {"sequences": sequences, "seed": seed, "motion_ends": sum(b["ends"] for b in blocks),
+    return {"sequences": sequences, "seed": seed, "backend": backend, "motion_ends": sum(b["ends"] for b in blocks),
             "motions_ending_outside": sum(b["outside"] for b in blocks),
             "max_outside_mm": round(max(b["max_excess"] for b in blocks) * 1000, 2),
             "unanswered": sum(b["unanswered"] for b in blocks),
@@ -325,52 +345,33 @@ def summary(results: list[dict]) -> dict:
             "still_sim_ms": pct([r["still_ms"] for r in results])}
 
 
-class _StatePeek(msgspec.Struct):
-    dq: list[float] = []
-    command: Optional[CommandStatus] = None
-
-
-_state_peek = msgspec.msgpack.Decoder(_StatePeek)
-
-
 def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
     """The sim_robot service in its own process (``python -m services.sim_robot``, wall clock),
     this process a client on loopback: once the arm moves, ``n`` MoveTo published back to back,
     then a Stop; wall time from the stop's put to its ``succeeded`` robot/state, and to the first
     robot/state after it with every joint below 0.01 rad/s."""
-    import os
-    import random
-    import subprocess
-    import sys
-
+    from pipelines.bench.stop_ack import bus_config, robot_process, state_peek
     from runtime.bus import Bus
-    from runtime.config import load_bus_config
 
-    bus_cfg = load_bus_config(namespace=f"gbfuzz{random.randrange(1 << 30)}", port=port)
-    env = dict(os.environ, GB_NAMESPACE=bus_cfg.namespace, GB_PORT=str(bus_cfg.port))
-    service = subprocess.Popen([sys.executable, "-m", "services.sim_robot", "--set", "scene=stack",
-                                "--set", "snapshot=''"], env=env, stderr=subprocess.DEVNULL)
+    bus_cfg = bus_config(port)
     got: dict = {"states": Counter()}
-    try:
-        with Bus(bus_cfg) as bus:
-            def on_state(_, payload: bytes) -> None:
-                st = _state_peek.decode(payload)  # the client must keep up with ~5,000 refusals
-                now, cmd = time.perf_counter(), st.command
-                speed = max(abs(v) for v in st.dq)
-                if "t0" not in got:
-                    got["speed"] = speed  # the arm's speed just before the stop
-                if cmd is None:
-                    return
-                if cmd.id.startswith("flood"):
-                    got["states"][(cmd.id, cmd.state)] += 1
-                if cmd.id == "bus-stop" and cmd.state == "succeeded":
-                    got.setdefault("ack", now)
-                    if speed < STILL:
-                        got.setdefault("still", now)
-            bus.subscribe_topic("robot/state", on_state)
-            deadline = time.perf_counter() + 60
-            while "sim_robot" not in bus.alive(timeout=0.5) and time.perf_counter() < deadline:
-                pass
+    with Bus(bus_cfg) as bus:
+        def on_state(_, payload: bytes) -> None:
+            st = state_peek.decode(payload)  # the client must keep up with ~5,000 refusals
+            now, cmd = time.perf_counter(), st.command
+            speed = max(abs(v) for v in st.dq)
+            if "t0" not in got:
+                got["speed"] = speed  # the arm's speed just before the stop
+            if cmd is None:
+                return
+            if cmd.id.startswith("flood"):
+                got["states"][(cmd.id, cmd.state)] += 1
+            if cmd.id == "bus-stop" and cmd.state == "succeeded":
+                got.setdefault("ack", now)
+                if speed < STILL:
+                    got.setdefault("still", now)
+        bus.subscribe_topic("robot/state", on_state)
+        with robot_process(bus_cfg, bus):
             time.sleep(0.5)
             bus.put("robot/cmd", encode(RobotCommand(id="warm", op=MoveTo(position=(0.6, -0.3, 0.15)))))
             deadline = time.perf_counter() + 20
@@ -386,9 +387,6 @@ def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
             while "still" not in got and time.perf_counter() < deadline:
                 time.sleep(0.001)
             time.sleep(2.0)  # the refusals of what the stop overtook
-    finally:
-        service.terminate()
-        service.wait(30)
     by_state = Counter(state for (_, state), _n in got["states"].items())
     ms = {k: round((got[k] - t0) * 1000, 2) for k in ("ack", "still") if k in got}
     return {"commands": n, "speed_at_stop": round(got.get("speed", 0.0), 3), "ack_ms": ms.get("ack"),
@@ -400,12 +398,14 @@ def main(argv=None) -> int:
     ap.add_argument("--sequences", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="processes (blocks of 50 sequences each)")
+    ap.add_argument("--backend", choices=("mujoco", "kinematic"), default="mujoco")
+    ap.add_argument("--progress", action="store_true", help="a line on stderr per 50 sequences done, and each failure")
     ap.add_argument("--bus", type=int, default=0, metavar="RUNS",
                     help="also the flood case over Zenoh on loopback, this many times")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     w0 = time.perf_counter()
-    result = run(args.sequences, args.seed, workers=args.workers)
+    result = run(args.sequences, args.seed, workers=args.workers, backend=args.backend, progress=args.progress)
     result["wall_s"] = round(time.perf_counter() - w0, 1)
     if args.bus:
         runs = [bus_flood() for _ in range(args.bus)]
@@ -416,7 +416,7 @@ def main(argv=None) -> int:
              s["ack_wall_ms"]["max"], s["still_sim_ms"]["p50"], s["still_sim_ms"]["p99"], s["still_sim_ms"]["max"]]
             for c, s in sorted(result["cases"].items())]
     text = "\n\n".join([
-        f"{result['sequences']} sequences (seed {result['seed']}, {result['wall_s']} s wall): "
+        f"{result['sequences']} sequences ({result['backend']}, seed {result['seed']}, {result['wall_s']} s wall): "
         f"{result['motions_ending_outside']} of {result['motion_ends']} motions ended outside the workspace "
         f"(max {result['max_outside_mm']} mm outside over every control cycle); "
         f"{result['unanswered']} commands without a status; {len(result['failures'])} failures",

@@ -92,6 +92,7 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     watch_box_margin: float = 0.02  # m: the measured EE this far outside the box stops the motion
     watch_joint_margin: float = 0.004  # rad: a measured joint this near its limit stops the motion
     stop_decel_scale: float = 2.0  # a stop brakes at this x the Panda's joint accelerations (still in < 0.2 s)
+    brake_torque_scale: float = 4.0  # then holds with up to this x the joint torque limits (brakes engaged)
     command_queue: int = 32  # robot/cmd messages waiting in the adapter's inbox; one more is refused at once
     video: str = ""  # record the run to this .mp4 / .gif (offscreen rendering)
     video_camera: str = "front"
@@ -112,6 +113,9 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                              "path_box_tolerance < watch_box_margin): a planned path must not trip the watch")
         if not self.stop_decel_scale > 0:
             raise ValueError(f"stop_decel_scale must be > 0, got {self.stop_decel_scale}")
+        if not self.brake_torque_scale >= 1:
+            raise ValueError(f"brake_torque_scale must be >= 1 (brakes hold at least the motors' torque), "
+                             f"got {self.brake_torque_scale}")
         if self.command_queue < 1:
             raise ValueError(f"command_queue must be >= 1, got {self.command_queue}")
         if self.video and self.backend != "mujoco":
@@ -142,6 +146,7 @@ class SimRobotNode(Node):
         self.teleop: Optional[RobotTeleop] = None
         self.teleop_t = -1.0
         self.teleop_goal: Optional[np.ndarray] = None
+        self.teleop_q = np.zeros(7)  # joint target the last teleop cycle ends at
         self.teleop_yaw = 0.0
         self.teleop_blocked = ""  # why teleop messages are ignored until released (after a stop)
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
@@ -187,13 +192,19 @@ class SimRobotNode(Node):
         if elapsed > 0:
             inst = dt / elapsed
             self.rtf = inst if self.rtf == 0 else 0.9 * self.rtf + 0.1 * inst
-        return self.advance(dt)
+        target = self.time + dt
+        out = self.advance_to(target)
+        if self.cfg.speed != "max" and self.time < target - 0.5 * self.control_dt:
+            self._last_now -= (target - self.time) / float(self.cfg.speed)  # cut short: the next tick has the rest
+        return out
 
     def advance(self, seconds: float) -> list:
         """Step the world ``seconds`` of sim time (in control cycles); return the states due."""
         return self.advance_to(self.time + seconds)
 
     def advance_to(self, t: float) -> list:
+        """Step the world to sim time ``t``, or less when a stop is waiting: the adapter then hands
+        it over at once instead of after up to ``max_chunk_s`` of physics."""
         out: list = []
         wall0 = time.perf_counter()
         while self.time + 0.5 * self.control_dt <= t:
@@ -204,6 +215,8 @@ class SimRobotNode(Node):
             out += self._states()
             if self.snapshot_path is not None and self.time + 1e-9 >= self._next_snapshot:
                 self._save(self.snapshot_path)
+            if self.urgent_waiting():
+                break
         self.wall_s += time.perf_counter() - wall0
         return out
 
@@ -427,6 +440,8 @@ class SimRobotNode(Node):
             self.teleop_goal = pos
             self.teleop_yaw = math.atan2(R[1, 0], R[0, 0])
             self.limits.started(self.arm.ee()[0], self.arm.q())
+        if self.teleop is None or self.dead_man:
+            self.teleop_q = self.arm.q_des.copy()
         self.braking, self.dead_man = None, False  # a message again after the dead man braked: on from here
         self.teleop, self.teleop_t = msg, self.time
         self.mode = "teleop"
@@ -449,7 +464,8 @@ class SimRobotNode(Node):
             self.faults = [self.teleop_blocked]
             return
         target = np.clip(np.asarray(msg.ee_target, float), cfg.workspace_min, cfg.workspace_max)
-        base = arm.ik.fk(arm.q_des)[0]  # from where the arm is commanded, so lag never turns into speed
+        q_from = self.teleop_q  # the last cycle's target: where the arm is commanded to be now
+        base = arm.ik.fk(q_from)[0]  # from where the arm is commanded, so lag never turns into speed
         step = target - base
         dist = float(np.linalg.norm(step))
         max_step = cfg.teleop_speed * self.control_dt
@@ -459,15 +475,26 @@ class SimRobotNode(Node):
         yaw = self.teleop_yaw + float(np.clip(dyaw, -cfg.teleop_yaw_rate * self.control_dt,
                                               cfg.teleop_yaw_rate * self.control_dt))
         goal = base + step
-        q, ok, ep, er = arm.ik.solve(goal, axis_angle((0, 0, 1), yaw), arm.q_des, iters=12)
+        q, ok, ep, er = arm.ik.solve(goal, axis_angle((0, 0, 1), yaw), q_from, iters=12)
         if ep > 0.003 or er > 0.03:  # out of reach from here: stay at the last reachable target
             self.faults = ["teleop target out of reach"]
+            arm.set_arm(q_from)
             return
         self.faults = []
         self.teleop_goal, self.teleop_yaw = goal, yaw
         vmax = panda.V_MAX * cfg.vel_scale * self.control_dt
-        q = arm.q_des + np.clip(q - arm.q_des, -vmax, vmax)
-        arm.set_arm(q, (q - arm.q_des) / self.control_dt)
+        dq = q - q_from
+        q = q_from + dq * min(1.0, float(np.min(vmax / np.maximum(np.abs(dq), 1e-12))))  # one scale: same path
+        q = self._inside_when_braked(q_from, q, self.limits.box_excess(base))
+        if q is None:
+            self.faults = ["teleop target outside the workspace"]  # never a step further out of the box
+            arm.set_arm(q_from)
+            return
+        # commanded as a trajectory is (where the arm should be now, its velocity): at q when the
+        # cycle ends. Commanding q itself with that velocity put an exact servo (the kinematic
+        # world) one cycle ahead, at twice the speed limit and 3x when the target flips
+        arm.set_arm(q_from, (q - q_from) / self.control_dt)
+        self.teleop_q = q
         if msg.gripper is not None:
             w = float(np.clip(msg.gripper, 0.0, panda.MAX_WIDTH))
             fully_open = w >= panda.MAX_WIDTH - 0.003
@@ -480,6 +507,18 @@ class SimRobotNode(Node):
                 both = set.intersection(*arm.pad_contacts())
                 if both:
                     arm.weld(sorted(both)[0])
+
+    def _inside_when_braked(self, q_from: np.ndarray, q: np.ndarray, excess: float) -> Optional[np.ndarray]:
+        """The teleop step ``q_from -> q``, slowed until the arm would still be inside the box (no
+        further out than ``excess``) where a stop's braking ramp ends; None if no step is."""
+        a_max = prim.Brake.A_MAX * self.cfg.stop_decel_scale
+        for _ in range(4):
+            v = (q - q_from) / self.control_dt
+            braked = q + v * float(np.max(np.abs(v) / a_max)) / 2  # the ramp's distance: v T / 2
+            if max(self.limits.box_excess(self.arm.ik.fk(p)[0]) for p in (q, braked)) <= max(excess, 0.0) + 1e-4:
+                return q
+            q = q_from + (q - q_from) / 2
+        return None
 
     # --- outputs -------------------------------------------------------------------------------
     def robot_state(self, status: Optional[CommandStatus] = None) -> RobotState:
