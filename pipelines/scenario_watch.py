@@ -9,7 +9,7 @@ from typing import Callable, Optional
 import msgspec
 
 from pipelines.scenarios import Scenario, evaluate
-from runtime.codec import decode
+from runtime.codec import Rejected, decode
 from runtime.geometry import in_world
 from schemas import INTENT_ENDED, BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
@@ -54,6 +54,7 @@ class Watch:
         self.first_hand: Optional[float] = None
         self.last_hand: Optional[float] = None
         self._plan_len: dict[str, int] = {}
+        self.rejected = 0
         self.palm: Optional[tuple] = None  # the operator's palm in the world while in view
         self.palm_at_release: dict[str, tuple] = {}  # object -> the palm when the robot let go of it
 
@@ -62,12 +63,20 @@ class Watch:
             self.sink(now, topic, payload)
         self.on(topic, payload, now)
 
-    def on(self, topic: str, payload: bytes, now: Optional[float] = None) -> None:
+    def on(self, topic: str, payload: bytes, now: Optional[float] = None) -> bool:
+        """Take one message; False for one that is not watched, or not valid (counted in ``rejected``:
+        anyone may put anything on a live bus, and an observer must not fall over on it)."""
         if topic not in WATCHED:
-            return
-        msg = decode(payload, TOPICS[topic])
+            return False
+        try:
+            msg = decode(payload, TOPICS[topic])
+        except Rejected:
+            with self.lock:
+                self.rejected += 1
+            return False
         with self.lock:
             self._take(topic, msg, now)
+        return True
 
     def _take(self, topic: str, msg, now: Optional[float]) -> None:
         if topic == "hand/frame":

@@ -40,8 +40,9 @@ from pipelines.engines.runner import Runner
 from pipelines.scenario_watch import TERMINAL
 from pipelines.scenarios import evaluate
 from runtime.bus import Bus
-from runtime.codec import decode
-from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, Sentence, SimState, StaticGesture
+from runtime.codec import Rejected, decode
+from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, Sentence, SimState
+from schemas.keys import TOPICS
 from tests.waits import wait_for
 
 pytestmark = pytest.mark.reliability
@@ -73,28 +74,30 @@ class Tap(Watch):
 
     def on(self, topic: str, payload: bytes) -> None:
         now = time.time()
+        try:   # the hostile test puts garbage on every key: what a service refuses, the tap skips too
+            msg = decode(payload, TOPICS[topic])
+        except Rejected:
+            return
         super().on(topic, payload)
         with self.lock:
             self.arrivals[topic].append(now)
             if topic == "robot/cmd":
-                self.commands.append((now, decode(payload, RobotCommand)))
+                self.commands.append((now, msg))
             elif topic == "bt/status":
-                self.statuses.append((now, decode(payload, BtStatus)))
+                self.statuses.append((now, msg))
             elif topic == "hand/frame":
-                seq = decode(payload, HandFrame).seq
-                self.frames[seq] = now
-                self.frame_seqs.append((now, seq))
+                self.frames[msg.seq] = now
+                self.frame_seqs.append((now, msg.seq))
             elif topic == "sim/state":
-                self.sims.append((now, self.last_sim))
+                self.sims.append((now, msg))
             elif topic == "sentence":
-                self.sentences.append((now, decode(payload, Sentence)))
+                self.sentences.append((now, msg))
             elif topic == "gesture/static":
-                self.static_seqs.add(decode(payload, StaticGesture).frame_seq)
+                self.static_seqs.add(msg.frame_seq)
             elif topic == "robot/state":
-                self.robots.append((now, self.last_robot))
-                cmd = self.last_robot.command
-                if cmd is not None and cmd.state in ("accepted", "running"):
-                    self.running_cmd[cmd.id.rpartition("/c")[0]] = now
+                self.robots.append((now, msg))
+                if msg.command is not None and msg.command.state in ("accepted", "running"):
+                    self.running_cmd[msg.command.id.rpartition("/c")[0]] = now
 
     def count(self, topic: str, since: float) -> int:
         with self.lock:
