@@ -30,3 +30,14 @@ def emit(result: dict, as_json: bool, text: str = "") -> None:
         print(text, file=sys.stderr if as_json else sys.stdout, flush=True)
     if as_json:
         print(json.dumps(result, sort_keys=True), flush=True)
+
+
+def percentiles(values: Sequence[float], digits: int = 2) -> dict:
+    """p50, p99 and max of ``values`` (None each when there are none)."""
+    if not values:
+        return {"p50": None, "p99": None, "max": None}
+    import numpy as np
+
+    a = np.asarray(values, float)
+    return {"p50": round(float(np.percentile(a, 50)), digits), "p99": round(float(np.percentile(a, 99)), digits),
+            "max": round(float(a.max()), digits)}

@@ -32,7 +32,7 @@ from typing import Optional
 
 import numpy as np
 
-from pipelines.bench._report import emit, table
+from pipelines.bench._report import emit, percentiles, table
 from runtime.codec import decode, encode
 from runtime.inbox import Inbox
 from runtime.node import Dispatcher
@@ -329,20 +329,12 @@ def run(sequences: int, seed: int = 0, per_node: int = 50, workers: int = 1, cas
             "cases": {c: summary(v) for c, v in per_case.items()}}
 
 
-def pct(values: list[float]) -> dict:
-    if not values:
-        return {"p50": None, "p99": None, "max": None}
-    a = np.asarray(values, float)
-    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
-            "max": round(float(a.max()), 3)}
-
-
 def summary(results: list[dict]) -> dict:
     return {"n": len(results), "acked": sum(r["acked"] for r in results),
             "stayed_still": sum(r["stayed"] for r in results),
             "moving_at_stop": sum(r["moving"] >= STILL for r in results),
-            "ack_wall_ms": pct([r["ack_ms"] for r in results if r["ack_ms"] is not None]),
-            "still_sim_ms": pct([r["still_ms"] for r in results])}
+            "ack_wall_ms": percentiles([r["ack_ms"] for r in results if r["ack_ms"] is not None], 3),
+            "still_sim_ms": percentiles([r["still_ms"] for r in results], 3)}
 
 
 def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
@@ -410,8 +402,8 @@ def main(argv=None) -> int:
     if args.bus:
         runs = [bus_flood() for _ in range(args.bus)]
         acks = [r["ack_ms"] for r in runs if r["ack_ms"] is not None]
-        result["bus_flood"] = {"runs": runs, "acked": len(acks), "ack_ms": pct(acks),
-                               "still_ms": pct([r["still_ms"] for r in runs if r["still_ms"] is not None])}
+        result["bus_flood"] = {"runs": runs, "acked": len(acks), "ack_ms": percentiles(acks, 3),
+                               "still_ms": percentiles([r["still_ms"] for r in runs if r["still_ms"] is not None], 3)}
     rows = [[c, s["n"], s["moving_at_stop"], s["acked"], s["stayed_still"], s["ack_wall_ms"]["p50"], s["ack_wall_ms"]["p99"],
              s["ack_wall_ms"]["max"], s["still_sim_ms"]["p50"], s["still_sim_ms"]["p99"], s["still_sim_ms"]["max"]]
             for c, s in sorted(result["cases"].items())]

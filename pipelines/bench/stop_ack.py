@@ -31,7 +31,7 @@ from typing import Iterator, Optional
 import msgspec
 import numpy as np
 
-from pipelines.bench._report import emit, table
+from pipelines.bench._report import emit, percentiles, table
 from runtime.codec import encode
 from schemas.robot import CommandStatus, MoveTo, RobotCommand, RobotTeleop, Stop
 
@@ -154,16 +154,8 @@ def measure(kind: str, stops: int, port: int, seed: int = 0) -> dict:
             stats = bus.query_stats("sim_robot", timeout=2.0) or {}
     inside = stats.get("urgent_path", {})
     return {"load": kind, "stops": stops, "acked": len(latencies), "lost": lost,
-            "ack_ms": pct(latencies), "robot_states_per_s": round(rate), "inside_robot": inside,
+            "ack_ms": percentiles(latencies), "robot_states_per_s": round(rate), "inside_robot": inside,
             "inbox": stats.get("inbox", {}), "rejected": stats.get("rejected", {})}
-
-
-def pct(values: list[float]) -> dict:
-    if not values:
-        return {"p50": None, "p99": None, "max": None}
-    a = np.asarray(values, float)
-    return {"p50": round(float(np.percentile(a, 50)), 2), "p99": round(float(np.percentile(a, 99)), 2),
-            "max": round(float(a.max()), 2)}
 
 
 def main(argv=None) -> int:
