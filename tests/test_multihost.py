@@ -373,9 +373,10 @@ def test_real_services_on_three_hosts_survive_a_link_cut(tmp_path):
 
 
 def analyse(rows: list, sent_t: list[float], cuts: list[tuple[float, float]]) -> dict:
-    """Counts at one receiver; a message "sent during a cut" left its source while a link was down,
-    or after the restore but before this receiver heard again (the sessions reconnect first: 0.05-0.6
-    s, longer on a loaded machine), and at least 0.2 s after it (still queued behind the cut)."""
+    """Counts at one receiver; a message "sent during a cut" left its source while a link was down;
+    or up to 0.3 s before it, still on its way through the hops (the end-to-end path crosses three
+    hosts and two services); or after the restore but before this receiver heard again (the sessions
+    reconnect first: 0.05-0.6 s, longer on a loaded machine), and at least 0.2 s after it."""
     sent = len(sent_t)
     seqs = [r[0] for r in rows]
     unique = set(seqs)
@@ -385,7 +386,7 @@ def analyse(rows: list, sent_t: list[float], cuts: list[tuple[float, float]]) ->
         resume.append(round(min(after) - up, 3) if after else None)
     lost = sorted(set(range(sent)) - unique)
     heard_again = [up + max(0.2, r if r is not None else 0.0) for (_down, up), r in zip(cuts, resume)]
-    in_cut = [q for q in lost if any(down <= sent_t[q] <= back for (down, _up), back in zip(cuts, heard_again))]
+    in_cut = [q for q in lost if any(down - 0.3 <= sent_t[q] <= back for (down, _up), back in zip(cuts, heard_again))]
     return {"sent": sent, "received": len(seqs), "lost": len(lost), "lost_outside_cuts": len(lost) - len(in_cut),
             "duplicates": len(seqs) - len(unique),
             "out_of_order": sum(1 for a, b in zip(seqs, seqs[1:]) if b < a), "resume_s": resume,
