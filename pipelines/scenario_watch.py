@@ -14,7 +14,6 @@ from runtime.geometry import in_world
 from schemas import INTENT_ENDED, BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
-TERMINAL = INTENT_ENDED  # an intent the executor is done with
 WATCHED = ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback")
 
 
@@ -105,7 +104,7 @@ class Watch:
             if len(msg.plan) > self._plan_len.get(msg.intent_id, 0):
                 self._plan_len[msg.intent_id] = len(msg.plan)
                 self._say(now, f"  step: {msg.plan[-1]}")
-            if msg.state in TERMINAL and (old is None or old.state != msg.state):
+            if msg.state in INTENT_ENDED and (old is None or old.state != msg.state):
                 self._say(now, f"  {msg.state}{': ' + msg.reason if msg.reason else ''}")
 
     def _say(self, now: Optional[float], text: str) -> None:
@@ -118,7 +117,7 @@ class Watch:
 
     def ended(self, intents: Optional[list[Intent]] = None) -> bool:
         """Every one of ``intents`` (default: the user's) has a final result."""
-        return all(i.id in self.status and self.status[i.id].state in TERMINAL
+        return all(i.id in self.status and self.status[i.id].state in INTENT_ENDED
                    for i in (self.user_intents() if intents is None else intents))
 
     def done(self, quiet_s: float = 2.0) -> bool:

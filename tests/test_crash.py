@@ -37,7 +37,7 @@ from pipelines.live_scenario import scenario_compose
 from pipelines.scenario_watch import Watch
 from pipelines.recording import Recording
 from pipelines.engines.runner import Runner
-from pipelines.scenario_watch import TERMINAL
+from schemas import INTENT_ENDED
 from pipelines.scenarios import evaluate
 from runtime.bus import Bus
 from runtime.codec import Rejected, decode
@@ -167,7 +167,7 @@ def kill_and_wait(runner: Runner, tap: Tap, name: str, log) -> dict:
 
 def ended(tap: Tap, intent_id: str) -> bool:
     with tap.lock:
-        return intent_id in tap.status and tap.status[intent_id].state in TERMINAL
+        return intent_id in tap.status and tap.status[intent_id].state in INTENT_ENDED
 
 
 def commands_by_intent(tap: Tap) -> dict[str, list[tuple[float, RobotCommand]]]:
@@ -243,12 +243,12 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
     outage = (ex["killed_at"], ex["killed_at"] + ex["restart_s"])
     unheard = {i.id for i, t in zip(tap.intents, tap.arrivals["intent"]) if outage[0] <= t <= outage[1]}
     for iid, st in final.items():
-        if (st is None or st.state not in TERMINAL) and iid not in unheard:  # only the one the operator was making at the end
+        if (st is None or st.state not in INTENT_ENDED) and iid not in unheard:  # only the one the operator was making at the end
             assert iid == tap.intents[-1].id, f"intent {iid} never ended: {st}"
     aborted = [s for _, s in tap.statuses if s.reason.startswith("executor restarted during")]
     # the intent the executor was killed during: running then, never resumed, ended by the abort
     straddled = sorted({s.intent_id for t, s in tap.statuses if t <= ex["killed_at"] and s.state == "running"}
-                       - {s.intent_id for t, s in tap.statuses if t <= ex["killed_at"] and s.state in TERMINAL})
+                       - {s.intent_id for t, s in tap.statuses if t <= ex["killed_at"] and s.state in INTENT_ENDED})
     assert ex["executing"] and len(straddled) == 1, straddled
     assert [s.intent_id for s in aborted] == straddled, [(s.intent_id, s.state, s.reason) for _, s in tap.statuses]
     assert aborted[0].state == "failed" and aborted[0].reason == f"executor restarted during {straddled[0]}: aborted"

@@ -109,11 +109,11 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
         checks = [evaluate(c, start_state, end, robot_start, robot_end) for c in scenario.success]
     finally:
         loop.close()
-    from pipelines.scenario_watch import TERMINAL
+    from schemas import INTENT_ENDED
 
     t0 = trace.first_hand if trace.first_hand is not None else t_add
     ends = [trace.status[i.id].stamp for i in trace.intents if i.id in trace.status
-            and trace.status[i.id].state in TERMINAL]
+            and trace.status[i.id].state in INTENT_ENDED]
     out = {"task": task, "mode": mode, "seed": seed, "success": completion is not None,
            "commands_done_s": (max(ends) - t0) if ends else None,   # the last intent ended
            "completion_s": completion, "user_s": view["s"], "wall_s": time.perf_counter() - wall0,
@@ -130,9 +130,9 @@ def run_one(task: str, mode: str, seed: int, timeout_s: float | None = None, ech
 
 
 def _busy(trace) -> bool:
-    from pipelines.scenario_watch import TERMINAL
+    from schemas import INTENT_ENDED
 
-    return any(i.id not in trace.status or (trace.status[i.id].state not in TERMINAL and i.action != "teleop")
+    return any(i.id not in trace.status or (trace.status[i.id].state not in INTENT_ENDED and i.action != "teleop")
                for i in trace.intents)
 
 
