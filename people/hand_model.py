@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from runtime.geometry import cross
 from schemas.domain import DomainError
 from schemas.gesture import STATIC_GESTURES
 
@@ -132,7 +133,7 @@ def local_wrist(users: Users) -> np.ndarray:
 
 def place(local: np.ndarray, palm: np.ndarray, d: np.ndarray, nrm: np.ndarray, sign: np.ndarray) -> np.ndarray:
     """Local points (N, ..., 3) into the sensor frame. ``sign`` (N,) +1 right, -1 left."""
-    e1 = np.cross(d, nrm) * sign[:, None]
+    e1 = cross(d, nrm) * sign[:, None]
     shape = (local.shape[0],) + (1,) * (local.ndim - 2) + (3,)
     return (palm.reshape(shape) + local[..., 0:1] * e1.reshape(shape)
             + local[..., 1:2] * d.reshape(shape) + local[..., 2:3] * nrm.reshape(shape))

@@ -16,6 +16,7 @@ import msgspec
 import yaml
 
 from schemas.keys import DEFAULT_NAMESPACE, check_namespace
+from schemas.yamlio import safe_load
 
 T = TypeVar("T")
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
@@ -93,7 +94,7 @@ def read_yaml(path: str | Path) -> dict:
     """Read a YAML mapping, refusing anything else with the file named."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = safe_load(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except yaml.YAMLError as exc:

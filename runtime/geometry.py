@@ -1,6 +1,8 @@
 """Small rigid-body helpers shared by services (quaternions are (x, y, z, w), as on the bus)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -43,16 +45,35 @@ def yaw_of(q) -> float:
     return float(np.arctan2(m[1, 0], m[0, 0]))
 
 
+def norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a float vector, the same sum (sqrt of v.dot(v)) without its overhead:
+    these run several times per hand frame."""
+    return math.sqrt(v.dot(v))
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of float64 3-vectors (..., 3): the same products and differences in the same
+    order, so the same bits, without its generic axis handling."""
+    if a.dtype != np.float64 or b.dtype != np.float64:
+        return np.cross(a, b)
+    if a.ndim == 1 and b.ndim == 1:
+        (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+        return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
-    n = np.linalg.norm(v)
+    n = norm(v) if v.ndim == 1 else np.linalg.norm(v)
     return v / n if n > 1e-12 else v
 
 
 def angle_between(a, b) -> float:
     """Angle (rad) between two vectors, numerically safe."""
     a, b = unit(a), unit(b)
-    return float(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
+    return float(np.arctan2(norm(cross(a, b)), np.dot(a, b)))
 
 
 def in_world(pose, point) -> np.ndarray:

@@ -17,6 +17,7 @@ import msgspec
 import yaml
 
 from .domain import domain, kinds_where
+from .yamlio import safe_load
 
 
 class SlotSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -103,7 +104,7 @@ def grammar_path() -> Path:
 def load_actions(path: str | Path) -> dict[str, ActionSpec]:
     """The ``actions:`` of a grammar file; ValueError naming the file and the field if malformed."""
     try:
-        raw = yaml.safe_load(Path(path).read_text()) or {}
+        raw = safe_load(Path(path).read_text()) or {}
         return msgspec.convert(raw.get("actions") if isinstance(raw, dict) else None, dict[str, ActionSpec])
     except (OSError, yaml.YAMLError, msgspec.ValidationError) as exc:
         raise ValueError(f"actions of grammar {path}: {exc}") from None

@@ -17,6 +17,8 @@ from typing import Annotated, Literal, Optional, Union
 import msgspec
 import yaml
 
+from .yamlio import safe_load
+
 NO_GESTURE = "none"
 DEFAULT_PATH = Path(__file__).resolve().parent.parent / "data" / "domain.yaml"
 
@@ -186,7 +188,7 @@ def load_domain(path: str | Path) -> Domain:
     """Read and validate a catalogue file; DomainError naming the file and the bad entry."""
     path = Path(path)
     try:
-        data = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # every process reads it
+        data = safe_load(path.read_text())  # every process reads it
     except (OSError, yaml.YAMLError) as exc:
         raise DomainError(f"domain catalogue {path}: {exc}") from None
     try:

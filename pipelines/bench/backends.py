@@ -1,11 +1,12 @@
 """``gesturebot bench backends [--json] [--seed N] [--only a,b]``: every task scenario end to end
 (the closed loop of pipelines/scenario_run.py) on each sim_robot backend, in one run, interleaved
-per scenario so machine load falls on both alike: success per backend, wall seconds, and the speed
-ratios of the kinematic backend over MuJoCo: end to end (total MuJoCo wall s / total kinematic
-wall s, every node of the loop included: the hand source, classifiers, fuser and executor cost the
-same on both), the simulator's own (sim_robot's wall s advancing the world: control, planning,
-the backend, robot/state and sim/state) and the backend's steps alone (MuJoCo's physics steps vs
-the kinematic update; planning and the protocol are shared and excluded).
+per scenario so machine load falls on both alike, after one untimed warm-up run per backend:
+success per backend, wall seconds, and the speed ratios of the kinematic backend over MuJoCo: end
+to end (total MuJoCo wall s / total kinematic wall s, every node of the loop included: the hand
+source, classifiers, fuser and executor cost the same on both), the simulator's own (sim_robot's
+wall s advancing the world: control, planning, the backend, robot/state and sim/state) and the
+backend's steps alone (MuJoCo's physics steps vs the kinematic update; planning and the protocol
+are shared and excluded).
 """
 from __future__ import annotations
 
@@ -27,6 +28,8 @@ def main(argv=None) -> int:
     from pipelines.scenarios import scenario_names
 
     names = [n for n in args.only.split(",") if n] or scenario_names()
+    for backend in BACKENDS:  # imports, model files and MuJoCo's first compile: paid once, before timing
+        run_scenario(names[0], seed=args.seed, sim_overrides={"backend": backend})
     runs: dict[str, dict] = {}
     for name in names:
         runs[name] = {}
@@ -55,6 +58,8 @@ def main(argv=None) -> int:
               rows, f"every scenario on both backends (seed {args.seed}; sim s: the simulator's own wall s)"),
         f"succeeded: mujoco {ok['mujoco']}/{len(runs)}, kinematic {ok['kinematic']}/{len(runs)}\n"
         f"end to end: mujoco {total['mujoco']:.1f} s, kinematic {total['kinematic']:.1f} s: {ratio:.1f}x faster\n"
+        f"the rest of the loop (hand source, classifiers, fuser, executor, routing, set-up): "
+        f"mujoco {total['mujoco'] - sim['mujoco']:.1f} s, kinematic {total['kinematic'] - sim['kinematic']:.1f} s\n"
         f"the simulator alone: mujoco {sim['mujoco']:.1f} s, kinematic {sim['kinematic']:.1f} s: {sim_ratio:.1f}x faster\n"
         f"the backend's steps alone: mujoco {world['mujoco']:.2f} s, kinematic {world['kinematic']:.2f} s: "
         f"{world_ratio:.1f}x faster",

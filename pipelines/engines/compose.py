@@ -47,6 +47,8 @@ from typing import Any, Optional, Union
 import msgspec
 import yaml
 
+from schemas.yamlio import safe_load
+
 RESTART_MODES = ("no", "on-failure", "always")
 CONDITIONS = ("service_started", "service_healthy", "service_completed_successfully")
 POLICY_CONDITIONS = {"none": "no", "on-failure": "on-failure", "any": "always"}
@@ -479,7 +481,7 @@ def load(path: str | Path) -> Compose:
     except OSError as exc:
         raise ComposeError(f"{path}: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)
     except yaml.YAMLError as exc:
         raise ComposeError(f"{path}: not valid YAML: {exc}") from None
     return parse(data, path=path.resolve(), text=text)
@@ -487,7 +489,7 @@ def load(path: str | Path) -> Compose:
 
 def loads(text: str) -> Compose:
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)
     except yaml.YAMLError as exc:
         raise ComposeError(f"(text): not valid YAML: {exc}") from None
     return parse(data, text=text)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from runtime.geometry import quat_to_matrix, unit
+from runtime.geometry import cross, quat_to_matrix, unit
 from schemas import Hand, Pose
 
 INDEX, THUMB = 1, 0
@@ -49,7 +49,7 @@ class WorldHand:
         down = np.array([0.0, 0.0, -1.0])
         ref = unit(down - np.dot(down, d) * d)
         n = unit(self.normal - np.dot(self.normal, d) * d)
-        return float(np.arctan2(np.dot(d, np.cross(ref, n)), np.dot(ref, n)))
+        return float(np.arctan2(np.dot(d, cross(ref, n)), np.dot(ref, n)))
 
     def extended(self, finger: int, min_cos: float = 0.8) -> bool:
         """A finger is extended when its proximal and distal bones are nearly parallel."""

@@ -75,6 +75,10 @@ class ArmIK:
         self.hi = panda.Q_MAX - margin
         self._jp = np.zeros((3, self.model.nv))
         self._jr = np.zeros((3, self.model.nv))
+        self._j6 = np.zeros((6, 7))   # the arm's rows of [jp; jr], and of jp alone
+        self._jp7 = np.zeros((3, 7))
+        self._damped = {n: (damping ** 2) * np.eye(n) for n in (3, 6)}
+        self._eye7 = np.eye(7)
         self.rest = panda.READY.copy()
 
     def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
@@ -90,36 +94,42 @@ class ArmIK:
         q = np.clip(np.array(q0, dtype=float), self.lo, self.hi)
         rest = self.rest if rest is None else rest
         pos = np.asarray(pos, dtype=float)
+        site_xpos, site_xmat = d.site_xpos[self.site], d.site_xmat[self.site].reshape(3, 3)
+        J = self._j6 if R is not None else self._jp7
+        damped = self._damped[J.shape[0]]
         ep = er = float("inf")
+        # norms as sqrt(x.dot(x)) and clips as min(max()): numpy's own arithmetic, without its
+        # per-call overhead (a plan runs some thousand iterations)
         for it in range(iters):
             d.qpos[:7] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            e_pos = pos - d.site_xpos[self.site]
-            ep = float(np.linalg.norm(e_pos))
+            e_pos = pos - site_xpos
+            ep = math.sqrt(e_pos.dot(e_pos))
             if R is not None:
-                e_rot = rot_error(R, d.site_xmat[self.site].reshape(3, 3))
-                er = float(np.linalg.norm(e_rot))
+                e_rot = rot_error(R, site_xmat)
+                er = math.sqrt(e_rot.dot(e_rot))
             else:
-                e_rot, er = np.zeros(0), 0.0
+                e_rot, er = None, 0.0
             if ep < tol_pos and er < tol_rot:
                 return q, True, ep, er
             mujoco.mj_jacSite(m, d, self._jp, self._jr, self.site)
+            J[:3] = self._jp[:, :7]
             if R is not None:
-                J = np.vstack([self._jp[:, :7], self._jr[:, :7]])
+                J[3:] = self._jr[:, :7]
                 e = np.concatenate([e_pos, e_rot])
             else:
-                J, e = self._jp[:, :7], e_pos
+                e = e_pos
             # limit the Cartesian step so far targets converge along a sane path
-            norm = np.linalg.norm(e)
+            norm = math.sqrt(e.dot(e))
             if norm > 0.1:
                 e = e * (0.1 / norm)
-            JJt = J @ J.T + (self.damping ** 2) * np.eye(J.shape[0])
+            JJt = J @ J.T + damped
             dq = J.T @ np.linalg.solve(JJt, e)
-            J_pinv = J.T @ np.linalg.inv(JJt)
             if it < iters // 3:  # posture pull first, then polish the task error alone
-                dn = (np.eye(7) - J_pinv @ J) @ (self.null_gain * (rest - q))
-                nn = np.linalg.norm(dn)
+                J_pinv = J.T @ np.linalg.inv(JJt)
+                dn = (self._eye7 - J_pinv @ J) @ (self.null_gain * (rest - q))
+                nn = math.sqrt(dn.dot(dn))
                 dq += dn * (min(1.0, self.max_null_step / nn) if nn > 0 else 0.0)
-            q = np.clip(q + dq, self.lo, self.hi)
+            q = np.minimum(np.maximum(q + dq, self.lo), self.hi)
         return q, False, ep, er

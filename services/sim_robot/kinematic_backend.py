@@ -132,7 +132,7 @@ class KinematicArm(prim.Arm):
     def step(self, dt: float) -> None:
         """The joints to their commanded targets; the fingers to theirs or to the object in between."""
         # the target plus its feed-forward over the cycle: where the trajectory is at the cycle's end
-        self.move_to(np.clip(self.q_des + self.dq_des * dt, panda.Q_MIN, panda.Q_MAX), self.dq_des.copy())
+        self.move_to(np.minimum(np.maximum(self.q_des + self.dq_des * dt, panda.Q_MIN), panda.Q_MAX), self.dq_des.copy())
         target, self.blocker = self.grip_target, None
         if target < self._width:
             found = self.world.between_fingers(self._width)
@@ -269,10 +269,12 @@ class KinematicBackend:
 
     def _push(self, before: np.ndarray) -> None:
         """Closed fingers moving into an object at their height push it ahead of them."""
+        if self.arm.width() > 0.01:  # open fingers push nothing (most cycles: checked first)
+            return
         p, R = self.arm.ee()
         move = (p - before) * np.array([1.0, 1.0, 0.0])
         dist = float(np.linalg.norm(move))
-        if self.arm.width() > 0.01 or dist < 1e-9:
+        if dist < 1e-9:
             return
         u = move / dist
         for b in self.bodies_by_name.values():
@@ -290,7 +292,7 @@ class KinematicBackend:
     def step(self) -> None:
         dt = self.control_dt
         before = {n: b.pos.copy() for n, b in self.bodies_by_name.items()}
-        ee_before = self.arm.ee()[0]
+        ee_before = self.arm._ee[0]  # not kept past this step: no copy
         self.arm.step(dt)
         held = self.arm.held
         if held is not None and self._grip_rel is not None:

@@ -34,6 +34,8 @@ from itertools import combinations
 
 import numpy as np
 
+from runtime.geometry import cross
+
 N_NATIVE = 74
 N_LEAP57 = 57
 _PAIRS6 = np.array(list(combinations(range(6), 2)))
@@ -73,7 +75,7 @@ def hand_frame(J: np.ndarray, wrist: np.ndarray, sign: np.ndarray):
     d = _unit(dv)
     t = J[:, 1, 1] - J[:, 4, 1]
     t = _unit(t - np.sum(t * d, -1, keepdims=True) * d)
-    n = sign[:, None] * np.cross(t, d)
+    n = sign[:, None] * cross(t, d)
     origin = wrist + PALM_FRACTION * dv
     return origin, t, d, n, size
 
