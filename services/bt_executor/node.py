@@ -322,16 +322,17 @@ class BtExecutor(Node):
         self.journal.close()
 
 
+_STATUS_NAMES = {status: status.name for status in Status}  # Enum.name is a slow descriptor; this runs every tick
+
+
 def snapshot(root: py_trees.behaviour.Behaviour) -> list[BtNode]:
     """The tree in depth-first pre-order with each node's last status."""
     out: list[BtNode] = []
-
-    def walk(node, depth):
-        out.append(BtNode(name=node.name, kind=type(node).__name__, status=node.status.name, depth=depth))
-        for child in node.children:
-            walk(child, depth + 1)
-
-    walk(root, 0)
+    todo = [(root, 0)]
+    while todo:
+        node, depth = todo.pop()
+        out.append(BtNode(name=node.name, kind=type(node).__name__, status=_STATUS_NAMES[node.status], depth=depth))
+        todo.extend((child, depth + 1) for child in reversed(node.children))
     return out
 
 

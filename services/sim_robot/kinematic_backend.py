@@ -61,6 +61,13 @@ class Body:
         self.pos, self.R = np.asarray(pos, float), np.asarray(R, float)
         self.support: Optional[str] = None  # the body it rests on or in (None: the table)
         self.velocity = np.zeros(3)
+        self._quat: tuple = (None, None)  # (R, its quaternion): pos and R are replaced, never changed in place
+
+    def orientation(self) -> tuple[float, float, float, float]:
+        """The quaternion of R, computed again only when R was replaced (most bodies rest)."""
+        if self._quat[0] is not self.R:
+            self._quat = (self.R, mat_to_quat(self.R))
+        return self._quat[1]
 
     def grip_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """(centre in the body frame, half extents) of the parts fingers can close on."""
@@ -179,11 +186,14 @@ class KinematicBackend:
 
     def _dependents(self, name: str) -> list[Body]:
         """Bodies resting on or in ``name``, and theirs, and so on."""
+        resting: dict[str, list[Body]] = {}
+        for b in self.bodies_by_name.values():
+            if b.support is not None:
+                resting.setdefault(b.support, []).append(b)
         out, todo = [], [name]
         while todo:
-            n = todo.pop()
-            for b in self.bodies_by_name.values():
-                if b.support == n and b not in out:
+            for b in resting.get(todo.pop(), ()):
+                if b not in out:
                     out.append(b)
                     todo.append(b.name)
         return out
@@ -291,7 +301,7 @@ class KinematicBackend:
 
     def step(self) -> None:
         dt = self.control_dt
-        before = {n: b.pos.copy() for n, b in self.bodies_by_name.items()}
+        before = {n: b.pos for n, b in self.bodies_by_name.items()}  # replaced when moved, never changed in place
         ee_before = self.arm._ee[0]  # not kept past this step: no copy
         self.arm.step(dt)
         held = self.arm.held
@@ -309,7 +319,10 @@ class KinematicBackend:
                     self._pour(b)
         self._push(ee_before)
         for n, b in self.bodies_by_name.items():
-            b.velocity = (b.pos - before[n]) / dt
+            if b.pos is not before[n]:
+                b.velocity = (b.pos - before[n]) / dt
+            elif b.velocity.any():  # came to rest this cycle
+                b.velocity = np.zeros(3)
         self._time += dt
         self.step_count += 1
 
@@ -323,7 +336,7 @@ class KinematicBackend:
         for b in self.bodies_by_name.values():
             d = self.drawers.get(b.name)
             out.append(BodyState(name=b.name, kind=b.kind, size=b.size,
-                                 pose=Pose(position=tuple(b.pos.tolist()), orientation=mat_to_quat(b.R)),
+                                 pose=Pose(position=tuple(b.pos.tolist()), orientation=b.orientation()),
                                  linear_velocity=tuple(b.velocity.tolist()),
                                  open_fraction=None if d is None else d["open"] / d["travel"]))
         return out
