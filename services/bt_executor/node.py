@@ -152,6 +152,8 @@ class BtExecutor(Node):
         self.teleop: Optional[Teleop] = None
         self.last_status: Optional[bytes] = None
         self.last_status_stamp = -1e9
+        self.last_said: Optional[tuple] = None  # what last_status says, cheap to compare (_tick)
+        self.view: Optional[TreeView] = None
 
     # ---- inputs ---------------------------------------------------------------------------
     @on("scene/objects")
@@ -235,7 +237,7 @@ class BtExecutor(Node):
             root = self.planner.tree(msg, run)
         except Infeasible as exc:
             return out + [("bt/status", self._status(msg.stamp, msg.id, "refused", reason=str(exc)))]
-        self.run, self.root = run, root
+        self.run, self.root, self.view = run, root, TreeView(root)
         return out + self._tick(force_status=True)
 
     def _rival(self, intent: Intent) -> Optional[str]:
@@ -256,8 +258,19 @@ class BtExecutor(Node):
         run.outbox.clear()
         status = self.root.status
         if status == Status.RUNNING:
+            # what a running status says, less its stamp: when it equals the last one published
+            # and the period has not passed, the status is not due and need not be built (each tick)
+            tip = self.root.tip()
+            said = (self.view, run.intent_id, tip.name if tip is not None else "", tuple(run.history),
+                    self.view.statuses())
+            if (not force_status and said == self.last_said
+                    and self.world.stamp - self.last_status_stamp < self.cfg.status_period_s):
+                return out
             status_msg = self._status(self.world.stamp, run.intent_id, "running")
-            if force_status or self._status_due(status_msg):
+            if force_status:
+                out.append(("bt/status", status_msg))
+            elif self._status_due(status_msg):
+                self.last_said = said  # _status_due keeps last_status only here
                 out.append(("bt/status", status_msg))
             return out
         state = "succeeded" if status == Status.SUCCESS else "failed"
@@ -280,7 +293,7 @@ class BtExecutor(Node):
     def _status(self, stamp: float, intent_id: Optional[str], state: str, reason: str = "") -> BtStatus:
         tree, active = [], ""
         if self.root is not None:
-            tree = snapshot(self.root)
+            tree = self.view.snapshot()
             tip = self.root.tip()
             active = tip.name if tip is not None else ""
         plan = list(self.run.history) if self.run else []
@@ -322,18 +335,29 @@ class BtExecutor(Node):
         self.journal.close()
 
 
-_STATUS_NAMES = {status: status.name for status in Status}  # Enum.name is a slow descriptor; this runs every tick
+_STATUS_NAMES = {status: status.name for status in Status}  # Enum.name is a slow descriptor
 
 
-def snapshot(root: py_trees.behaviour.Behaviour) -> list[BtNode]:
-    """The tree in depth-first pre-order with each node's last status."""
-    out: list[BtNode] = []
-    todo = [(root, 0)]
-    while todo:
-        node, depth = todo.pop()
-        out.append(BtNode(name=node.name, kind=type(node).__name__, status=_STATUS_NAMES[node.status], depth=depth))
-        todo.extend((child, depth + 1) for child in reversed(node.children))
-    return out
+class TreeView:
+    """A built tree in depth-first pre-order. Trees are never changed after they are built, so
+    the walk is done once; what changes tick to tick is only the statuses."""
+
+    def __init__(self, root: py_trees.behaviour.Behaviour) -> None:
+        self.root = root
+        self.nodes: list[tuple[py_trees.behaviour.Behaviour, str, str, int]] = []
+        todo = [(root, 0)]
+        while todo:
+            node, depth = todo.pop()
+            self.nodes.append((node, node.name, type(node).__name__, depth))
+            todo.extend((child, depth + 1) for child in reversed(node.children))
+
+    def statuses(self) -> tuple:
+        return tuple(node.status for node, *_ in self.nodes)
+
+    def snapshot(self) -> list[BtNode]:
+        """The tree with each node's last status."""
+        return [BtNode(name=name, kind=kind, status=_STATUS_NAMES[node.status], depth=depth)
+                for node, name, kind, depth in self.nodes]
 
 
 NODE = BtExecutor
