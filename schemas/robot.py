@@ -106,7 +106,9 @@ class CommandStatus(Record):
 
 class RobotState(Message, kw_only=True):
     """The arm at ``stamp``: joints (rad, rad/s), end-effector pose, gripper opening (m), the
-    object held (if the driver knows it), the mode, and the current or last command."""
+    object held (if the driver knows it), the mode, and the current or last command. ``seq``
+    counts the driver's states from 1: states can overtake one another on the bus, so readers keep
+    the newest by (stamp, seq) (runtime/ordering.py); 0: the driver does not count them."""
 
     q: list[Finite]
     dq: list[Finite] = []
@@ -116,6 +118,7 @@ class RobotState(Message, kw_only=True):
     mode: Literal["idle", "busy", "teleop", "stopped"] = "idle"
     command: Optional[CommandStatus] = None
     faults: list[str] = []
+    seq: int = 0
 
 
 class RobotTeleop(Message, kw_only=True):

@@ -153,6 +153,10 @@ class BtExecutor(Node):
         self.last_status: Optional[bytes] = None
         self.last_status_stamp = -1e9
 
+    def service_status(self) -> dict:
+        stale = self.world.robot_order.stale
+        return {"stale_robot_states": stale} if stale else {}
+
     # ---- inputs ---------------------------------------------------------------------------
     @on("scene/objects")
     def on_scene(self, msg: SceneObjects) -> list[Output]:
@@ -162,7 +166,8 @@ class BtExecutor(Node):
     @on("robot/state")
     def on_robot(self, msg: RobotState) -> list[Output]:
         fresh = self.world.robot is None
-        self.world.update_robot(msg)
+        if not self.world.update_robot(msg):
+            return []  # overtaken on the bus by a newer state: the tree ticked on that one
         return self._journaled(self._abort_orphan(msg, fresh) + self._tick())
 
     def _journaled(self, out: list[Output]) -> list[Output]:

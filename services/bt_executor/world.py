@@ -14,8 +14,9 @@ import msgspec
 import numpy as np
 
 from runtime.geometry import in_world
+from runtime.ordering import InOrder
 from schemas import CommandStatus, HandFrame, RobotState, SceneObject, SceneObjects
-from schemas.domain import domain
+from schemas.domain import COMMAND_ENDED, domain
 
 
 class Track(msgspec.Struct, kw_only=True):
@@ -58,6 +59,7 @@ class World:
         self.tracks: dict[str, Track] = {}
         self.last_scene: Optional[float] = None
         self.robot: Optional[RobotState] = None
+        self.robot_order = InOrder()
         self.stamp = 0.0
         self.command_log: dict[str, CommandStatus] = {}
         self.last_hand: Optional[UserHand] = None
@@ -81,11 +83,21 @@ class World:
         for oid in [o for o, t in self.tracks.items() if msg.stamp - t.last_seen > self.cfg.forget_s]:
             del self.tracks[oid]
 
-    def update_robot(self, msg: RobotState) -> None:
+    def update_robot(self, msg: RobotState) -> bool:
+        """Take the robot's state; False (and counted in ``robot_order.stale``) for one older than
+        the newest seen, which overtook it on the bus: it is not the arm now. Its command's end is
+        still a fact (a refusal answered just before a stop), so an ended command it reports is
+        logged unless the log has that command ended already."""
+        if not self.robot_order.fresh(msg):
+            cmd, known = msg.command, msg.command and self.command_log.get(msg.command.id)
+            if cmd is not None and cmd.state in COMMAND_ENDED and (known is None or known.state not in COMMAND_ENDED):
+                self.command_log[cmd.id] = cmd
+            return False
         self.stamp = max(self.stamp, msg.stamp)
         self.robot = msg
         if msg.command is not None:
             self.command_log[msg.command.id] = msg.command
+        return True
 
     def update_hand(self, msg: HandFrame) -> None:
         # (the world's time stays the robot's and the scene's: trees tick on robot states)

@@ -17,6 +17,7 @@ import numpy as np
 
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, Output, on
+from runtime.ordering import InOrder
 from runtime.service import data_dir
 from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Intent, IntentAlternative, Pose, RobotState,
                      SceneObjects, Sentence, StaticGesture)
@@ -123,6 +124,7 @@ class IntentFuser(Node):
         self.grammar: Grammar = load_grammar(config.grammar or data_dir() / "gestures" / "grammar.yaml")
         self.scene: Optional[SceneObjects] = None
         self.robot: Optional[RobotState] = None
+        self.robot_order = InOrder()
         self.episode: Optional[Episode] = None
         self.episodes = 0
         self.last_static: Optional[StaticGesture] = None
@@ -145,7 +147,8 @@ class IntentFuser(Node):
 
     @on("robot/state")
     def on_robot(self, msg: RobotState) -> list[Output]:
-        self.robot = msg
+        if self.robot_order.fresh(msg):  # an older state that overtook the newest on the bus is not the arm now
+            self.robot = msg
         return []
 
     @on("bt/status")

@@ -151,6 +151,7 @@ class SimRobotNode(Node):
         self.teleop_blocked = ""  # why teleop messages are ignored until released (after a stop)
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
         self.dead_man = False  # teleop went silent for teleop_timeout_s: braked, waiting for the next message
+        self.state_seq = itertools.count(1)  # RobotState.seq: readers keep the newest (runtime/ordering.py)
         # clock
         self._last_now: Optional[float] = None
         self.rtf = 0.0
@@ -528,7 +529,7 @@ class SimRobotNode(Node):
             ee_pose=Pose(position=tuple(pos.tolist()), orientation=mat_to_quat(R)),
             gripper_width=self.arm.width(), holding=self.arm.held,
             mode="teleop" if self.teleop is not None else self.mode,
-            command=status or self.status, faults=list(self.faults))
+            command=status or self.status, faults=list(self.faults), seq=next(self.state_seq))
 
     def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, 3x3 rotation) of an object body in the world."""

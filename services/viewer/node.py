@@ -38,6 +38,7 @@ import numpy as np
 
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
+from runtime.ordering import InOrder
 from schemas import (BtStatus, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
                      SceneObjects, Sentence, SimGeometry, SimLinks, SimState, StaticGesture)
 from schemas.domain import NO_GESTURE, domain
@@ -150,6 +151,7 @@ class Viewer(Node):
         self._scene = Throttle(c.scene_hz)
         self._robot = Throttle(c.robot_hz)
         self._links = Throttle(c.robot_hz)
+        self.robot_order = InOrder()
         self._geometry: Optional[list] = None        # SimGeometry.bodies last drawn
         self._object_geoms: dict[str, list[Geom]] = {}
         self._link_names: set[str] = set()
@@ -412,8 +414,8 @@ class Viewer(Node):
     # ------------------------------------------------------------------ robot
     @on("robot/state")
     def on_robot(self, msg: RobotState) -> list[Draw]:
-        if not self._robot(msg.stamp):
-            return []
+        if not self.robot_order.fresh(msg) or not self._robot(msg.stamp):
+            return []  # (an older state that overtook the newest on the bus is not drawn)
         ee = msg.ee_pose
         R = quat_to_matrix(ee.orientation)
         label = f"ee {msg.mode}, gripper {msg.gripper_width * 1000:.0f} mm" + (f", holding {msg.holding}"
