@@ -1,5 +1,8 @@
 """A Zenoh session with gesturebot's conventions: topics under a namespace, reliable blocking
 publishers, callback subscribers feeding a queue, liveliness health tokens and a stats queryable.
+Stops and commands (schemas.keys.REAL_TIME_TOPICS), and what is put ``urgent`` (a robot's answer to
+a stop), go at real-time priority and express (never batched): they overtake data-priority traffic
+queued on the same link. Every publisher blocks when congested rather than drop: a stop is never lost.
 Always use it as a context manager: callback subscribers hang the interpreter if the session is
 left open at exit.
 """
@@ -12,7 +15,7 @@ from typing import Callable, Iterable
 
 import zenoh
 
-from schemas.keys import health_key
+from schemas.keys import REAL_TIME_TOPICS, health_key
 
 from .config import BusConfig, zenoh_config
 
@@ -31,7 +34,7 @@ class Bus:
         self.namespace = cfg.namespace
         self.match_timeout = match_timeout
         self.session = zenoh.open(zenoh_config(cfg))
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}  # (topic, real time)
         self._matched: set[str] = set()
         self._declared: list = []
 
@@ -44,19 +47,24 @@ class Bus:
     def key(self, topic: str) -> str:
         return f"{self.namespace}/{topic}"
 
-    def publisher(self, topic: str) -> zenoh.Publisher:
-        pub = self._publishers.get(topic)
+    def publisher(self, topic: str, urgent: bool = False) -> zenoh.Publisher:
+        real_time = urgent or topic in REAL_TIME_TOPICS
+        pub = self._publishers.get((topic, real_time))
         if pub is None:
             pub = self.session.declare_publisher(
                 self.key(topic),
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 reliability=zenoh.Reliability.RELIABLE,
+                priority=zenoh.Priority.REAL_TIME if real_time else zenoh.Priority.DATA,
+                express=real_time,
             )
-            self._publishers[topic] = pub
+            self._publishers[(topic, real_time)] = pub
         return pub
 
-    def put(self, topic: str, payload: bytes) -> None:
-        pub = self.publisher(topic)
+    def put(self, topic: str, payload: bytes, urgent: bool = False) -> None:
+        """Publish; ``urgent``: at real-time priority, ahead of this topic's data-priority puts
+        still queued (readers order a driver's states by their count: runtime/ordering.py)."""
+        pub = self.publisher(topic, urgent)
         if topic not in self._matched:
             # The first put waits briefly for subscribers, so a fresh pipeline loses nothing.
             deadline = time.monotonic() + self.match_timeout

@@ -102,8 +102,9 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
             item = inbox.get(timeout=min(timeout, 0.1))
             if item is not None:
-                # published before the tick: a stop's state must not wait for a physics step
-                publish(bus, deliver(dispatcher, item))
+                # published before the tick: a stop's state must not wait for a physics step; and
+                # at real-time priority, ahead of the states already queued (runtime/bus.py)
+                publish(bus, deliver(dispatcher, item), urgent=inbox.urgent_arrival is not None)
                 inbox.served()
             outputs = []
             if wall_ticks and time.monotonic() >= next_tick:
@@ -134,14 +135,14 @@ def deliver(dispatcher: Dispatcher, item: Item) -> list[tuple[str, bytes]]:
     return dispatcher.refuse(topic, payload, refusal)
 
 
-def publish(bus: Bus, outputs) -> None:
+def publish(bus: Bus, outputs, urgent: bool = False) -> None:
     for topic, wire in outputs:
         if topic.startswith(INPUT_LOG + "/"):
             # no wait for a subscriber: without a recorder nobody reads the log, and the recorder
             # is listening before any service starts (compose.yaml)
             bus.publisher(topic).put(wire)
         else:
-            bus.put(topic, wire)
+            bus.put(topic, wire, urgent)
 
 
 def parse_sets(pairs: Sequence[str]) -> dict:

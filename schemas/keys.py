@@ -40,6 +40,11 @@ TOPICS: dict[str, type] = {
     INPUT_LOG: InputLog,
 }
 
+# Topics that must never wait behind bulk traffic: stops, and the commands in their order with them
+# (a command sent before a stop must not arrive after it). runtime/bus.py sends them at Zenoh's
+# real-time priority, unbatched; a node's answer to a stop goes the same way (``Bus.put(urgent=)``).
+REAL_TIME_TOPICS = frozenset({"robot/cmd", "robot/stop"})
+
 # The largest payload each key may carry (bytes), checked before decoding. A two-hand frame is
 # ~3.3 kB, a 20-object scene ~6 kB; the margins allow many hands, objects and tree nodes, while a
 # payload that could only be an attack is refused without being read.
