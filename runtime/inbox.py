@@ -4,7 +4,7 @@ Zenoh callbacks ``put`` wire bytes from their threads; the service loop ``get``s
 A node opts in with any of (all optional; a node without them gets a plain FIFO):
 
 - ``urgent(topic, payload) -> bool``: a message that must not wait (the robot's Stop). It is
-  delivered before everything queued (``urgent_arrival`` then says when it arrived), and the messages of its topic it overtook are handed back
+  delivered before everything queued, and the messages of its topic it overtook are handed back
   refused: a stop preempts whatever was queued before it, so they must not run after it. Called on
   the putting thread, so it must be cheap and touch no node state.
 - ``urgent_overtakes``: the topics whose queued messages an urgent one overtakes (default: its own
@@ -16,7 +16,12 @@ A node opts in with any of (all optional; a node without them gets a plain FIFO)
 - ``refuse(topic, payload, reason) -> outputs``: how the node answers a refused message (the robot
   reports the command's id ``rejected`` with the reason on robot/state).
 - ``urgent_waiting``: an attribute the adapter sets to ``Inbox.urgent_waiting``, so long work (the
-  robot's path planning) can give way to a waiting stop.
+  robot's path planning, a chunk of physics) can give way to a waiting stop.
+
+An adapter that sets ``serve_urgent`` has urgent messages handled on the putting (the bus's) thread
+at once instead of queued for the service's thread: it is called with the message and returns when
+it was taken (``time.monotonic()``); meanwhile ``urgent_waiting`` is true and ``wait_urgent_served``
+holds the service's thread off.
 - ``coalesce_topics``: topics of which only the newest waiting message is delivered (a display
   that fell behind catches up at once); each one skipped is passed to ``on_coalesce``.
 """
@@ -42,7 +47,7 @@ class Inbox:
         self._bounds: dict[str, int] = dict(getattr(node, "inbox_bounds", None) or {})
         self._overtakes: tuple[str, ...] = tuple(getattr(node, "urgent_overtakes", None) or ())
         self._ready = threading.Condition()
-        self._urgent_lane: deque[tuple[Item, float]] = deque()  # stops (with their arrival), before anything else
+        self._urgent_lane: deque[Item] = deque()  # stops, before anything else (without serve_urgent)
         self._refusals: deque[Item] = deque()  # answered at once, before anything queued
         self._refusal_bytes = 0
         self._queue: deque[Item] = deque()
@@ -50,18 +55,23 @@ class Inbox:
         self._coalesce = frozenset(getattr(node, "coalesce_topics", None) or ())
         self.on_coalesce: Callable[[str], None] = lambda topic: None
         self.counts: Counter[str] = Counter()  # urgent / overtaken / overflow, for stats and benchmarks
-        self.urgent_arrival: Optional[float] = None  # time.monotonic() the last item got arrived, if urgent
-        self._urgent_ms: deque[tuple[float, float]] = deque(maxlen=1000)  # (waited, in all), latest urgent ones
-        self._taken = 0.0
+        self._urgent_ms: deque[tuple[float, float]] = deque(maxlen=1000)  # (waited, in all), latest served at once
+        self.serve_urgent: Optional[Callable[[Item], float]] = None
+        self._urgent_serving = 0  # urgent messages being served on putting threads now
 
     def put(self, topic: str, payload: bytes) -> None:
+        arrived = time.monotonic()
         urgent = self._urgent_message(topic, payload)
+        serve_now = urgent and self.serve_urgent is not None
         with self._ready:
             if urgent:
                 for overtaken in self._overtakes or (topic,):
                     self._overtake(overtaken)
-                if len(self._urgent_lane) < MAX_URGENT:
-                    self._urgent_lane.append(((topic, payload, None), time.monotonic()))
+                if serve_now:
+                    self._urgent_serving += 1
+                    self.counts["urgent"] += 1
+                elif len(self._urgent_lane) < MAX_URGENT:
+                    self._urgent_lane.append((topic, payload, None))
                     self.counts["urgent"] += 1
                 else:  # so many stops wait already that one more changes nothing (it still overtook)
                     self.counts["urgent_dropped"] += 1
@@ -73,17 +83,30 @@ class Inbox:
                 self._queue.append((topic, payload, None))
                 self._waiting[topic] += 1
             self._ready.notify()
+        if serve_now:
+            self._serve_now((topic, payload, None), arrived)
+
+    def _serve_now(self, item: Item, arrived: float) -> None:
+        try:
+            taken = self.serve_urgent(item)
+            self._urgent_ms.append(((taken - arrived) * 1000, (time.monotonic() - arrived) * 1000))
+        finally:
+            with self._ready:
+                self._urgent_serving -= 1
+                self._ready.notify_all()
+
+    def wait_urgent_served(self) -> None:
+        """Return once no urgent message is being served on a putting thread."""
+        with self._ready:
+            self._ready.wait_for(lambda: self._urgent_serving == 0)
 
     def get(self, timeout: float) -> Optional[Item]:
         """The next message (urgent ones first, then refusals), or None after ``timeout`` seconds."""
         with self._ready:
-            self.urgent_arrival = None
             if not (self._urgent_lane or self._refusals or self._queue):
                 self._ready.wait(timeout)
             if self._urgent_lane:
-                item, self.urgent_arrival = self._urgent_lane.popleft()
-                self._taken = time.monotonic()
-                return item
+                return self._urgent_lane.popleft()
             if self._refusals:
                 item = self._refusals.popleft()
                 self._refusal_bytes -= len(item[1])
@@ -97,29 +120,21 @@ class Inbox:
                 return item
             return None
 
-    def served(self) -> None:
-        """The item last got has been handled and its outputs published: for an urgent one, how
-        long it waited here and how long it took in all from its arrival go into ``stats``."""
-        if self.urgent_arrival is not None:
-            now = time.monotonic()
-            self._urgent_ms.append(((self._taken - self.urgent_arrival) * 1000, (now - self.urgent_arrival) * 1000))
-            self.urgent_arrival = None
-
     def stats(self) -> dict:
-        """Counts, and for urgent messages (the latest 1,000) arrival -> taken by the service's
-        thread (``wait``) and -> handled and its outputs published (``total``), in ms."""
+        """Counts, and for urgent messages served at once (the latest 1,000) arrival -> taken
+        (``wait``: the node was free) and -> handled and its outputs published (``total``), in ms."""
         if not (self.counts or self._urgent_ms):
             return {}
         urgent = {}
         if self._urgent_ms:
-            for name, values in zip(("wait", "total"), zip(*list(self._urgent_ms))):  # a copy: the service thread appends
+            for name, values in zip(("wait", "total"), zip(*list(self._urgent_ms))):  # a copy: bus threads append
                 ms = sorted(values)
                 urgent[name] = {"p50": round(ms[len(ms) // 2], 3), "max": round(ms[-1], 3)}
             urgent["n"] = len(self._urgent_ms)
         return {"inbox": dict(self.counts), **({"urgent_path": urgent} if urgent else {})}
 
     def urgent_waiting(self) -> bool:
-        return bool(self._urgent_lane)
+        return bool(self._urgent_lane) or self._urgent_serving > 0
 
     def _urgent_message(self, topic: str, payload: bytes) -> bool:
         if self._is_urgent is None:

@@ -1,7 +1,10 @@
 """The thin Zenoh adapter around a pure node, and the command line every service shares.
 
-One thread runs the node: Zenoh callbacks only enqueue wire bytes (runtime/inbox.py: arrival order,
-urgent messages such as the robot's Stop first), so node state needs no locks. With its config the
+One thread runs the node: Zenoh callbacks only enqueue wire bytes (runtime/inbox.py: arrival order),
+so node state needs no locks; except an urgent message (the robot's Stop), which the callback's
+thread hands to the node itself and answers at once, under the one lock the node's thread holds
+while it works (released between control cycles): a stop waits neither for the node's thread to be
+scheduled nor behind the inbox. With its config the
 node also publishes its input log (runtime/input_log.py) for replay. SIGTERM and SIGINT stop the
 loop; the session is closed before exit.
 """
@@ -74,10 +77,22 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
     clock = dispatcher.clock
     flush = getattr(dispatcher, "flush", None)
     next_flush = time.monotonic() + LOG_FLUSH_S
+    node_lock = threading.Lock()
+    closed = False
+
+    def serve_urgent(item: Item) -> float:
+        with node_lock:
+            taken = time.monotonic()
+            if not closed:
+                publish(bus, deliver(dispatcher, item), urgent=True)  # before the node's thread goes on
+            return taken
+
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
+            bus.publisher(topic, urgent=hasattr(node, "urgent"))
         if hasattr(node, "urgent"):
+            inbox.serve_urgent = serve_urgent
             # a first put waits up to match_timeout for a reader (sim/links may have none): a stop's
             # answer must never wait behind that, so a service with stops waits once, here
             bus.wait_matched(node.publishes, bus.match_timeout)
@@ -101,22 +116,21 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
         while not stop.is_set() and node.exit_code is None:
             timeout = max(0.0, next_tick - time.monotonic()) if wall_ticks else 0.1
             item = inbox.get(timeout=min(timeout, 0.1))
-            if item is not None:
-                # published before the tick: a stop's state must not wait for a physics step; and
-                # at real-time priority, ahead of the states already queued (runtime/bus.py)
-                publish(bus, deliver(dispatcher, item), urgent=inbox.urgent_arrival is not None)
-                inbox.served()
-            outputs = []
-            if wall_ticks and time.monotonic() >= next_tick:
-                next_tick += period
-                outputs += dispatcher.tick(time.time())
-            if flush is not None and time.monotonic() >= next_flush:
-                next_flush = time.monotonic() + LOG_FLUSH_S
-                outputs += flush()
+            inbox.wait_urgent_served()  # a stop being answered on the bus's thread goes first
+            with node_lock:
+                outputs = [] if item is None else deliver(dispatcher, item)
+                if wall_ticks and time.monotonic() >= next_tick:
+                    next_tick += period
+                    outputs += dispatcher.tick(time.time())
+                if flush is not None and time.monotonic() >= next_flush:
+                    next_flush = time.monotonic() + LOG_FLUSH_S
+                    outputs += flush()
             publish(bus, outputs)
-        if flush is not None:
-            publish(bus, flush(end=True))
-        node.close()
+        with node_lock:
+            closed = True
+            outputs = flush(end=True) if flush is not None else []
+            node.close()
+        publish(bus, outputs)
         log.info("%s down: %s", node.name, dispatcher.stats())
     return dispatcher
 

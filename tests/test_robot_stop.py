@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+import threading
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -196,12 +198,34 @@ def test_the_inbox_bounds_what_waits_to_be_answered():
     assert box.counts["overflow"] == room + 10 and box.counts["unanswered"] == 10
     box.put("robot/cmd", encode(RobotCommand(id="halt", op=Stop())))
     topic, payload, refusal = box.get(0.0)
-    assert refusal is None and b"halt" in payload and box.urgent_arrival is not None
-    box.served()
-    assert box.stats()["urgent_path"]["n"] == 1
+    assert refusal is None and b"halt" in payload
     assert box.counts["overtaken"] == 2 and box.counts["unanswered"] == 12  # no room left for their answers
     rest = list(iter(lambda: box.get(0.0), None))
     assert len(rest) == room and all(r[2].startswith("queue full") for r in rest)
+
+
+def test_a_stop_is_served_on_the_putting_thread_with_the_node_held_off():
+    """With the adapter's ``serve_urgent`` a stop is handed over on the bus's thread at once (not
+    queued), after overtaking what waits; meanwhile ``urgent_waiting`` holds long work off, and
+    ``wait_urgent_served`` returns once it is answered; its time is in the stats."""
+    box = Inbox(SimpleNamespace(urgent=SimRobotNode.urgent, urgent_overtakes=("robot/cmd",)))
+    served = []
+
+    def serve(item):
+        served.append((item, box.urgent_waiting(), threading.current_thread()))
+        return time.monotonic()
+
+    box.serve_urgent = serve
+    box.put("robot/cmd", encode(RobotCommand(id="go", op=Home())))
+    box.put("robot/cmd", encode(RobotCommand(id="halt", op=Stop())))
+    [(item, waiting, thread)] = served
+    assert b"halt" in item[1] and item[2] is None and waiting and thread is threading.current_thread()
+    box.wait_urgent_served()
+    assert not box.urgent_waiting()
+    assert box.stats()["urgent_path"]["n"] == 1 and box.counts["overtaken"] == 1
+    topic, payload, refusal = box.get(0.0)
+    assert b"go" in payload and refusal.startswith("overtaken by a stop")
+    assert box.get(0.0) is None
 
 
 def test_a_tick_gives_way_to_a_waiting_stop_and_keeps_its_time(h):

@@ -178,10 +178,10 @@ def main(argv=None) -> int:
              *[r["inside_robot"].get(k, {}).get(q) for k in ("total", "wait") for q in ("p50", "max")],
              r["robot_states_per_s"],
              r["inbox"].get("overflow", 0), sum(r["rejected"].values())] for r in runs]
-    text = table(["load", "stops", "acked", "ack p50 ms", "p99", "max", "in robot p50 ms", "max", "queued p50", "max",
+    text = table(["load", "stops", "acked", "ack p50 ms", "p99", "max", "in robot p50 ms", "max", "waited p50", "max",
                   "robot/state /s", "queue full", "undecodable"], rows,
                  "stop put -> its succeeded robot/state received (wall clock, loopback); in robot: stop "
-                 "callback -> its state published; queued: callback -> taken by the robot's thread")
+                 "callback -> its state published; waited: callback -> the node free (the robot's control cycle)")
     result = {"runs": runs}
     emit(result, args.json, text)
     return 0 if all(r["lost"] == 0 for r in runs) else 1
