@@ -300,3 +300,24 @@ def test_command_stream_fuzz_bounded_run():
     assert set(result["cases"]) == set(CASES)
     assert result["motions_ending_outside"] == 0 and result["unanswered"] == 0
     assert result["max_outside_mm"] <= 20  # the watch's margin: never further out at any cycle
+
+
+def test_a_stop_during_a_fast_move_to_the_edge_of_the_box_ends_inside_it():
+    """A short move at full speed down to just above the table (the box's floor): unbounded, a stop
+    at its fastest braked the EE ~2 cm below the floor (the brake ramps down along the joint
+    velocity, farther than the move's own deceleration). Planned motions are slowed until a stop
+    anywhere along them ends inside the box, give or take the path's tolerance. (The kinematic
+    world: exact joints, no table to stop the arm, so where the brake ends is the plan's alone.)"""
+    cfg = SimRobotConfig(backend="kinematic", snapshot="")
+    floor = cfg.workspace_min[2]
+    for k in range(1, 8):
+        node = SimRobotNode(cfg)
+        assert node.execute(MoveTo(position=(0.525, 0.26, floor + 0.04), speed=0.5)).state == "succeeded"
+        cid, _ = node.send(MoveTo(position=(0.525, 0.26, floor + 0.002), speed=1.0))
+        node.run_until(lambda: node.status.state == "running", 1.0)
+        node.advance(0.015 * k)  # a stop at 15..105 ms into it
+        node.send(Stop())
+        node.advance(0.3)
+        assert np.abs(node.arm.dq()).max() < 0.01
+        assert node.arm.ee()[0][2] >= floor - cfg.path_box_tolerance - 0.002, k
+        node.close()

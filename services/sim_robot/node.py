@@ -135,6 +135,7 @@ class SimRobotNode(Node):
         self.limits = Limits(cfg.workspace_min, cfg.workspace_max, self.arm.ik.fk, cfg.path_joint_margin,
                              cfg.path_box_tolerance, cfg.watch_box_margin, cfg.watch_joint_margin)
         self.arm.path_check = self.limits.path_reason
+        self.arm.stop_bound = self._stoppable
         self.arm.interrupted = lambda: self.urgent_waiting()
         self.inbox_bounds = {"robot/cmd": cfg.command_queue}
         # command state
@@ -512,14 +513,28 @@ class SimRobotNode(Node):
     def _inside_when_braked(self, q_from: np.ndarray, q: np.ndarray, excess: float) -> Optional[np.ndarray]:
         """The teleop step ``q_from -> q``, slowed until the arm would still be inside the box (no
         further out than ``excess``) where a stop's braking ramp ends; None if no step is."""
-        a_max = prim.Brake.A_MAX * self.cfg.stop_decel_scale
         for _ in range(4):
-            v = (q - q_from) / self.control_dt
-            braked = q + v * float(np.max(np.abs(v) / a_max)) / 2  # the ramp's distance: v T / 2
+            braked = prim.Brake.stopped_at(q, (q - q_from) / self.control_dt, self.cfg.stop_decel_scale)
             if max(self.limits.box_excess(self.arm.ik.fk(p)[0]) for p in (q, braked)) <= max(excess, 0.0) + 1e-4:
                 return q
             q = q_from + (q - q_from) / 2
         return None
+
+    STOP_BOUND_SAMPLES = 40  # points along a trajectory where a stop is tried
+
+    def _stoppable(self, traj: prim.Trajectory) -> None:
+        """Slow ``traj`` (longer duration: braking distance goes with 1/duration^2) until a stop at
+        any point along it ends no further out of the box than the path may go (its start's excess
+        plus ``path_box_tolerance``), as teleop's steps are: the brake ramps down along the joint
+        velocity, off a curved path and past a goal near the edge."""
+        fk = self.arm.ik.fk
+        allowed = self.limits.box_excess(fk(traj.qs[0])[0]) + self.cfg.path_box_tolerance
+        for _ in range(6):
+            ends = (prim.Brake.stopped_at(*traj.at(t), self.cfg.stop_decel_scale)
+                    for t in np.linspace(0.0, traj.duration, self.STOP_BOUND_SAMPLES))
+            if all(self.limits.box_excess(fk(q)[0]) <= allowed for q in ends):
+                return
+            traj.duration *= 1.5
 
     # --- outputs -------------------------------------------------------------------------------
     def robot_state(self, status: Optional[CommandStatus] = None) -> RobotState:

@@ -64,6 +64,7 @@ class Arm:
         self.held: Optional[str] = None
         self.interrupted: Callable[[], bool] = _never  # true while a stop waits: planning gives way
         self.path_check: Callable[[np.ndarray, bool], str] = _any_path  # why a planned path may not run
+        self.stop_bound: Callable[["Trajectory"], None] = lambda traj: None  # slows it so a stop ends inside
 
     def _ready(self) -> None:
         """Commanded state = measured state (a backend calls this once its world exists)."""
@@ -218,6 +219,7 @@ class FollowTrajectory(Motion):
         reason = arm.path_check(traj.qs, traj.joint_space)
         if reason:
             raise Refused(reason)
+        arm.stop_bound(traj)
         self.goal = traj.qs[-1]
         self.goal_pos, _ = arm.ik.fk(self.goal)
         return traj
@@ -308,6 +310,11 @@ class Brake(Motion):
 
     def __init__(self, decel_scale: float = 2.0) -> None:
         self.a_max = self.A_MAX * decel_scale
+
+    @classmethod
+    def stopped_at(cls, q: np.ndarray, dq: np.ndarray, decel_scale: float) -> np.ndarray:
+        """Where a stop from ``q`` moving at ``dq`` ends: the ramp's distance, v T / 2."""
+        return q + dq * float(np.max(np.abs(dq) / (cls.A_MAX * decel_scale))) / 2
 
     def start(self, arm: Arm, t: float) -> None:
         super().start(arm, t)
