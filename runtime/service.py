@@ -90,8 +90,9 @@ def _serve(node: Node, bus_cfg: BusConfig, inbox: Inbox, dispatcher: Dispatcher,
     with Bus(bus_cfg) as bus:
         for topic in node.publishes:
             bus.publisher(topic)
-            bus.publisher(topic, urgent=hasattr(node, "urgent"))
         if hasattr(node, "urgent"):
+            for topic in node.publishes:
+                bus.publisher(topic, urgent=True)  # a stop's answers: declared before the first stop
             inbox.serve_urgent = serve_urgent
             # a first put waits up to match_timeout for a reader (sim/links may have none): a stop's
             # answer must never wait behind that, so a service with stops waits once, here
