@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+import threading
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -196,12 +198,34 @@ def test_the_inbox_bounds_what_waits_to_be_answered():
     assert box.counts["overflow"] == room + 10 and box.counts["unanswered"] == 10
     box.put("robot/cmd", encode(RobotCommand(id="halt", op=Stop())))
     topic, payload, refusal = box.get(0.0)
-    assert refusal is None and b"halt" in payload and box.urgent_arrival is not None
-    box.served()
-    assert box.stats()["urgent_path"]["n"] == 1
+    assert refusal is None and b"halt" in payload
     assert box.counts["overtaken"] == 2 and box.counts["unanswered"] == 12  # no room left for their answers
     rest = list(iter(lambda: box.get(0.0), None))
     assert len(rest) == room and all(r[2].startswith("queue full") for r in rest)
+
+
+def test_a_stop_is_served_on_the_putting_thread_with_the_node_held_off():
+    """With the adapter's ``serve_urgent`` a stop is handed over on the bus's thread at once (not
+    queued), after overtaking what waits; meanwhile ``urgent_waiting`` holds long work off, and
+    ``wait_urgent_served`` returns once it is answered; its time is in the stats."""
+    box = Inbox(SimpleNamespace(urgent=SimRobotNode.urgent, urgent_overtakes=("robot/cmd",)))
+    served = []
+
+    def serve(item):
+        served.append((item, box.urgent_waiting(), threading.current_thread()))
+        return time.monotonic()
+
+    box.serve_urgent = serve
+    box.put("robot/cmd", encode(RobotCommand(id="go", op=Home())))
+    box.put("robot/cmd", encode(RobotCommand(id="halt", op=Stop())))
+    [(item, waiting, thread)] = served
+    assert b"halt" in item[1] and item[2] is None and waiting and thread is threading.current_thread()
+    box.wait_urgent_served()
+    assert not box.urgent_waiting()
+    assert box.stats()["urgent_path"]["n"] == 1 and box.counts["overtaken"] == 1
+    topic, payload, refusal = box.get(0.0)
+    assert b"go" in payload and refusal.startswith("overtaken by a stop")
+    assert box.get(0.0) is None
 
 
 def test_a_tick_gives_way_to_a_waiting_stop_and_keeps_its_time(h):
@@ -276,3 +300,24 @@ def test_command_stream_fuzz_bounded_run():
     assert set(result["cases"]) == set(CASES)
     assert result["motions_ending_outside"] == 0 and result["unanswered"] == 0
     assert result["max_outside_mm"] <= 20  # the watch's margin: never further out at any cycle
+
+
+def test_a_stop_during_a_fast_move_to_the_edge_of_the_box_ends_inside_it():
+    """A short move at full speed down to just above the table (the box's floor): unbounded, a stop
+    at its fastest braked the EE ~2 cm below the floor (the brake ramps down along the joint
+    velocity, farther than the move's own deceleration). Planned motions are slowed until a stop
+    anywhere along them ends inside the box, give or take the path's tolerance. (The kinematic
+    world: exact joints, no table to stop the arm, so where the brake ends is the plan's alone.)"""
+    cfg = SimRobotConfig(backend="kinematic", snapshot="")
+    floor = cfg.workspace_min[2]
+    for k in range(1, 8):
+        node = SimRobotNode(cfg)
+        assert node.execute(MoveTo(position=(0.525, 0.26, floor + 0.04), speed=0.5)).state == "succeeded"
+        cid, _ = node.send(MoveTo(position=(0.525, 0.26, floor + 0.002), speed=1.0))
+        node.run_until(lambda: node.status.state == "running", 1.0)
+        node.advance(0.015 * k)  # a stop at 15..105 ms into it
+        node.send(Stop())
+        node.advance(0.3)
+        assert np.abs(node.arm.dq()).max() < 0.01
+        assert node.arm.ee()[0][2] >= floor - cfg.path_box_tolerance - 0.002, k
+        node.close()
