@@ -29,6 +29,7 @@ import numpy as np
 
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
+from runtime.ordering import InOrder
 from schemas.base import Pose
 from schemas.hand import HandFrame
 from schemas.bt import BtStatus
@@ -142,6 +143,7 @@ class HandSource(Node):
         self.t_start: Optional[float] = None
         self.next_t = 0.0
         self.operator = None
+        self.robot_order = InOrder()                    # the teleoperator follows the newest robot state only
         self.frames: list[tuple[float, list]] = []     # file sources: (time from start, hands)
         self.file_index = 0
         self.file_period = 1.0 / c.rate_hz
@@ -193,7 +195,7 @@ class HandSource(Node):
 
     @on("robot/state")
     def on_robot(self, msg: RobotState):
-        if self.config.source == "teleop":
+        if self.config.source == "teleop" and self.robot_order.fresh(msg):  # a stale state is not the arm now
             self.operator.on_robot(msg)
         return []
 
