@@ -114,20 +114,23 @@ def shrec_skeleton(frames: np.ndarray):
     return J, palm, wrist, d, n, sign
 
 
-def shrec_static(data: str | Path, layout: str = "leap57"):
+def shrec_static(data: str | Path, layout: str = "leap57", by_recording: bool = False):
     """(X, y, groups): held open-hand frames (five) of SHREC'17's whole-hand motions in ``layout``;
-    groups = subject id."""
+    groups = subject id, or with ``by_recording`` subject * 10000 + trial * 100 + gesture (one
+    recording, trials in the order they were made)."""
     root = Path(data)
     path = root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
     with np.load(path, allow_pickle=False) as z:
-        frames, off, gesture, finger, subject = z["frames"], z["offsets"], z["gesture"], z["finger"], z["subject"]
+        frames, off, gesture, finger, subject, trial = (z[k] for k in ("frames", "offsets", "gesture", "finger",
+                                                                         "subject", "essai"))
         fps = float(z["fps"])
     Xs, gs = [], []
     for i in np.flatnonzero(np.isin(gesture, list(SHREC_OPEN_HAND)) & (finger == SHREC_WHOLE_HAND)):
         J, palm, wrist, d, n, sign = shrec_skeleton(frames[off[i]:off[i + 1]])
         held = held_frames(J, wrist, sign, fps)
         Xs.append(F.compute(layout, J[held], palm[held], wrist[held], d[held], n[held], sign[held]))
-        gs.append(np.full(int(held.sum()), int(subject[i])))
+        group = int(subject[i]) * 10000 + int(trial[i]) * 100 + int(gesture[i]) if by_recording else int(subject[i])
+        gs.append(np.full(int(held.sum()), group))
     X = np.concatenate(Xs)
     return X, np.full(len(X), STATIC_GESTURES.index("five")), np.concatenate(gs)
 

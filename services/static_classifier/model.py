@@ -79,14 +79,16 @@ class StaticModel:
             total = total + h
         return total / len(self.members)
 
-    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+    def predict_proba(self, X: np.ndarray, personal=None) -> np.ndarray:
+        """Calibrated probabilities; ``personal`` (profile.PersonalTerm) mixes in a person's vote."""
         z = self.logits(X) / self.temperature
         z -= z.max(axis=1, keepdims=True)
         np.exp(z, out=z)
-        return z / z.sum(axis=1, keepdims=True)
+        z /= z.sum(axis=1, keepdims=True)
+        return z if personal is None else personal.blend(X, z)
 
-    def predict(self, X: np.ndarray) -> np.ndarray:
-        return self.predict_proba(X).argmax(axis=1)
+    def predict(self, X: np.ndarray, personal=None) -> np.ndarray:
+        return self.predict_proba(X, personal).argmax(axis=1)
 
     def features(self, J, palm, wrist, direction, normal, sign) -> np.ndarray:
         return F.compute(self.layout, J, palm, wrist, direction, normal, sign)
