@@ -1,4 +1,4 @@
-"""``gesturebot calibrate camera|swipes``.
+"""``gesturebot calibrate camera|swipes|static``.
 
 ``calibrate camera``: place the camera in the world. Touch each of a few known world
 points with the index fingertip and hold it still; the camera source measures them and a rigid fit
@@ -15,6 +15,13 @@ profile (``--set profile=FILE``) to frames of that source only.
 from the live hand source (hand_source with ``source=SOURCE``): the terminal prompts for each take
 (pipelines/training/demonstrations.py); the profile's sensor is the frames' own source, and
 ``--save-demos FILE.npz`` keeps the takes as a trajectories file.
+
+``calibrate static --demos DEMOS.npz --sensor SOURCE [--out PROFILE.json] [--model M]``: a
+personal static profile (services/static_classifier/profile.py) from one person's held hand
+shapes: X (frames x features, native 74 or leap57 57, told apart by width), y (0..7 the static
+gestures in catalogue order, 8 none for other hand shapes), k demonstrations of each. The
+static_classifier applies it (``--set profile=FILE``) to frames of that source only; its model must
+read the same layout (native by default).
 """
 from __future__ import annotations
 
@@ -24,8 +31,9 @@ import time
 
 def register(sub) -> None:
     p = sub.add_parser("calibrate", help="calibrate: `calibrate camera` places the webcam in the world, "
-                                             "`calibrate swipes` makes a personal swipe profile from demonstrations")
-    p.add_argument("what", choices=["camera", "swipes"])
+                                             "`calibrate swipes|static` makes a personal swipe or static-gesture profile "
+                                             "from demonstrations")
+    p.add_argument("what", choices=["camera", "swipes", "static"])
     p.add_argument("--device", type=int, default=None, help="webcam index (default 0)")
     p.add_argument("--path", help="a video file or stream URL instead of a webcam")
     p.add_argument("--points",
@@ -36,8 +44,10 @@ def register(sub) -> None:
     p.add_argument("--max-rms", type=float, default=0.03, help="refuse a fit whose residual is larger (m)")
     p.add_argument("--out", help="camera: write the settings to this YAML file (gesturebot service hand_source "
                                  "--config); swipes: the profile (default out/swipe_profile.json)")
-    p.add_argument("--demos", help="swipes: one person's demonstrations (trajectories .npz)")
-    p.add_argument("--sensor", help="swipes: the HandFrame source they were recorded with (e.g. leap)")
+    p.add_argument("--demos", help="swipes: one person's demonstrations (trajectories .npz); static: their held "
+                                   "hand shapes (X, y .npz)")
+    p.add_argument("--sensor", help="swipes, static: the HandFrame source they were recorded with (e.g. leap)")
+    p.add_argument("--model", help="static: the model the profile is for (default: the shipped one of the demos' layout)")
     p.add_argument("--swipe-model", help="swipes: the model to calibrate (default data/models/swipe_detector.json)")
     p.add_argument("--live", metavar="SOURCE", help="swipes: take the demonstrations from this hand source (leap, camera, "
                                                     "operator = the simulated person, ...) with prompts")
@@ -67,6 +77,8 @@ def parse_points(text: str):
 def run(args) -> int:
     if args.what == "swipes":
         return run_swipes(args)
+    if args.what == "static":
+        return run_static(args)
     if not args.points:
         print("gesturebot calibrate camera: --points is required")
         return 2
@@ -203,3 +215,40 @@ def live_demos(args):
         write_trajectories(args.save_demos, [d.pos for d in demos], [d.label for d in demos], demos[0].fps)
         print(f"takes written to {args.save_demos}")
     return demos, takes.source
+
+
+def run_static(args) -> int:
+    import numpy as np
+
+    from services.static_classifier.model import StaticModel, default_model_path
+    from services.static_classifier.profile import N_FEATURES, PersonalTerm, ProfileError, fit_profile, save_profile
+
+    if not (args.demos and args.sensor):
+        print("gesturebot calibrate static: --demos DEMOS.npz and --sensor SOURCE are required", file=sys.stderr)
+        return 2
+    try:
+        with np.load(args.demos, allow_pickle=False) as z:
+            X, y = np.asarray(z["X"], float), np.asarray(z["y"]).astype(int)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"gesturebot calibrate static: {args.demos}: cannot read X and y ({exc})", file=sys.stderr)
+        return 2
+    layout = next((name for name, n in N_FEATURES.items() if X.ndim == 2 and X.shape[1] == n), None)
+    if layout is None:
+        print(f"gesturebot calibrate static: {args.demos}: X {X.shape} is neither layout "
+              f"({', '.join(f'{k} {n}' for k, n in N_FEATURES.items())} features per frame)", file=sys.stderr)
+        return 2
+    model_path = args.model or default_model_path(layout)
+    model = StaticModel.load(model_path)
+    try:
+        profile = fit_profile(X, y, model.classes, layout, args.sensor, meta={"demos": str(args.demos),
+                                                                             "model": str(model_path)})
+        PersonalTerm(profile, model)
+    except ProfileError as exc:
+        print(f"gesturebot calibrate static: {exc}", file=sys.stderr)
+        return 2
+    out = save_profile(profile, args.out or "out/static_profile.json")
+    shown = ", ".join(f"{model.classes[c]} {int(np.sum(y == c))}" for c in np.unique(y))
+    print(f"wrote {out}: {len(profile.prototypes)} of {len(X)} frames kept ({shown}), layout {layout}, sensor "
+          f"{args.sensor!r}; use it with: gesturebot service static_classifier --set profile={out}"
+          + ("" if args.model is None and layout == "native" else f" --set model={model_path}"))
+    return 0

@@ -1,9 +1,11 @@
 """``gesturebot eval static|dynamic|datasets``: accuracy on real (or any) labelled data.
 
-  gesturebot eval static --leap57 FILE.npz [--model M] [--json] [--plot PNG]
+  gesturebot eval static --leap57 FILE.npz [--model M] [--calibration DEMOS.npz] [--json] [--plot PNG]
       toolbox-format file (X, y or X_test, y_test; labels 0..7 = grab, pinch, point, two, three,
       four, five, thumbsup) against the shipped leap57 model (trained on generated hands only);
-      a file with ``groups`` (subject or recording per row) is also scored group by group
+      a file with ``groups`` (subject or recording per row) is also scored group by group;
+      --calibration: with a personal profile fitted on one person's demonstrations (same format,
+      label 8 = none for other hand shapes; services/static_classifier/profile.py)
   gesturebot eval dynamic --trajectories FILE.npz [--swipe-model M] [--calibration DEMOS.npz] [--json]
       palm (concatenated, m), offsets (N+1), labels (N), fps; streamed through the dtw_classifier
       node: swipe recall, balanced accuracy, false activations on the other motions (and on drawn
@@ -27,7 +29,8 @@ def register(sub) -> None:
     p.add_argument("--trajectories", metavar="FILE")
     p.add_argument("--model", help="static model .npz (default data/models/static_leap57.npz)")
     p.add_argument("--swipe-model", help="swipe model .json (default data/models/swipe_detector.json)")
-    p.add_argument("--calibration", metavar="DEMOS", help="dynamic: one person's demonstrations (trajectories .npz)")
+    p.add_argument("--calibration", metavar="DEMOS", help="one person's demonstrations: dynamic, a trajectories .npz; "
+                                                               "static, a leap57 .npz (label 8: none)")
     p.add_argument("--plot", help="where to save the confusion-matrix plot (default out/<name>_confusion.png)")
     p.add_argument("--data", default=str(Path(__file__).resolve().parents[3] / "shared" / "data"))
     p.add_argument("--out", default="out/eval")
@@ -40,7 +43,7 @@ def run(args) -> int:
         if not args.leap57:
             print("gesturebot eval static: --leap57 FILE.npz is required")
             return 2
-        result = eval_static(args.leap57, args.model, args.plot)
+        result = eval_static(args.leap57, args.model, args.plot, args.calibration)
     elif args.what == "dynamic":
         if not args.trajectories:
             print("gesturebot eval dynamic: --trajectories FILE.npz is required")
@@ -62,14 +65,15 @@ def static_metrics(y: np.ndarray, pred: np.ndarray, classes: list[str], n_true: 
                 confusion=dict(rows=classes[:n_true], cols=classes, counts=cm.tolist()))
 
 
-def eval_static(path: str, model_path: str | None = None, plot: str | None = None) -> dict:
+def eval_static(path: str, model_path: str | None = None, plot: str | None = None,
+                calibration: str | None = None) -> dict:
     from pipelines.commands.train import load_leap57
     from schemas.gesture import STATIC_GESTURES
     from services.static_classifier.model import StaticModel, default_model_path
 
     X, y = load_leap57(path, "test")
     model = StaticModel.load(model_path or default_model_path("leap57"))
-    pred = model.predict(X)
+    pred = model.predict(X, static_personal_term(calibration, model) if calibration else None)
     result = static_metrics(y, pred, model.classes, len(STATIC_GESTURES))
     groups = load_groups(path, len(y))
     if groups is not None:
@@ -77,10 +81,20 @@ def eval_static(path: str, model_path: str | None = None, plot: str | None = Non
                                                                            len(STATIC_GESTURES))["balanced_accuracy"],
                                        "n": int(np.sum(groups == k))} for k in np.unique(groups)}
     result.update(kind="static", file=str(path), model=str(model_path or default_model_path("leap57")),
-                  model_trained_on=model.meta.get("sources"))
+                  calibration=calibration, model_trained_on=model.meta.get("sources"))
     result["plot"] = save_confusion_plot(result["confusion"], plot or f"out/{Path(path).stem}_confusion.png",
                                          f"{Path(path).name}: balanced accuracy {result['balanced_accuracy']:.3f}")
     return result
+
+
+def static_personal_term(demos_path: str, model):
+    """The personal term of a profile fitted on one person's demonstrations (a leap57 .npz)."""
+    from pipelines.commands.train import load_leap57
+    from services.static_classifier.profile import PersonalTerm, fit_profile
+
+    X, y = load_leap57(demos_path, "train")
+    return PersonalTerm(fit_profile(X, y, model.classes, model.layout, "calibration",
+                                    meta={"demos": str(demos_path)}), model)
 
 
 def load_groups(path: str, n: int) -> np.ndarray | None:

@@ -16,6 +16,10 @@ zero-shot. The shipped models never see these data.
   instances of the block).
 * SHREC'17 training subjects (depth camera): one class, the open hand (five), by subject; a
   trial is one recording, in the order they were made.
+
+The profile's STRENGTH and BANDWIDTH were chosen on SFINGE3D instances 1-18 and SHREC'17's even
+subjects; instances 19-36 and the odd subjects are reported apart as the figures nothing was
+chosen on.
 """
 from __future__ import annotations
 
@@ -87,11 +91,15 @@ def measure(data: str, layouts=("leap57", "native"), **fit) -> dict:
         model = StaticModel.load(default_model_path(layout))
         X, y, inst = DS.sfinge_static(data, layout)
         Xn, _, inst_n = DS.sfinge_static(data, layout, mapping=SFINGE_NONE)
-        block = (inst - 1) // SFINGE_BLOCK + 1
-        result[f"sfinge3d_{layout}"] = by_person(model, X, y, block, inst,
-                                                 none=(Xn, (inst_n - 1) // SFINGE_BLOCK + 1, inst_n), **fit)
         Xs, ys, rec = DS.shrec_static(data, layout, by_recording=True)
-        result[f"shrec17_{layout}"] = by_person(model, Xs, ys, rec // 10000, rec, **fit)
+        for part, a, b in (("", 1, 36), (" 19-36", 19, 36)):      # 1-18 chose STRENGTH and BANDWIDTH
+            rows, rows_n = (inst >= a) & (inst <= b), (inst_n >= a) & (inst_n <= b)
+            result[f"sfinge3d{part} {layout}"] = by_person(
+                model, X[rows], y[rows], (inst[rows] - 1) // SFINGE_BLOCK + 1, inst[rows],
+                none=(Xn[rows_n], (inst_n[rows_n] - 1) // SFINGE_BLOCK + 1, inst_n[rows_n]), **fit)
+        for part, parity in (("", None), (" odd subjects", 1)):   # the even subjects chose them too
+            rows = np.ones(len(ys), bool) if parity is None else (rec // 10000) % 2 == parity
+            result[f"shrec17{part} {layout}"] = by_person(model, Xs[rows], ys[rows], rec[rows] // 10000, rec[rows], **fit)
     return result
 
 
