@@ -81,11 +81,11 @@ class StaticModel:
 
     def predict_proba(self, X: np.ndarray, personal=None) -> np.ndarray:
         """Calibrated probabilities; ``personal`` (profile.PersonalTerm) mixes in a person's vote."""
-        z = self.logits(X) / self.temperature
-        z -= z.max(axis=1, keepdims=True)
+        logits = self.logits(X) / self.temperature
+        z = logits - logits.max(axis=1, keepdims=True)
         np.exp(z, out=z)
         z /= z.sum(axis=1, keepdims=True)
-        return z if personal is None else personal.blend(X, z)
+        return z if personal is None else personal.blend(logits, z)
 
     def predict(self, X: np.ndarray, personal=None) -> np.ndarray:
         return self.predict_proba(X, personal).argmax(axis=1)

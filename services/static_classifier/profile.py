@@ -118,8 +118,8 @@ def load_profile(path: str | Path) -> StaticProfile:
 
 
 class PersonalTerm:
-    """A profile bound to a model: ``blend(X, probs)`` mixes the model's probabilities with the
-    person's nearest-prototype vote."""
+    """A profile bound to a model: ``blend(logits, probs)`` mixes the model's probabilities of
+    frames with the person's nearest-prototype vote, found from the frames' calibrated logits."""
 
     def __init__(self, profile: StaticProfile, model) -> None:
         if profile.layout != model.layout:
@@ -127,15 +127,13 @@ class PersonalTerm:
         missing = sorted(set(profile.classes) - set(model.classes))
         if missing:
             raise ProfileError(f"static profile: classes {', '.join(missing)} are not the model's")
-        self.embed = lambda X: model.logits(X) / model.temperature
-        self.prototypes = self.embed(np.asarray(profile.prototypes, float))
+        self.prototypes = model.logits(np.asarray(profile.prototypes, float)) / model.temperature
         self.columns = np.array([model.classes.index(profile.classes[i]) for i in profile.labels])
         self.shown = np.unique(self.columns)
         self.strength, self.bandwidth = profile.strength, profile.bandwidth
 
-    def blend(self, X: np.ndarray, probs: np.ndarray) -> np.ndarray:
-        x = self.embed(X)
-        d2 = ((x[:, None, :] - self.prototypes[None]) ** 2).sum(-1) / self.bandwidth ** 2   # (frames, prototypes)
+    def blend(self, logits: np.ndarray, probs: np.ndarray) -> np.ndarray:
+        d2 = ((logits[:, None, :] - self.prototypes[None]) ** 2).sum(-1) / self.bandwidth ** 2   # (frames, prototypes)
         nearest = np.stack([d2[:, self.columns == c].min(axis=1) for c in self.shown], 1)   # (frames, shown classes)
         closest = nearest.min(axis=1, keepdims=True)
         vote = np.exp(closest - nearest)
