@@ -118,3 +118,25 @@ def test_calibration_by_subject_on_real_open_hands(shared_data):
     r = by_person(model, X, y, rec // 10000, rec, ks=(2,))
     assert r["k2"]["balanced_accuracy"] > r["zero_shot"]["balanced_accuracy"] + 0.1
     assert len(r["k2"]["by_person"]) == 20
+
+
+def test_live_static_takes_keep_the_held_half_of_each_prompted_take():
+    # the takes of `gesturebot calibrate static --live`, fed the simulated person's frames
+    from pipelines.training.static_demonstrations import StaticTakes, static_prompts
+    from services.hand_source.node import HandSource, HandSourceConfig
+    labels = static_prompts(1, 1)
+    assert labels == list(CLASSES)
+    src = HandSource(HandSourceConfig(script="five hold=30", rate_hz=60, drop_rate=0.0, start_delay_s=0.0))
+    takes, shown, t = StaticTakes(labels, take_s=1.0, pause_s=0.5), [], 0.0
+    while not takes.done and t < 30.0:
+        for _, frame in src.tick(t):
+            prompt = takes.feed(frame)
+            if prompt:
+                shown.append(prompt)
+        t += 0.02
+    assert takes.done and len(shown) == 9 and "show a FIST and hold it (1 of 1)" in shown[0] and "OTHER" in shown[8]
+    model = StaticModel.load(default_model_path("native"))
+    X, y = takes.frames(model)
+    assert X.shape[1] == F.N_NATIVE and sorted(set(y)) == list(range(9))
+    per_take = np.bincount(y)
+    assert np.all(per_take >= 20) and np.all(per_take <= 35)       # about the held half of 60 frames a take

@@ -16,7 +16,9 @@ from the live hand source (hand_source with ``source=SOURCE``): the terminal pro
 (pipelines/training/demonstrations.py); the profile's sensor is the frames' own source, and
 ``--save-demos FILE.npz`` keeps the takes as a trajectories file.
 
-``calibrate static --demos DEMOS.npz --sensor SOURCE [--out PROFILE.json] [--model M]``: a
+``calibrate static --demos DEMOS.npz --sensor SOURCE [--out PROFILE.json] [--model M]``, or
+``calibrate static --live SOURCE [--k 2] [--others 3]`` (prompted takes, the held second half of
+each; pipelines/training/static_demonstrations.py): a
 personal static profile (services/static_classifier/profile.py) from one person's held hand
 shapes: X (frames x features, native 74 or leap57 57, told apart by width), y (0..7 the static
 gestures in catalogue order, 8 none for other hand shapes), k demonstrations of each. The
@@ -49,16 +51,16 @@ def register(sub) -> None:
     p.add_argument("--sensor", help="swipes, static: the HandFrame source they were recorded with (e.g. leap)")
     p.add_argument("--model", help="static: the model the profile is for (default: the shipped one of the demos' layout)")
     p.add_argument("--swipe-model", help="swipes: the model to calibrate (default data/models/swipe_detector.json)")
-    p.add_argument("--live", metavar="SOURCE", help="swipes: take the demonstrations from this hand source (leap, camera, "
+    p.add_argument("--live", metavar="SOURCE", help="swipes, static: take the demonstrations from this hand source (leap, camera, "
                                                     "operator = the simulated person, ...) with prompts")
     p.add_argument("--source-set", action="append", default=[], metavar="KEY=VALUE",
-                   help="swipes --live: a hand_source setting (e.g. script=..., device=0)")
-    p.add_argument("--k", type=int, default=2, help="swipes --live: takes of each swipe")
-    p.add_argument("--others", type=int, default=3, help="swipes --live: takes of 'anything else'")
-    p.add_argument("--take-s", type=float, default=3.0, help="swipes --live: seconds per take")
+                   help="--live: a hand_source setting (e.g. script=..., device=0)")
+    p.add_argument("--k", type=int, default=2, help="--live: takes of each swipe or static gesture")
+    p.add_argument("--others", type=int, default=3, help="--live: takes of 'anything else'")
+    p.add_argument("--take-s", type=float, default=3.0, help="--live: seconds per take")
     p.add_argument("--fine-tune-steps", type=int, default=0,
                    help="swipes: also fine-tune the net on the demonstrations (0: templates only, as measured best)")
-    p.add_argument("--save-demos", help="swipes --live: also write the takes to this trajectories .npz")
+    p.add_argument("--save-demos", help="--live: also write the takes to this file (swipes: trajectories .npz; static: X, y .npz)")
     p.set_defaults(func=run)
 
 
@@ -181,11 +183,24 @@ def run_swipes(args) -> int:
 
 def live_demos(args):
     """(Recordings of the prompted takes, the frames' source) from the live hand source."""
+    from pipelines.evaluation.datasets import write_trajectories
+    from pipelines.training.demonstrations import DemoTakes, prompts
+
+    takes = take_live(args, DemoTakes(prompts(args.k, args.others), take_s=args.take_s),
+                      "make each motion once when prompted, then hold the hand still")
+    demos = takes.recordings()
+    if args.save_demos:
+        write_trajectories(args.save_demos, [d.pos for d in demos], [d.label for d in demos], demos[0].fps)
+        print(f"takes written to {args.save_demos}")
+    return demos, takes.source
+
+
+def take_live(args, takes, how: str):
+    """``takes`` (demonstrations.DemoTakes) filled from the live hand source ``args.live``, the
+    terminal prompting for each."""
     import yaml
 
     from pipelines.engines.catalog import make_node
-    from pipelines.evaluation.datasets import write_trajectories
-    from pipelines.training.demonstrations import DemoTakes, prompts
 
     settings = {"source": args.live}
     for pair in args.source_set:
@@ -193,10 +208,8 @@ def live_demos(args):
         if not sep or not key:
             raise ValueError(f"--source-set {pair!r}: expected KEY=VALUE")
         settings[key] = yaml.safe_load(value)
-    takes = DemoTakes(prompts(args.k, args.others), take_s=args.take_s)
     source = make_node("hand_source", settings)
-    print(f"{len(takes.labels)} takes of {args.take_s:.0f} s: make each motion once when prompted, "
-          "then hold the hand still", flush=True)
+    print(f"{len(takes.labels)} takes of {args.take_s:.0f} s: {how}", flush=True)
     deadline = time.monotonic() + len(takes.labels) * (args.take_s + 1.0) * 3 + 10.0
     try:
         while not takes.done and time.monotonic() < deadline and source.exit_code is None:
@@ -210,11 +223,7 @@ def live_demos(args):
         source.close()
     if not takes.done:
         raise ValueError(f"the hand source stopped after {len(takes.takes)} of {len(takes.labels)} takes")
-    demos = takes.recordings()
-    if args.save_demos:
-        write_trajectories(args.save_demos, [d.pos for d in demos], [d.label for d in demos], demos[0].fps)
-        print(f"takes written to {args.save_demos}")
-    return demos, takes.source
+    return takes
 
 
 def run_static(args) -> int:
@@ -223,32 +232,62 @@ def run_static(args) -> int:
     from services.static_classifier.model import StaticModel, default_model_path
     from services.static_classifier.profile import N_FEATURES, PersonalTerm, ProfileError, fit_profile, save_profile
 
-    if not (args.demos and args.sensor):
-        print("gesturebot calibrate static: --demos DEMOS.npz and --sensor SOURCE are required", file=sys.stderr)
+    if args.live:
+        model_path = args.model or default_model_path("native")
+        model = StaticModel.load(model_path)
+        try:
+            X, y, sensor = live_static_demos(args, model)
+        except ValueError as exc:
+            print(f"gesturebot calibrate static: {exc}", file=sys.stderr)
+            return 2
+        if args.sensor and args.sensor != sensor:
+            print(f"gesturebot calibrate static: the frames came from {sensor!r}, not --sensor {args.sensor!r}",
+                  file=sys.stderr)
+            return 2
+    elif args.demos and args.sensor:
+        try:
+            with np.load(args.demos, allow_pickle=False) as z:
+                X, y = np.asarray(z["X"], float), np.asarray(z["y"]).astype(int)
+        except (OSError, KeyError, ValueError) as exc:
+            print(f"gesturebot calibrate static: {args.demos}: cannot read X and y ({exc})", file=sys.stderr)
+            return 2
+        layout = next((name for name, n in N_FEATURES.items() if X.ndim == 2 and X.shape[1] == n), None)
+        if layout is None:
+            print(f"gesturebot calibrate static: {args.demos}: X {X.shape} is neither layout "
+                  f"({', '.join(f'{k} {n}' for k, n in N_FEATURES.items())} features per frame)", file=sys.stderr)
+            return 2
+        model_path = args.model or default_model_path(layout)
+        model, sensor = StaticModel.load(model_path), args.sensor
+    else:
+        print("gesturebot calibrate static: --demos DEMOS.npz and --sensor SOURCE, or --live SOURCE, are required",
+              file=sys.stderr)
         return 2
     try:
-        with np.load(args.demos, allow_pickle=False) as z:
-            X, y = np.asarray(z["X"], float), np.asarray(z["y"]).astype(int)
-    except (OSError, KeyError, ValueError) as exc:
-        print(f"gesturebot calibrate static: {args.demos}: cannot read X and y ({exc})", file=sys.stderr)
-        return 2
-    layout = next((name for name, n in N_FEATURES.items() if X.ndim == 2 and X.shape[1] == n), None)
-    if layout is None:
-        print(f"gesturebot calibrate static: {args.demos}: X {X.shape} is neither layout "
-              f"({', '.join(f'{k} {n}' for k, n in N_FEATURES.items())} features per frame)", file=sys.stderr)
-        return 2
-    model_path = args.model or default_model_path(layout)
-    model = StaticModel.load(model_path)
-    try:
-        profile = fit_profile(X, y, model.classes, layout, args.sensor, meta={"demos": str(args.demos),
-                                                                             "model": str(model_path)})
+        profile = fit_profile(X, y, model.classes, model.layout, sensor,
+                              meta={"demos": str(args.demos or f"live {args.live}"), "model": str(model_path)})
         PersonalTerm(profile, model)
     except ProfileError as exc:
         print(f"gesturebot calibrate static: {exc}", file=sys.stderr)
         return 2
     out = save_profile(profile, args.out or "out/static_profile.json")
     shown = ", ".join(f"{model.classes[c]} {int(np.sum(y == c))}" for c in np.unique(y))
-    print(f"wrote {out}: {len(profile.prototypes)} of {len(X)} frames kept ({shown}), layout {layout}, sensor "
-          f"{args.sensor!r}; use it with: gesturebot service static_classifier --set profile={out}"
-          + ("" if args.model is None and layout == "native" else f" --set model={model_path}"))
+    print(f"wrote {out}: {len(profile.prototypes)} of {len(X)} frames kept ({shown}), layout {model.layout}, sensor "
+          f"{sensor!r}; use it with: gesturebot service static_classifier --set profile={out}"
+          + ("" if args.model is None and model.layout == "native" else f" --set model={model_path}"))
     return 0
+
+
+def live_static_demos(args, model):
+    """(X, y, the frames' source) of the prompted held hand shapes from the live hand source;
+    ``--save-demos`` keeps them as an X, y .npz (the ``--demos`` format)."""
+    import numpy as np
+
+    from pipelines.training.static_demonstrations import StaticTakes, static_prompts
+
+    takes = take_live(args, StaticTakes(static_prompts(args.k, args.others), take_s=args.take_s),
+                      "show each hand shape when prompted and hold it still")
+    X, y = takes.frames(model)
+    if args.save_demos:
+        np.savez_compressed(args.save_demos, X=X.astype(np.float32), y=y)
+        print(f"takes written to {args.save_demos}")
+    return X, y, takes.source

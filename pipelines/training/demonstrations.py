@@ -36,7 +36,7 @@ class Take:
     label: str
     start: float
     times: list[float] = field(default_factory=list)
-    points: list[tuple] = field(default_factory=list)       # ((palm), (index tip)) per frame
+    points: list = field(default_factory=list)       # per frame, what DemoTakes.keep returns (palm and index tip)
 
 
 class DemoTakes:
@@ -72,13 +72,19 @@ class DemoTakes:
             take = Take(self.labels[len(self.takes)], frame.stamp)
             self.takes.append(take)
             n = sum(t.label == take.label for t in self.takes)
-            prompt = (f"[{len(self.takes)}/{len(self.labels)}] {SAY.get(take.label, take.label)} "
+            prompt = (f"[{len(self.takes)}/{len(self.labels)}] {self.say(take.label)} "
                       f"({n} of {self.labels.count(take.label)}), within {self.take_s:.0f} s")
         if frame.hands:
-            hand = frame.hands[0]
             take.times.append(frame.stamp)
-            take.points.append((hand.palm_position, hand.fingers[_INDEX].bones[-1].next_joint))
+            take.points.append(self.keep(frame.hands[0]))
         return prompt
+
+    def say(self, label: str) -> str:
+        return SAY.get(label, label)
+
+    def keep(self, hand):
+        """What a take keeps of a frame's first hand: palm and index tip (static takes keep the hand)."""
+        return hand.palm_position, hand.fingers[_INDEX].bones[-1].next_joint
 
     def recordings(self, fps: float = 60.0) -> list[Recording]:
         """Every take with a hand in it for at least half its time, resampled to ``fps``, as a
