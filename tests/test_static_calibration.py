@@ -77,7 +77,7 @@ def test_a_profile_applies_to_frames_of_its_sensor_only(tmp_path):
                  "classes": CLASSES, "prototypes": [[0.0] * 5], "labels": [0]}).encode(), "do not fit"),
     (json.dumps({"format": "gesturebot.static_profile", "version": 1, "sensor": "leap", "layout": "leap57",
                  "classes": CLASSES, "prototypes": [[0.0] * 57], "labels": [0]}).encode(),
-     "leap57 layout cannot adjust a native model"),
+     "leap57 layout, it cannot adjust a native model"),
 ])
 def test_a_bad_profile_is_refused_at_start(tmp_path, content, reason):
     path = tmp_path / "profile.json"

@@ -56,10 +56,10 @@ class StaticClassifier(Node):
         self.profile, self.personal = None, None
         if self.config.profile:
             try:
-                self.profile = load_profile(self.config.profile)
+                self.profile = load_profile(self.config.profile)        # its errors name the file
                 self.personal = PersonalTerm(self.profile, self.model)
             except ProfileError as exc:
-                raise ConfigError(f"static_classifier: profile {self.config.profile}: {exc}") from exc
+                raise ConfigError(str(exc) if self.profile is None else f"static profile {self.config.profile}: {exc}") from exc
         self.frames_other_sensor: dict[str, int] = {}
 
     def _personal_for(self, source: str):

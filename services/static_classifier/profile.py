@@ -123,10 +123,11 @@ class PersonalTerm:
 
     def __init__(self, profile: StaticProfile, model) -> None:
         if profile.layout != model.layout:
-            raise ProfileError(f"static profile for the {profile.layout} layout cannot adjust a {model.layout} model")
+            raise ProfileError(f"made for the {profile.layout} layout, it cannot adjust a {model.layout} model "
+                               "(set the static_classifier's model to one of its layout)")
         missing = sorted(set(profile.classes) - set(model.classes))
         if missing:
-            raise ProfileError(f"static profile: classes {', '.join(missing)} are not the model's")
+            raise ProfileError(f"classes {', '.join(missing)} are not the model's")
         self.prototypes = model.logits(np.asarray(profile.prototypes, float)) / model.temperature
         self.columns = np.array([model.classes.index(profile.classes[i]) for i in profile.labels])
         self.shown = np.unique(self.columns)
