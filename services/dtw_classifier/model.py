@@ -1,6 +1,6 @@
 """The swipe detector's model file: one JSON document, versioned.
 
-    {"format": "gesturebot.swipe_detector", "version": 3, "features": [...CONTEXT_FEATURES],
+    {"format": "gesturebot.swipe_detector", "version": 4, "features": [...CONTEXT_FEATURES],
      "params": {StrokeParams}, "net": [{NetMember}, ...], "meta": {...}}
 
 A file of another format, of an unknown version, with other feature names (a model trained on a
@@ -21,7 +21,7 @@ import msgspec
 from .strokes import CONTEXT_FEATURES, NetMember, StrokeParams, Template
 
 FORMAT = "gesturebot.swipe_detector"
-VERSION = 3              # 3: palm and index-tip tracks (TRACK_FEATURES)
+VERSION = 4              # 3: palm and index-tip tracks (TRACK_FEATURES); 4: + stroke profile and resampled window
 
 
 class ModelError(ValueError):

@@ -283,8 +283,22 @@ SURROUNDING_FEATURES = ("rest_before", "rest_after", "path_before", "path_after"
 # What the other track (palm for a tip stroke, tip for a palm stroke) did during the stroke.
 TRACKS = ("palm", "tip")
 TRACK_FEATURES = ("from_tip", "other_along", "other_across", "other_peak_ratio")
+# How the stroke moves (speed profile shape, turning, bulge) and how big it is beside the hand.
+PROFILE_FEATURES = ("peak_at", "mean_speed_ratio", "turning", "bulge", "window_turning", "hand_size",
+                    "log_length_hand")
+# The window around the stroke (BEFORE_S before its start to AFTER_S after its end) resampled to
+# TRAJECTORY_POINTS points, in the stroke's frame (along its direction, across it in the sensor's
+# x-y plane, the third axis), from the stroke's start, divided by its length: the track itself
+# ("own") and the other point's offset from it ("finger": how the finger moved against the palm).
+# The speed inside the stroke at SPEED_POINTS instants, divided by its peak.
+TRAJECTORY_POINTS, SPEED_POINTS = 10, 6
+FRAME_AXES = ("along", "across", "third")
+TRAJECTORY_FEATURES = tuple(f"{w}{i}_{a}" for w in ("own", "finger") for i in range(TRAJECTORY_POINTS)
+                            for a in FRAME_AXES)
+SPEED_FEATURES = tuple(f"speed{i}" for i in range(SPEED_POINTS))
 CONTEXT_FEATURES = (OWN_FEATURES + tuple(f"{w}_{f}" for w in NEIGHBOURS for f in NEIGHBOUR_FEATURES)
-                    + SURROUNDING_FEATURES + TRACK_FEATURES)
+                    + SURROUNDING_FEATURES + TRACK_FEATURES + PROFILE_FEATURES + TRAJECTORY_FEATURES
+                    + SPEED_FEATURES)
 BEFORE_S, AFTER_S, MAX_GAP_S, NEAR_S = 1.0, 0.7, 2.0, 1.5
 
 
@@ -295,6 +309,52 @@ def _neighbour(o: Optional[Stroke], S: Stroke, gap: float) -> tuple[float, ...]:
     u = o.direction
     return (1.0, float(u @ S.direction), float(u[1]), float(np.log(o.length / S.length)),
             float(np.log(max(o.peak, 1e-3) / max(S.peak, 1e-3))), float(max(gap, 0.0)))
+
+
+def _resample(x: np.ndarray, i0: int, i1: int, n: int) -> np.ndarray:
+    """``n`` points of the rows of ``x`` evenly spaced from sample ``i0`` to ``i1`` (interpolated)."""
+    q = np.linspace(i0, i1, n)
+    k = np.arange(len(x))
+    return np.stack([np.interp(q, k, x[:, j]) for j in range(x.shape[1])], 1) if x.ndim == 2 else np.interp(q, k, x)
+
+
+def turning(w: np.ndarray, min_step: float) -> float:
+    """Total absolute turning (rad) of a resampled path, over steps of at least ``min_step`` m
+    (a circle or a rotation turns by 2 pi, a swipe with its return by pi, a straight stroke by 0)."""
+    v = np.diff(w, axis=0)
+    v = v[np.linalg.norm(v, axis=1) >= min_step]
+    if len(v) < 2:
+        return 0.0
+    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return float(np.arccos(np.clip((u[1:] * u[:-1]).sum(1), -1.0, 1.0)).sum())
+
+
+def stroke_frame(d: np.ndarray) -> np.ndarray:
+    """Rows: the stroke's direction, across it in the sensor's x-y plane, the third axis (gates
+    keep a candidate at least half in that plane, so the cross product never degenerates)."""
+    across = np.cross((0.0, 0.0, 1.0), d)
+    across /= max(float(np.linalg.norm(across)), 1e-9)
+    return np.stack([d, across, np.cross(d, across)])
+
+
+def _profile(S: Stroke, track: "Track", a: int, b: int) -> dict:
+    """PROFILE_FEATURES, TRAJECTORY_FEATURES and SPEED_FEATURES of stroke S (window samples a..b)."""
+    p, L = track.p, S.length
+    v = track.speed[S.i0:S.i1 + 1]
+    seg = _resample(p, S.i0, S.i1, 8)
+    frame = stroke_frame(S.direction)
+    hand = float(np.median(np.linalg.norm(track.other - p, axis=1)))
+    f = dict(peak_at=float(np.argmax(v)) / max(len(v) - 1, 1), mean_speed_ratio=float(v.mean()) / max(S.peak, 1e-3),
+             turning=turning(seg, 0.05 * L), bulge=float((seg[3:5] - seg[0]).mean(0) @ frame[1]) / L,
+             window_turning=turning(_resample(p, a, b, 16), 0.05 * L), hand_size=hand,
+             log_length_hand=float(np.log(L / max(hand, 0.03))))
+    own = (_resample(p, a, b, TRAJECTORY_POINTS) - p[S.i0]) @ frame.T / L
+    offset = track.other - p
+    finger = (_resample(offset, a, b, TRAJECTORY_POINTS) - offset[S.i0]) @ frame.T / L
+    for w, x in (("own", own), ("finger", finger)):
+        f.update((f"{w}{i}_{ax}", float(x[i, j])) for i in range(TRAJECTORY_POINTS) for j, ax in enumerate(FRAME_AXES))
+    f.update(zip(SPEED_FEATURES, (_resample(v, 0, len(v) - 1, SPEED_POINTS) / max(S.peak, 1e-3)).tolist()))
+    return f
 
 
 def _rest_run(rest: np.ndarray, start: int, step: int) -> int:
@@ -358,6 +418,7 @@ def context_features(k: int, track: Track, t: np.ndarray, prm: StrokeParams) -> 
     f.update(from_tip=float(track.name == "tip"), other_along=along / L,
              other_across=float(np.linalg.norm(moved - along * d)) / L,
              other_peak_ratio=float(track.other_speed[S.i0:S.i1 + 1].max()) / peak)
+    f.update(_profile(S, track, a, b))
     return label, dist, np.array([float(f[name]) for name in CONTEXT_FEATURES])
 
 
