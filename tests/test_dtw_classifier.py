@@ -41,11 +41,12 @@ def _generated(seed, users=6):
 def test_detects_generated_swipes_and_rejects_others():
     trajs, labels = _generated(777)
     r = evaluate(None, trajs, labels, 60.0)
-    # Measured with the shipped model (users never seen in training): 0.942 balanced accuracy,
-    # 0.050 false activations (star 0.33, scratch 0.17; taps, grabs, rolls, shakes, circles,
-    # waves, pushes, rectangles 0).
-    assert r["balanced_accuracy"] >= 0.9, r["per_class_recall"]
-    assert r["false_activation_rate"] <= 0.08, r["false_activations_by_motion"]
+    # Measured with the shipped model (v4, users never seen in training): 0.875 balanced accuracy
+    # (up, down 0.93, left 0.83, right 0.80: it fires from p 0.7 now, chosen on real people), 0.017
+    # false activations (star 0.17; taps, grabs, rolls, shakes, circles, waves, pushes,
+    # rectangles, scratches 0). The v3 model, firing from 0.5: 0.942 / 0.050.
+    assert r["balanced_accuracy"] >= 0.85, r["per_class_recall"]
+    assert r["false_activation_rate"] <= 0.05, r["false_activations_by_motion"]
     fa = r["false_activations_by_motion"]
     assert all(fa[k] == 0.0 for k in ("tap", "grab", "roll", "shake", "push")), fa
 
@@ -63,13 +64,13 @@ def _operator_swipes(direction, seeds):
 OPPOSITE = {"left": "right", "right": "left", "up": "down", "down": "up"}
 
 
-@pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 9), ("down", 12)])
+@pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 8), ("down", 11)])
 def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
     # The simulated operator first moves the hand half a stroke the other way (a wind-up), then
-    # swipes; Leap x is the user's right. Measured with the shipped model over seeds 0-11: the
-    # commanded swipe fires in 11 / 11 / 9 / 12 of 12 (left / right / up / down; seed 9's slow
-    # swipes fire nothing), the wind-up fires first as the opposite swipe in 2 of 12 right swipes,
-    # and no other direction ever fires.
+    # swipes; Leap x is the user's right. Measured with the shipped model (v4) over seeds 0-11: the
+    # commanded swipe fires in 12 / 11 / 8 / 12 of 12 (left / right / up / down; the slowest up
+    # swipes are judged below p 0.7), the wind-up never fires first, and no other direction ever
+    # fires.
     fired = _operator_swipes(d, range(12))
     assert sum(f"swipe_{d}" in f for f in fired) >= fired_in, fired
     assert sum(f[:1] == [f"swipe_{OPPOSITE[d]}"] for f in fired) <= 2, fired
@@ -78,23 +79,23 @@ def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
 
 def test_model_file_is_versioned(tmp_path):
     model = load_model(default_model_path())
-    assert model.version == 3 and model.net
+    assert model.version == 4 and model.net
     bad = msgspec.json.decode(msgspec.json.encode(model))
-    bad["version"] = 2                                      # the palm-only detector's files
-    (tmp_path / "v2.json").write_bytes(msgspec.json.encode(bad))
-    with pytest.raises(ModelError, match="version 2 is not supported"):
-        load_model(tmp_path / "v2.json")
+    bad["version"] = 3                                      # the previous detector's files (54 features)
+    (tmp_path / "v3.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="version 3 is not supported"):
+        load_model(tmp_path / "v3.json")
     (tmp_path / "other.json").write_bytes(b'{"format": "something else", "version": 3}')
     with pytest.raises(ModelError, match="is not 'gesturebot.swipe_detector'"):
         load_model(tmp_path / "other.json")
-    bad["version"], bad["features"] = 3, bad["features"][:-1]
+    bad["version"], bad["features"] = 4, bad["features"][:-1]
     (tmp_path / "feat.json").write_bytes(msgspec.json.encode(bad))
     with pytest.raises(ModelError, match="other features"):
         load_model(tmp_path / "feat.json")
     bad["features"] = list(CONTEXT_FEATURES)
     bad["templates"] = [{"label": "swipe_up", "swipe": True, "features": [0.0] * 3}]
     (tmp_path / "templ.json").write_bytes(msgspec.json.encode(bad))
-    with pytest.raises(ModelError, match="a template does not have 54 features"):
+    with pytest.raises(ModelError, match=f"a template does not have {len(CONTEXT_FEATURES)} features"):
         load_model(tmp_path / "templ.json")
     save_model(model, tmp_path / "same.json")
     assert load_model(tmp_path / "same.json") == model
@@ -143,6 +144,38 @@ def test_stroke_shape_features():
     assert speed_dip(line) > 0.95
     twice = np.concatenate([line, line[1:] + line[-1]])      # two strokes, a stop between
     assert speed_dip(twice) < 0.1
+
+
+def test_stroke_profile_features():
+    # turning: 0 along a line, about pi for a stroke and its return, about 2 pi around a circle;
+    # the stroke frame is orthonormal with its first row the stroke's direction
+    from services.dtw_classifier.strokes import stroke_frame, turning
+    s = np.linspace(0, 1, 16)[:, None]
+    line = s * np.array([0.2, 0.0, 0.0])
+    back = np.concatenate([line, line[::-1][1:] + np.array([0.0, 0.01, 0.0])])
+    a = 2 * np.pi * s[:, 0]
+    circle = 0.1 * np.stack([np.cos(a), np.sin(a), 0 * a], 1)
+    assert turning(line, 0.005) < 1e-6
+    assert abs(turning(back, 0.005) - np.pi) < 0.3
+    assert abs(turning(circle, 0.005) - 2 * np.pi) < 0.5
+    d = np.array([0.6, -0.7, 0.3]) / np.linalg.norm([0.6, -0.7, 0.3])
+    F = stroke_frame(d)
+    assert np.allclose(F @ F.T, np.eye(3)) and np.allclose(F[0], d) and abs(F[1, 2]) < 1e-12
+
+
+def test_resampled_window_follows_the_stroke():
+    # a plain left swipe of the palm: its window goes from rest (along 0 at the start) to about one
+    # stroke length along it, never far across; the speed profile is a bell peaking inside
+    from pipelines.training.dynamic import extraction_model
+    rng = np.random.default_rng(11)
+    pos = demo_trajectory("swipe_left", rng, Style.sample(rng), fps=60.0, variant="plain")[1]
+    node = swipe_node(extraction_model(), record_candidates=True)
+    replay(node, pos, 60.0)
+    c = max((c for c in node.candidates if c.label == "swipe_left"), key=lambda c: c.features[0])
+    f = dict(zip(CONTEXT_FEATURES, c.features))
+    assert abs(f["own0_along"]) < 0.3 and 0.8 < f[f"own{9}_along"] < 1.3, f
+    assert max(abs(f[f"own{i}_across"]) for i in range(10)) < 0.3
+    assert 0.1 < f["peak_at"] < 0.9 and f["turning"] < 0.5 and 0.3 < f["mean_speed_ratio"] < 1.0
 
 
 def _bracket(rng, hook=0.04, down=0.15, fps=60.0):

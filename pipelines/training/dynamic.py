@@ -34,7 +34,7 @@ from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, NetMember, 
 
 SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 FOLDS = 5
-PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.5: >= the fuser's confidence floor)
+PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.7, p_fire_tip 0.9: >= the fuser's confidence floor)
 # Personal calibration (chosen by nested leave-one-subject-out cross-validation on SHREC'17,
 # docs/gestures.md): the person's strokes as templates, weight 8; fine-tuning the net did worse.
 FINE_TUNE_STEPS = 0

@@ -65,7 +65,7 @@ class StrokeParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     max_wait_s: float = 1.2        # ... or later while linked strokes are under way, at most this long
     bend_cos: float = 0.5          # consecutive strokes bending less than this merge into one ...
     merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
-    p_fire: float = 0.5
+    p_fire: float = 0.7            # cross-validated by subject, fewer false activations at no loss (docs/gestures.md)
     p_fire_tip: float = 0.9        # a stroke of the tip's track fires only at this (fingers move in many non-swipes)
     rigid_m: float = 0.004         # m: a tip whose offset from the palm varies less than this is not followed
 
@@ -314,8 +314,10 @@ def _neighbour(o: Optional[Stroke], S: Stroke, gap: float) -> tuple[float, ...]:
 def _resample(x: np.ndarray, i0: int, i1: int, n: int) -> np.ndarray:
     """``n`` points of the rows of ``x`` evenly spaced from sample ``i0`` to ``i1`` (interpolated)."""
     q = np.linspace(i0, i1, n)
-    k = np.arange(len(x))
-    return np.stack([np.interp(q, k, x[:, j]) for j in range(x.shape[1])], 1) if x.ndim == 2 else np.interp(q, k, x)
+    k0 = np.minimum(q.astype(np.int64), len(x) - 1)
+    k1 = np.minimum(k0 + 1, len(x) - 1)
+    w = (q - k0) if x.ndim == 1 else (q - k0)[:, None]
+    return x[k0] * (1.0 - w) + x[k1] * w          # linear interpolation, every column at once
 
 
 def turning(w: np.ndarray, min_step: float) -> float:
