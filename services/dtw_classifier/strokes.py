@@ -311,9 +311,12 @@ def _neighbour(o: Optional[Stroke], S: Stroke, gap: float) -> tuple[float, ...]:
             float(np.log(max(o.peak, 1e-3) / max(S.peak, 1e-3))), float(max(gap, 0.0)))
 
 
+_UNIT = {n: np.linspace(0.0, 1.0, n) for n in (8, 16, 10, 6)}     # the resampling grids used, made once
+
+
 def _resample(x: np.ndarray, i0: int, i1: int, n: int) -> np.ndarray:
     """``n`` points of the rows of ``x`` evenly spaced from sample ``i0`` to ``i1`` (interpolated)."""
-    q = np.linspace(i0, i1, n)
+    q = i0 + (i1 - i0) * _UNIT[n] if n in _UNIT else np.linspace(i0, i1, n)
     k0 = np.minimum(q.astype(np.int64), len(x) - 1)
     k1 = np.minimum(k0 + 1, len(x) - 1)
     w = (q - k0) if x.ndim == 1 else (q - k0)[:, None]
@@ -334,9 +337,11 @@ def turning(w: np.ndarray, min_step: float) -> float:
 def stroke_frame(d: np.ndarray) -> np.ndarray:
     """Rows: the stroke's direction, across it in the sensor's x-y plane, the third axis (gates
     keep a candidate at least half in that plane, so the cross product never degenerates)."""
-    across = np.cross((0.0, 0.0, 1.0), d)
-    across /= max(float(np.linalg.norm(across)), 1e-9)
-    return np.stack([d, across, np.cross(d, across)])
+    across = np.array([-d[1], d[0], 0.0])          # (0, 0, 1) x d
+    across /= max(float(np.hypot(d[0], d[1])), 1e-9)
+    third = np.array([d[1] * across[2] - d[2] * across[1], d[2] * across[0] - d[0] * across[2],
+                      d[0] * across[1] - d[1] * across[0]])     # d x across
+    return np.stack([d, across, third])
 
 
 def _profile(S: Stroke, track: "Track", a: int, b: int) -> dict:
