@@ -371,7 +371,7 @@ def by_subject(recs, preds, sources=("SHREC17", "GestureMidAir", "SFINGE3D", "ge
     return out
 
 
-THRESHOLDS = ((0.5, 0.5), (0.5, 0.7), (0.5, 0.9), (0.6, 0.9), (0.7, 0.7), (0.8, 0.8))
+THRESHOLDS = ((0.5, 0.5), (0.5, 0.9), (0.6, 0.9), (0.7, 0.9), (0.8, 0.9), (0.9, 0.9), (0.9, 0.95))
 
 
 def threshold_sweep(recs, rows, fold, nets, pairs=THRESHOLDS) -> dict:
