@@ -145,15 +145,10 @@ def run_swipes(args) -> int:
     from services.dtw_classifier.model import default_model_path, load_model, save_model
 
     if args.live:
-        try:
-            demos, sensor = live_demos(args)
-        except ValueError as exc:
-            print(f"gesturebot calibrate swipes: {exc}", file=sys.stderr)
+        got = checked_live(args, "swipes", lambda: live_demos(args))
+        if got is None:
             return 2
-        if args.sensor and args.sensor != sensor:
-            print(f"gesturebot calibrate swipes: the frames came from {sensor!r}, not --sensor {args.sensor!r}",
-                  file=sys.stderr)
-            return 2
+        (demos,), sensor = got
     elif args.demos and args.sensor:
         from pipelines.evaluation.datasets import read_trajectories
 
@@ -179,6 +174,21 @@ def run_swipes(args) -> int:
     print(f"wrote {out}: {len(demos)} demonstrations ({', '.join(shown)} and {sum(d.label not in DYNAMIC_GESTURES for d in demos)} "
           f"other motions), sensor {sensor!r}; use it with: gesturebot service dtw_classifier --set profile={Path(out)}")
     return 0
+
+
+def checked_live(args, what: str, collect):
+    """``collect()`` -> (*takes, the frames' source) from the live hand source, as (takes, source);
+    None, after saying why, when the takes failed or came from another source than ``--sensor``."""
+    try:
+        *takes, sensor = collect()
+    except ValueError as exc:
+        print(f"gesturebot calibrate {what}: {exc}", file=sys.stderr)
+        return None
+    if args.sensor and args.sensor != sensor:
+        print(f"gesturebot calibrate {what}: the frames came from {sensor!r}, not --sensor {args.sensor!r}",
+              file=sys.stderr)
+        return None
+    return takes, sensor
 
 
 def live_demos(args):
@@ -235,15 +245,10 @@ def run_static(args) -> int:
     if args.live:
         model_path = args.model or default_model_path("native")
         model = StaticModel.load(model_path)
-        try:
-            X, y, sensor = live_static_demos(args, model)
-        except ValueError as exc:
-            print(f"gesturebot calibrate static: {exc}", file=sys.stderr)
+        got = checked_live(args, "static", lambda: live_static_demos(args, model))
+        if got is None:
             return 2
-        if args.sensor and args.sensor != sensor:
-            print(f"gesturebot calibrate static: the frames came from {sensor!r}, not --sensor {args.sensor!r}",
-                  file=sys.stderr)
-            return 2
+        (X, y), sensor = got
     elif args.demos and args.sensor:
         try:
             with np.load(args.demos, allow_pickle=False) as z:

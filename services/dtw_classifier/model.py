@@ -18,6 +18,8 @@ from typing import Any
 
 import msgspec
 
+from runtime.versioned import read_versioned, write_versioned
+
 from .strokes import CONTEXT_FEATURES, NetMember, StrokeParams, Template
 
 FORMAT = "gesturebot.swipe_detector"
@@ -40,11 +42,6 @@ class SwipeModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     template_weight: float = 0.0        # ... and how far they move the net's logit (strokes.Judge)
 
 
-class _Header(msgspec.Struct):
-    format: str = ""
-    version: int = 0
-
-
 def default_model_path() -> Path:
     from runtime.service import data_dir
 
@@ -52,22 +49,7 @@ def default_model_path() -> Path:
 
 
 def load_model(path: str | Path) -> SwipeModel:
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-        head = msgspec.json.decode(raw, type=_Header)
-    except (OSError, msgspec.DecodeError) as e:
-        raise ModelError(f"swipe model {path}: cannot read it ({e})") from e
-    if head.format != FORMAT:
-        raise ModelError(f"swipe model {path}: format {head.format!r} is not {FORMAT!r} (a swipe detector model, "
-                         f"written by 'gesturebot train dynamic')")
-    if head.version != VERSION:
-        raise ModelError(f"swipe model {path}: version {head.version} is not supported (this code reads version "
-                         f"{VERSION}; retrain with 'gesturebot train dynamic')")
-    try:
-        model = msgspec.json.decode(raw, type=SwipeModel)
-    except (msgspec.ValidationError, ValueError) as e:
-        raise ModelError(f"swipe model {path}: {e}") from e
+    model = read_versioned(path, SwipeModel, FORMAT, VERSION, "swipe model", "gesturebot train dynamic", ModelError)
     if tuple(model.features) != CONTEXT_FEATURES:
         raise ModelError(f"swipe model {path}: trained on other features ({len(model.features)}, this code computes "
                          f"{len(CONTEXT_FEATURES)}); retrain with 'gesturebot train dynamic'")
@@ -92,7 +74,4 @@ def load_profile(path: str | Path) -> SwipeModel:
 
 
 def save_model(model: SwipeModel, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(msgspec.json.encode(model))
-    return path
+    return write_versioned(model, path)

@@ -25,6 +25,8 @@ from typing import Any
 import msgspec
 import numpy as np
 
+from runtime.versioned import read_versioned, write_versioned
+
 from . import features as F
 
 FORMAT = "gesturebot.static_profile"
@@ -52,11 +54,6 @@ class StaticProfile(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     meta: dict[str, Any] = {}
 
 
-class _Header(msgspec.Struct):
-    format: str = ""
-    version: int = 0
-
-
 def fit_profile(X: np.ndarray, y: np.ndarray, classes: list[str], layout: str, sensor: str,
                 strength: float = STRENGTH, bandwidth: float = BANDWIDTH, meta: dict | None = None) -> StaticProfile:
     """A profile from one person's demonstrated frames X (raw ``layout`` features) and labels y
@@ -77,29 +74,12 @@ def fit_profile(X: np.ndarray, y: np.ndarray, classes: list[str], layout: str, s
 
 
 def save_profile(profile: StaticProfile, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(msgspec.json.encode(profile))
-    return path
+    return write_versioned(profile, path)
 
 
 def load_profile(path: str | Path) -> StaticProfile:
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-        head = msgspec.json.decode(raw, type=_Header)
-    except (OSError, msgspec.DecodeError) as e:
-        raise ProfileError(f"static profile {path}: cannot read it ({e})") from e
-    if head.format != FORMAT:
-        raise ProfileError(f"static profile {path}: format {head.format!r} is not {FORMAT!r} (a personal static "
-                           "profile, written by 'gesturebot calibrate static')")
-    if head.version != VERSION:
-        raise ProfileError(f"static profile {path}: version {head.version} is not supported (this code reads "
-                           f"version {VERSION}; calibrate again with 'gesturebot calibrate static')")
-    try:
-        profile = msgspec.json.decode(raw, type=StaticProfile)
-    except (msgspec.ValidationError, ValueError) as e:
-        raise ProfileError(f"static profile {path}: {e}") from e
+    profile = read_versioned(path, StaticProfile, FORMAT, VERSION, "static profile", "gesturebot calibrate static",
+                             ProfileError)
     n = N_FEATURES.get(profile.layout)
     if n is None:
         raise ProfileError(f"static profile {path}: unknown layout {profile.layout!r} (known: {', '.join(N_FEATURES)})")
