@@ -129,6 +129,9 @@ def ideal_template(direction, n: int = 20) -> np.ndarray:
     return w - w.mean(0)
 
 
+_IDEAL = {label: ideal_template(d) for label, d in AXES.items()}   # the same for every stroke: made once
+
+
 def _smooth(x: np.ndarray, k: int) -> np.ndarray:
     if k <= 1 or len(x) < k:
         return x
@@ -226,21 +229,35 @@ def speed_dip(seg: np.ndarray) -> float:
     return float(np.min(v / np.maximum(flank, 1e-12)))
 
 
+@numba.njit(cache=True)
 def wiggle(seg: np.ndarray) -> float:
     """How far a stroke strays from a single smooth arc, as a fraction of its length: the RMS of
     its sideways deviation from the chord after fitting one bulge (a parabola through both ends).
-    A swipe swept along an arc has none; a drawn curly bracket or a stroke with a hook has."""
-    chord = seg[-1] - seg[0]
-    L = float(np.linalg.norm(chord))
-    if len(seg) < 4 or L < 1e-6:
+    A swipe swept along an arc has none; a drawn curly bracket or a stroke with a hook has.
+    (Compiled, in loops: numba's matrix products would need SciPy.)"""
+    n, m = seg.shape
+    chord = seg[n - 1] - seg[0]
+    L = np.sqrt(np.sum(chord * chord))
+    if n < 4 or L < 1e-6:
         return 0.0
     d = chord / L
-    rel = seg - seg[0]
-    s = np.clip(rel @ d / L, 0.0, 1.0)
-    r = rel - np.outer(rel @ d, d)
-    b = s * (1.0 - s)
-    a = (b @ r) / max(float(b @ b), 1e-12)
-    return float(np.sqrt(np.mean(np.sum((r - np.outer(b, a)) ** 2, axis=1))) / L)
+    r = np.empty((n, m))            # sideways deviation of each sample from the chord
+    b = np.empty(n)                 # the bulge's shape, s (1 - s), at each sample's place s along it
+    for i in range(n):
+        rel = seg[i] - seg[0]
+        along = np.sum(rel * d)
+        s = min(max(along / L, 0.0), 1.0)
+        r[i] = rel - along * d
+        b[i] = s * (1.0 - s)
+    a = np.zeros(m)
+    for i in range(n):
+        a += b[i] * r[i]
+    a /= max(np.sum(b * b), 1e-12)
+    sq = 0.0
+    for i in range(n):
+        e = r[i] - b[i] * a
+        sq += np.sum(e * e)
+    return np.sqrt(sq / n) / L
 
 
 def nearest_axis(S: Stroke) -> tuple[str, float]:
@@ -266,7 +283,7 @@ def ideal_distance(S: Stroke, t: np.ndarray, p: np.ndarray, label: str) -> float
     tq = np.linspace(ts[0], ts[-1], 20)
     w = np.stack([np.interp(tq, ts, seg[:, j]) for j in range(3)], 1)
     q = (w - w.mean(0)) / max(float((w.max(0) - w.min(0)).max()), 1e-6)
-    return float(dtw_distance(np.ascontiguousarray(q), ideal_template(AXES[label]), 6))
+    return float(dtw_distance(np.ascontiguousarray(q), _IDEAL[label], 6))
 
 
 # ----------------------------------------------------------------------------- context features
@@ -299,6 +316,7 @@ SPEED_FEATURES = tuple(f"speed{i}" for i in range(SPEED_POINTS))
 CONTEXT_FEATURES = (OWN_FEATURES + tuple(f"{w}_{f}" for w in NEIGHBOURS for f in NEIGHBOUR_FEATURES)
                     + SURROUNDING_FEATURES + TRACK_FEATURES + PROFILE_FEATURES + TRAJECTORY_FEATURES
                     + SPEED_FEATURES)
+_NAMED_FEATURES = CONTEXT_FEATURES[:CONTEXT_FEATURES.index(PROFILE_FEATURES[0])]   # context_features' dict
 BEFORE_S, AFTER_S, MAX_GAP_S, NEAR_S = 1.0, 0.7, 2.0, 1.5
 
 
@@ -314,24 +332,44 @@ def _neighbour(o: Optional[Stroke], S: Stroke, gap: float) -> tuple[float, ...]:
 _UNIT = {n: np.linspace(0.0, 1.0, n) for n in (8, 16, 10, 6)}     # the resampling grids used, made once
 
 
+@numba.njit(cache=True)
+def _resample_rows(x: np.ndarray, i0: float, i1: float, unit: np.ndarray) -> np.ndarray:
+    out = np.empty((len(unit), x.shape[1]))
+    last = len(x) - 1
+    for r in range(len(unit)):
+        q = i0 + (i1 - i0) * unit[r]
+        k0 = min(int(q), last)
+        k1 = min(k0 + 1, last)
+        w = q - k0
+        for c in range(x.shape[1]):
+            out[r, c] = x[k0, c] * (1.0 - w) + x[k1, c] * w     # linear interpolation
+    return out
+
+
 def _resample(x: np.ndarray, i0: int, i1: int, n: int) -> np.ndarray:
-    """``n`` points of the rows of ``x`` evenly spaced from sample ``i0`` to ``i1`` (interpolated)."""
-    q = i0 + (i1 - i0) * _UNIT[n] if n in _UNIT else np.linspace(i0, i1, n)
-    k0 = np.minimum(q.astype(np.int64), len(x) - 1)
-    k1 = np.minimum(k0 + 1, len(x) - 1)
-    w = (q - k0) if x.ndim == 1 else (q - k0)[:, None]
-    return x[k0] * (1.0 - w) + x[k1] * w          # linear interpolation, every column at once
+    """``n`` points of the rows of ``x`` evenly spaced from sample ``i0`` to ``i1`` (interpolated;
+    compiled: judging a stroke resamples five times, and numpy's per-call cost was most of it)."""
+    unit = _UNIT[n] if n in _UNIT else np.linspace(0.0, 1.0, n)
+    out = _resample_rows(np.ascontiguousarray(x, float).reshape(len(x), -1), float(i0), float(i1), unit)
+    return out[:, 0] if x.ndim == 1 else out
 
 
+@numba.njit(cache=True)
 def turning(w: np.ndarray, min_step: float) -> float:
     """Total absolute turning (rad) of a resampled path, over steps of at least ``min_step`` m
     (a circle or a rotation turns by 2 pi, a swipe with its return by pi, a straight stroke by 0)."""
-    v = np.diff(w, axis=0)
-    v = v[np.linalg.norm(v, axis=1) >= min_step]
-    if len(v) < 2:
-        return 0.0
-    u = v / np.linalg.norm(v, axis=1, keepdims=True)
-    return float(np.arccos(np.clip((u[1:] * u[:-1]).sum(1), -1.0, 1.0)).sum())
+    total, have = 0.0, False
+    prev = np.zeros(w.shape[1])
+    for i in range(len(w) - 1):
+        v = w[i + 1] - w[i]
+        n = np.sqrt(np.sum(v * v))
+        if n < min_step:
+            continue
+        u = v / n
+        if have:
+            total += np.arccos(min(max(np.sum(u * prev), -1.0), 1.0))
+        prev, have = u, True
+    return total
 
 
 def stroke_frame(d: np.ndarray) -> np.ndarray:
@@ -344,24 +382,22 @@ def stroke_frame(d: np.ndarray) -> np.ndarray:
     return np.stack([d, across, third])
 
 
-def _profile(S: Stroke, track: "Track", a: int, b: int) -> dict:
-    """PROFILE_FEATURES, TRAJECTORY_FEATURES and SPEED_FEATURES of stroke S (window samples a..b)."""
+def _profile(S: Stroke, track: "Track", a: int, b: int) -> tuple[list[float], np.ndarray]:
+    """(PROFILE_FEATURES, then TRAJECTORY_FEATURES and SPEED_FEATURES as one array) of stroke S
+    (window samples a..b)."""
     p, L = track.p, S.length
     v = track.speed[S.i0:S.i1 + 1]
     seg = _resample(p, S.i0, S.i1, 8)
     frame = stroke_frame(S.direction)
     hand = float(np.median(np.linalg.norm(track.other - p, axis=1)))
-    f = dict(peak_at=float(np.argmax(v)) / max(len(v) - 1, 1), mean_speed_ratio=float(v.mean()) / max(S.peak, 1e-3),
-             turning=turning(seg, 0.05 * L), bulge=float((seg[3:5] - seg[0]).mean(0) @ frame[1]) / L,
-             window_turning=turning(_resample(p, a, b, 16), 0.05 * L), hand_size=hand,
-             log_length_hand=float(np.log(L / max(hand, 0.03))))
+    profile = [float(np.argmax(v)) / max(len(v) - 1, 1), float(v.mean()) / max(S.peak, 1e-3),
+               turning(seg, 0.05 * L), float((seg[3:5] - seg[0]).mean(0) @ frame[1]) / L,
+               turning(_resample(p, a, b, 16), 0.05 * L), hand, float(np.log(L / max(hand, 0.03)))]
     own = (_resample(p, a, b, TRAJECTORY_POINTS) - p[S.i0]) @ frame.T / L
     offset = track.other - p
     finger = (_resample(offset, a, b, TRAJECTORY_POINTS) - offset[S.i0]) @ frame.T / L
-    for w, x in (("own", own), ("finger", finger)):
-        f.update((f"{w}{i}_{ax}", float(x[i, j])) for i in range(TRAJECTORY_POINTS) for j, ax in enumerate(FRAME_AXES))
-    f.update(zip(SPEED_FEATURES, (_resample(v, 0, len(v) - 1, SPEED_POINTS) / max(S.peak, 1e-3)).tolist()))
-    return f
+    speed = _resample(v, 0, len(v) - 1, SPEED_POINTS) / max(S.peak, 1e-3)
+    return profile, np.concatenate([own.ravel(), finger.ravel(), speed])   # own's rows, then finger's
 
 
 def _rest_run(rest: np.ndarray, start: int, step: int) -> int:
@@ -425,8 +461,8 @@ def context_features(k: int, track: Track, t: np.ndarray, prm: StrokeParams) -> 
     f.update(from_tip=float(track.name == "tip"), other_along=along / L,
              other_across=float(np.linalg.norm(moved - along * d)) / L,
              other_peak_ratio=float(track.other_speed[S.i0:S.i1 + 1].max()) / peak)
-    f.update(_profile(S, track, a, b))
-    return label, dist, np.array([float(f[name]) for name in CONTEXT_FEATURES])
+    profile, tail = _profile(S, track, a, b)
+    return label, dist, np.concatenate([np.array([float(f[name]) for name in _NAMED_FEATURES] + profile), tail])
 
 
 class NetMember(msgspec.Struct, forbid_unknown_fields=True):
