@@ -40,6 +40,7 @@ from pipelines.engines.runner import Runner
 from schemas import INTENT_ENDED
 from pipelines.scenarios import evaluate
 from runtime.bus import Bus
+from services.sim_robot.node import SimRobotConfig
 from runtime.codec import Rejected, decode
 from schemas import BtStatus, HandFrame, Intent, RobotCommand, RobotState, Sentence, SimState
 from schemas.keys import TOPICS
@@ -342,7 +343,10 @@ def test_sigkill_the_simulator_while_it_carries(tmp_path, bus_config):
     # by more than a snapshot (how far ahead the first state after `back` is depends on load, not judged)
     resumed_from = min(m.stamp for t, m in tap.sims if t > fault["killed_at"])
     assert resumed_from >= before.stamp - 0.2, (before.stamp, resumed_from)
-    assert after.grasped == "can" and jump < 0.03, (after.grasped, jump)
+    # the can is where the snapshot left it, moved at most as far as the arm may carry it in the sim time
+    # between the two states (a sim restarted from scratch would have it back on the table, not grasped)
+    allowed = 0.03 + SimRobotConfig().max_ee_speed * abs(after.stamp - before.stamp)
+    assert after.grasped == "can" and jump < allowed, (after.grasped, jump, allowed, before.stamp, after.stamp)
     cmd = robot_before.command
     if cmd.state in ("accepted", "running"):
         assert (robot_after.command.id, robot_after.command.state) == (cmd.id, "failed")

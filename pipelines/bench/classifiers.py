@@ -33,14 +33,7 @@ def _frames(seconds: float, rate: float, two_hands: bool):
 
 
 def _warm(node, frames) -> None:
-    """Compile and cache before timing (numba JIT of the stroke cutting and of the DTW distance a
-    fired stroke reports)."""
-    from services.dtw_classifier.dtw import dtw_distance
-    from services.dtw_classifier.strokes import StrokeParams, segment
-
-    a = np.cumsum(np.full((20, 3), 0.01), axis=0)
-    dtw_distance(a, a, 6)
-    segment(np.arange(20) / 30.0, a, StrokeParams())
+    """The first frame handled before timing (the node compiled its kernels when made)."""
     node.handle("hand/frame", frames[0])
 
 

@@ -19,7 +19,7 @@ from schemas.gesture import DynamicGesture
 from schemas.hand import FINGER_NAMES, HandFrame
 
 from .model import SwipeModel, default_model_path, load_model, load_profile
-from .strokes import Candidate, Judge, StrokeDetector
+from .strokes import Candidate, Judge, StrokeDetector, compile_kernels
 
 log = logging.getLogger("gesturebot.dtw_classifier")
 INDEX = FINGER_NAMES.index("index")
@@ -56,6 +56,7 @@ class DtwClassifier(Node):
         self.config = config or DtwClassifierConfig()
         self.model = model or load_model(self.config.model or default_model_path())
         self.judge = judge_of(self.model)
+        compile_kernels()
         self.profile = load_profile(self.config.profile) if self.config.profile else None
         self.profile_judge = judge_of(self.profile) if self.profile else None
         self.refused_sources: set[str] = set()

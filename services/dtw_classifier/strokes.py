@@ -400,6 +400,17 @@ def _profile(S: Stroke, track: "Track", a: int, b: int) -> tuple[list[float], np
     return profile, np.concatenate([own.ravel(), finger.ravel(), speed])   # own's rows, then finger's
 
 
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) every compiled kernel of the detector, so the first
+    stroke a person makes is judged in its usual time, not after seconds of compiling."""
+    t = np.arange(40) / 30.0
+    p = np.ascontiguousarray(np.cumsum(np.full((40, 3), 0.01), axis=0))
+    segment(t, p, StrokeParams())
+    seg = _resample(p, 0, 39, 8)
+    turning(seg, 0.001), wiggle(p[2:30]), _resample(p[:, 0], 0, 39, SPEED_POINTS)
+    dtw_distance(_IDEAL[_AX_NAMES[0]], _IDEAL[_AX_NAMES[1]], 6)
+
+
 def _rest_run(rest: np.ndarray, start: int, step: int) -> int:
     """Samples at rest from ``start`` walking by ``step`` (-1 back, +1 forward)."""
     k, i = 0, start
