@@ -211,3 +211,34 @@ def test_a_grammar_that_disagrees_with_the_builders_is_refused_naming_both_sides
     message = str(refused.value)
     assert "grammar action(s) without a builder: juggle" in message
     assert "builder(s) without a grammar entry: tidy" in message
+
+
+def test_a_command_lost_on_the_way_is_planned_again():
+    """A link cut just as the executor sends a command: the robot never hears of it and its states
+    go on without it. After command_lost_s of the robot's time the motion re-plans and sends
+    again (a three-host run once waited 90 s on such a command); a command the robot mentions is
+    waited for however long it runs."""
+    from schemas.robot import CommandStatus, Home, RobotState
+    from services.bt_executor.behaviours import Motion, Run
+    from services.bt_executor.world import World, WorldConfig
+
+    world = World(WorldConfig())
+    run = Run(world, "ep1")
+    motion = Motion("go home", run, lambda: [lambda w: Home()])
+    world.update_robot(RobotState(stamp=1.0, q=[0.0] * 7, seq=1))
+    motion.tick_once()
+    assert [c.id for c in run.outbox] == ["ep1/c1"]
+    for k, t in enumerate((1.2, 1.4, 1.5), start=2):     # the robot carries on, c1 never in its states
+        world.update_robot(RobotState(stamp=t, q=[0.0] * 7, seq=k))
+        motion.tick_once()
+    assert [c.id for c in run.outbox] == ["ep1/c1"]     # not yet: within command_lost_s
+    world.update_robot(RobotState(stamp=1.6, q=[0.0] * 7, seq=5))
+    motion.tick_once()                                   # lost: the recipe starts again ...
+    assert "never reached the robot" in motion.feedback_message
+    motion.tick_once()                                   # ... and sends its step anew
+    assert [c.id for c in run.outbox] == ["ep1/c1", "ep1/c2"]
+    world.update_robot(RobotState(stamp=1.61, q=[0.0] * 7, seq=6, command=CommandStatus(id="ep1/c2", state="running")))
+    for k in range(20):                                  # heard of: waited for as long as it runs
+        world.update_robot(RobotState(stamp=2.0 + k, q=[0.0] * 7, seq=7 + k))
+        motion.tick_once()
+    assert len(run.outbox) == 2

@@ -252,6 +252,7 @@ def live_main(argv: list[str]) -> int:
     from runtime.codec import decode
     from runtime.config import BusConfig
     from schemas import INTENT_ENDED, HandFrame, RobotState, SceneObjects, SimState
+    from schemas.domain import SENTENCE_ENDED
     from tests.test_crash import live_pipeline
     from tests.waits import wait_for
 
@@ -308,6 +309,8 @@ def live_main(argv: list[str]) -> int:
             robot_commands=[[round(t - result.get("cut_at", 0), 2), m.command.id, m.command.state, m.command.reason]
                             for (t, m), (_, prev) in zip(tap.robots[1:], tap.robots) if m.command and (
                                 prev.command is None or (prev.command.id, prev.command.state) != (m.command.id, m.command.state))],
+            sentences=[[m.episode_id, m.state, m.action, m.missing, m.refusal] for _, m in tap.sentences
+                       if m.state in SENTENCE_ENDED][-6:],
             commands=len(cmd_ids), duplicate_commands=len(cmd_ids) - len(set(cmd_ids)),
             rejected=sorted({m.command.reason for _, m in tap.robots if m.command and m.command.state == "rejected"}),
             resume_s=round(after[0] - result["restored_at"], 3) if after else None,
@@ -348,8 +351,10 @@ def test_real_services_on_three_hosts_survive_a_link_cut(tmp_path):
     assert out_json.exists(), output[-4000:]
     r = json.loads(out_json.read_text())
     log = r["log"]
-    assert r["moving"], "the arm never carried the can:\n" + log
-    assert r["ended"], "the intent never ended:\n" + log
+    seen = json.dumps({k: r.get(k) for k in ("sentences", "intents", "results", "reasons", "robot_commands",
+                                             "rejected", "hand_frames", "detail")})
+    assert r["moving"], f"the arm never carried the can: {seen}\n" + log
+    assert r["ended"], f"the intent never ended: {seen}\n" + log
     st = r["stats"]
     hop = {f"{src}->{dst} {topic}": st[src]["sent"].get(topic, 0) - st[dst]["received"].get(topic, 0)
            for src, dst, topic in (("sim_robot", "bt_executor", "robot/state"), ("sim_robot", "pose_source", "sim/state"),

@@ -74,6 +74,7 @@ class Motion(py_trees.behaviour.Behaviour):
         self.steps: list[Step] = []
         self.index = 0
         self.pending: Optional[str] = None
+        self.sent_at = 0.0              # the robot's time when the pending command was sent
         self.watched: dict[str, np.ndarray] = {}
         self.released = False  # it let go of what it carried: the carry precondition is spent
         # With let_go_first, between a Grasp and the Release after it the motion must not be cut
@@ -105,6 +106,8 @@ class Motion(py_trees.behaviour.Behaviour):
             self.index += 1
         if self.pending is not None:
             status = world.command(self.pending)
+            if status is None and world.command_lost(self.pending, self.sent_at):
+                return self._failed(f"command {self.pending} never reached the robot")
             if status is None or status.state in ("accepted", "running"):
                 return Status.RUNNING
             if status.state != "succeeded":
@@ -120,7 +123,7 @@ class Motion(py_trees.behaviour.Behaviour):
                 self.waiting_until = world.stamp + op.seconds
                 return Status.RUNNING
             if op is not None:
-                self.pending = self.run.send(op)
+                self.pending, self.sent_at = self.run.send(op), world.robot_time()
                 self.released = self.released or isinstance(op, Release)
                 self.gripping = self.let_go_first and (isinstance(op, Grasp) or (self.gripping and not self.released))
                 return Status.RUNNING

@@ -51,6 +51,9 @@ class WorldConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     free_spot_clearance: float = 0.04
     user_hand: Literal["right", "left"] = "right"  # the hand things are handed to
     hand_lost_s: float = 0.3  # unseen this long, the hand is gone (a tracker drops a frame or two)
+    # robot time a sent command may go unmentioned in the robot's states (it reports one the next
+    # cycle): longer, it was lost on the way (a link cut as it was sent) and the motion re-plans
+    command_lost_s: float = 0.5
 
 
 class World:
@@ -226,3 +229,12 @@ class World:
 
     def command(self, cid: str) -> Optional[CommandStatus]:
         return self.command_log.get(cid)
+
+    def robot_time(self) -> float:
+        """The robot's clock as its newest state tells it (0 before any)."""
+        return self.robot.stamp if self.robot is not None else 0.0
+
+    def command_lost(self, cid: str, sent_at: float) -> bool:
+        """The robot, heard from since, has gone ``command_lost_s`` of its time since ``sent_at``
+        (robot_time when sent) without ever mentioning command ``cid``."""
+        return cid not in self.command_log and self.robot_time() - sent_at > self.cfg.command_lost_s
