@@ -18,12 +18,13 @@ A node opts in with any of (all optional; a node without them gets a plain FIFO)
 - ``urgent_waiting``: an attribute the adapter sets to ``Inbox.urgent_waiting``, so long work (the
   robot's path planning, a chunk of physics) can give way to a waiting stop.
 
+- ``coalesce_topics``: topics of which only the newest waiting message is delivered (a display
+  that fell behind catches up at once); each one skipped is passed to ``on_coalesce``.
+
 An adapter that sets ``serve_urgent`` has urgent messages handled on the putting (the bus's) thread
 at once instead of queued for the service's thread: it is called with the message and returns when
 it was taken (``time.monotonic()``); meanwhile ``urgent_waiting`` is true and ``wait_urgent_served``
 holds the service's thread off.
-- ``coalesce_topics``: topics of which only the newest waiting message is delivered (a display
-  that fell behind catches up at once); each one skipped is passed to ``on_coalesce``.
 """
 from __future__ import annotations
 
