@@ -108,6 +108,13 @@ class Tap(Watch):
         with self.lock:
             return any(time.time() - t < 0.2 for t in self.running_cmd.values())
 
+    def mid_intent(self) -> bool:
+        """The robot runs a command of an intent that has not ended (executing() alone is still
+        true for 0.2 s after an intent's last command, when the intent may have ended)."""
+        with self.lock:
+            return any(time.time() - t < 0.2 and not (i in self.status and self.status[i].state in INTENT_ENDED)
+                       for i, t in self.running_cmd.items())
+
 
 def crash_compose(tmp_path, seed: int, speed: float, script: Optional[str] = SCRIPT, loop: bool = True):
     """put_into_bowl with ``script`` (None: the scenario's own sentence), looping or not, and the
@@ -155,7 +162,7 @@ def kill_and_wait(runner: Runner, tap: Tap, name: str, log) -> dict:
     notices the closed session)."""
     p = runner.procs[name]
     old = p.pid
-    was_executing = tap.executing()
+    was_executing = tap.mid_intent()
     t_kill = time.time()
     os.killpg(old, signal.SIGKILL)
     gone = wait_for(lambda: not runner.token_alive(name), 10, step=0.005)
@@ -201,6 +208,8 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
             if name == "bt_executor":
                 assert wait_for(tap.executing, 60), "no intent ever ran:\n" + log.getvalue()[-3000:]
                 time.sleep(rng.uniform(0.0, 0.4))
+                # still, or again (the script loops), inside an intent: the case the abort exists for
+                assert wait_for(tap.mid_intent, 60, step=0.005), "no intent ran again:\n" + log.getvalue()[-3000:]
             else:
                 time.sleep(rng.uniform(0.3, 2.5))
             faults.append(kill_and_wait(runner, tap, name, log))
