@@ -27,6 +27,7 @@ diagnostics read the same decisions the node makes).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Optional
 
@@ -400,9 +401,11 @@ def _profile(S: Stroke, track: "Track", a: int, b: int) -> tuple[list[float], np
     return profile, np.concatenate([own.ravel(), finger.ravel(), speed])   # own's rows, then finger's
 
 
+@functools.cache
 def compile_kernels() -> None:
     """Compile (or load from numba's cache) every compiled kernel of the detector, so the first
-    stroke a person makes is judged in its usual time, not after seconds of compiling."""
+    stroke a person makes is judged in its usual time, not after seconds of compiling. Once per
+    process: every node made after the first finds them ready."""
     t = np.arange(40) / 30.0
     p = np.ascontiguousarray(np.cumsum(np.full((40, 3), 0.01), axis=0))
     segment(t, p, StrokeParams())
