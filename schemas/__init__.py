@@ -2,6 +2,7 @@
 from .actions import ACTIONS, ActionName
 from .base import IDENTITY_QUAT, Message, Pose, Quat, Vec3
 from .bt import BtNode, BtStatus
+from .calibration import CalibrationPrompt
 from .camera import CameraImage, ImageHand
 from .domain import COMMAND_ENDED, INTENT_ENDED, OBJECT_KINDS, DomainError, domain, kinds_where
 from .gesture import DYNAMIC_GESTURES, NO_GESTURE, STATIC_GESTURES, DynamicGesture, HandGesture, StaticGesture

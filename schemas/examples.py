@@ -44,6 +44,9 @@ SAMPLES = {
         schemas.BodyGeometry(name="table", frame="fixed", pose=schemas.Pose(position=(0.4, 0.0, -0.025)),
                              geoms=[schemas.Geom(shape="box", size=(0.75, 0.8, 0.025), rgba=(0.5, 0.4, 0.3, 1.0))])]),
     "sim/links": schemas.SimLinks(step=10, poses={"link1": schemas.Pose(position=(0.0, 0.0, 0.333))}),
+    "calibration/prompt": schemas.CalibrationPrompt(
+        calibrating="swipes", phase="show", text="[3/11] swipe LEFT (1 of 2), within 3 s", label="swipe_left",
+        say="swipe LEFT", take=3, takes=11, label_take=1, label_takes=2, seconds=3.0),
     "input_log": schemas.InputLog(service="intent_fuser", instance="a1", batch=0, start=schemas.NodeStart(
         node="services.intent_fuser.node:IntentFuser", config_type="services.intent_fuser.node:FuserConfig",
         config="{}", clock="sim", source=False, code_version="v1", data={"scenes/default.yaml": "ab12"}),

@@ -8,6 +8,7 @@ from __future__ import annotations
 import re
 
 from .bt import BtStatus
+from .calibration import CalibrationPrompt
 from .camera import CameraImage
 from .gesture import DynamicGesture, StaticGesture
 from .hand import HandFrame
@@ -37,6 +38,7 @@ TOPICS: dict[str, type] = {
     "sim/state": SimState,
     "sim/geometry": SimGeometry,
     "sim/links": SimLinks,
+    "calibration/prompt": CalibrationPrompt,
     INPUT_LOG: InputLog,
 }
 
@@ -66,6 +68,7 @@ MAX_PAYLOAD_BYTES: dict[str, int] = {
     "sim/state": 256 << 10,
     "sim/geometry": 256 << 10,         # ~40 geoms of the arm and a scene: ~10 kB
     "sim/links": 16 << 10,             # 11 link poses: ~1 kB
+    "calibration/prompt": 16 << 10,    # a line of text and a few numbers: ~0.3 kB
     INPUT_LOG: 1 << 20,                 # a batch of a node's consumed inputs, or its start record
 }
 

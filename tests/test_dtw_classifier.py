@@ -379,17 +379,25 @@ def test_live_calibration_prompts_one_take_at_a_time():
     assert labels == ["swipe_up", "swipe_down", "swipe_left", "swipe_right", OTHER]
     src = HandSource(HandSourceConfig(script="swipe left; swipe right", loop=True, rate_hz=60, drop_rate=0.0,
                                       start_delay_s=0.0))
-    takes, shown, t = DemoTakes(labels, take_s=1.5, pause_s=0.5), [], 0.0
+    takes, prompted, t = DemoTakes(labels, take_s=1.5, pause_s=0.5), [], 0.0
     while not takes.done and t < 30.0:
         for _, frame in src.tick(t):
             prompt = takes.feed(frame)
             if prompt:
-                shown.append((frame.stamp, prompt))
+                assert prompt.stamp == frame.stamp                         # in frame time
+                prompted.append(prompt)
         t += 0.02
+    # each take is prompted when it starts and when it ends (relax until the next; after the last: wait)
+    assert [p.phase for p in prompted] == ["show", "relax"] * 5
+    assert [(p.take, p.takes, p.label) for p in prompted[::2]] == [(i + 1, 5, lab) for i, lab in enumerate(labels)]
+    shown = [(p.stamp, p.text) for p in prompted if p.phase == "show"]
     assert takes.done and [p.split("]")[0] for _, p in shown] == ["[1/5", "[2/5", "[3/5", "[4/5", "[5/5"]
     assert "swipe UP (1 of 1)" in shown[0][1] and "NOT a swipe" in shown[4][1]
+    assert "next: swipe DOWN" in prompted[1].text and "making the profile" in prompted[-1].text
     gaps = np.diff([s for s, _ in shown])
     assert np.all(gaps >= 2.0 - 0.05) and np.all(gaps < 2.0 + 0.1)        # take 1.5 s + pause 0.5 s
+    took = np.array([r.stamp - p.stamp for p, r in zip(prompted[::2], prompted[1::2])])
+    assert np.all(took >= 1.5) and np.all(took < 1.5 + 0.05)
     assert takes.source == "operator" and takes.feed(frame) is None       # done: nothing more is taken
     recs = takes.recordings()
     assert [r.label for r in recs] == labels and all(r.pos.shape[1:] == (2, 3) for r in recs)

@@ -127,13 +127,19 @@ def test_live_static_takes_keep_the_held_half_of_each_prompted_take():
     labels = static_prompts(1, 1)
     assert labels == list(CLASSES)
     src = HandSource(HandSourceConfig(script="five hold=30", rate_hz=60, drop_rate=0.0, start_delay_s=0.0))
-    takes, shown, t = StaticTakes(labels, take_s=1.0, pause_s=0.5), [], 0.0
+    takes, prompted, t = StaticTakes(labels, take_s=1.0, pause_s=0.5), [], 0.0
     while not takes.done and t < 30.0:
         for _, frame in src.tick(t):
             prompt = takes.feed(frame)
             if prompt:
-                shown.append(prompt)
+                prompted.append(prompt)
         t += 0.02
+    # each take: show the shape, hold it still from its half (what counts), relax
+    assert [p.phase for p in prompted] == ["show", "hold", "relax"] * 9
+    assert all(p.calibrating == "static" for p in prompted)
+    holds = np.array([h.stamp - p.stamp for p, h in zip(prompted[::3], prompted[1::3])])
+    assert np.all(holds >= 0.5) and np.all(holds < 0.5 + 0.05) and prompted[1].seconds == 0.5
+    shown = [p.text for p in prompted if p.phase == "show"]
     assert takes.done and len(shown) == 9 and "show a FIST and hold it (1 of 1)" in shown[0] and "OTHER" in shown[8]
     model = StaticModel.load(default_model_path("native"))
     X, y = takes.frames(model)

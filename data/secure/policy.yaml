@@ -19,5 +19,5 @@ principals:
   pose_source:       {publish: [scene/objects]}
   recorder:          {}                                # read-only
   viewer:            {publish: [robot/stop]}           # otherwise read-only (also for echo / ps by hand)
-  operator:          {publish: [robot/stop]}           # the operator station's stop key (`gesturebot stop`)
+  operator:          {publish: [robot/stop, calibration/prompt]}  # the operator station: its stop key (`gesturebot stop`), `gesturebot calibrate --live`
   runner:            {services: []}                    # the supervisor's health watcher: read-only

@@ -14,7 +14,10 @@ profile (``--set profile=FILE``) to frames of that source only.
 ``calibrate swipes --live SOURCE [--source-set KEY=VALUE ...] [--k 2] [--others 3]``: the same
 from the live hand source (hand_source with ``source=SOURCE``): the terminal prompts for each take
 (pipelines/training/demonstrations.py); the profile's sensor is the frames' own source, and
-``--save-demos FILE.npz`` keeps the takes as a trajectories file.
+``--save-demos FILE.npz`` keeps the takes as a trajectories file. Live, every prompt and the outcome
+(the profile written, or why not) also go on the bus as ``calibration/prompt``
+(schemas/calibration.py), which the viewer draws: the command is a bus client of
+$GB_BUS_CONFIG / $GB_NAMESPACE, as ``gesturebot stop`` is (the secure profile's ``operator``).
 
 ``calibrate static --demos DEMOS.npz --sensor SOURCE [--out PROFILE.json] [--model M]``, or
 ``calibrate static --live SOURCE [--k 2] [--others 3]`` (prompted takes, the held second half of
@@ -29,6 +32,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Optional
 
 
 def register(sub) -> None:
@@ -76,11 +80,61 @@ def parse_points(text: str):
     return pts
 
 
+class Prompter:
+    """A calibration's prompts and its outcome: printed (a failure on stderr) and, given a bus
+    (live), published on calibration/prompt for the viewer. ``now``: the frame time of the last
+    frame taken, the outcome's stamp (wall clock before any frame: what live frames are stamped in)."""
+
+    TOPIC = "calibration/prompt"
+
+    def __init__(self, calibrating: str, bus=None) -> None:
+        self.calibrating, self.bus = calibrating, bus
+        self.last = None                      # the last prompt published
+        self.now: Optional[float] = None
+
+    def show(self, prompt) -> None:
+        """One of the takes' prompts (demonstrations.DemoTakes.feed)."""
+        print(prompt.text, flush=True)
+        self._publish(prompt)
+
+    def done(self, text: str, profile: str) -> int:
+        print(text, flush=True)
+        self._publish(self._outcome("done", text, profile))
+        return 0
+
+    def fail(self, reason: str, code: int) -> int:
+        print(f"gesturebot calibrate {self.calibrating}: {reason}", file=sys.stderr, flush=True)
+        self._publish(self._outcome("failed", reason))
+        return code
+
+    def _outcome(self, phase: str, text: str, profile: str = ""):
+        from schemas import CalibrationPrompt
+
+        last = self.last
+        return CalibrationPrompt(stamp=time.time() if self.now is None else self.now, calibrating=self.calibrating,
+                                 phase=phase, text=text, take=last.take if last else 0,
+                                 takes=last.takes if last else 0, profile=profile)
+
+    def _publish(self, prompt) -> None:
+        self.last = prompt
+        if self.bus is not None:
+            from runtime.codec import encode
+
+            self.bus.put(self.TOPIC, encode(prompt))
+
+
 def run(args) -> int:
-    if args.what == "swipes":
-        return run_swipes(args)
-    if args.what == "static":
-        return run_static(args)
+    if args.what in ("swipes", "static"):
+        calibrate = run_swipes if args.what == "swipes" else run_static
+        if not args.live:
+            return calibrate(args, Prompter(args.what))
+        from runtime.bus import Bus
+        from runtime.config import load_bus_config
+
+        with Bus(load_bus_config()) as bus:
+            # a viewer already open hears the first prompt; without one this is the only wait
+            bus.wait_matched([Prompter.TOPIC], timeout=2.0)
+            return calibrate(args, Prompter(args.what, bus))
     if not args.points:
         print("gesturebot calibrate camera: --points is required")
         return 2
@@ -137,7 +191,7 @@ def run(args) -> int:
     return 0
 
 
-def run_swipes(args) -> int:
+def run_swipes(args, prompter: Prompter) -> int:
     from pathlib import Path
 
     from pipelines.training.dynamic import Recording, personalise
@@ -145,7 +199,7 @@ def run_swipes(args) -> int:
     from services.dtw_classifier.model import default_model_path, load_model, save_model
 
     if args.live:
-        got = checked_live(args, "swipes", lambda: live_demos(args))
+        got = checked_live(args, prompter, lambda: live_demos(args, prompter))
         if got is None:
             return 2
         (demos,), sensor = got
@@ -156,48 +210,44 @@ def run_swipes(args) -> int:
         demos = [Recording(p, fps, lab, "calibration", "user", trial=i) for i, (p, lab) in enumerate(zip(trajs, labels))]
         sensor = args.sensor
     else:
-        print("gesturebot calibrate swipes: --demos DEMOS.npz and --sensor SOURCE, or --live SOURCE, are required")
-        return 2
+        return prompter.fail("--demos DEMOS.npz and --sensor SOURCE, or --live SOURCE, are required", 2)
     shown = sorted({d.label for d in demos if d.label in DYNAMIC_GESTURES})
     if not shown:
-        print(f"gesturebot calibrate swipes: no swipe demonstration (labels {sorted({d.label for d in demos})})")
-        return 2
+        return prompter.fail(f"no swipe demonstration (labels {sorted({d.label for d in demos})})", 2)
     try:
         model = personalise(load_model(args.swipe_model or default_model_path()), demos,
                             steps=args.fine_tune_steps)
     except ValueError as exc:
-        print(f"gesturebot calibrate swipes: {exc}", file=sys.stderr)
-        return 1
+        return prompter.fail(str(exc), 1)
     model.sensor = sensor
-    out = args.out or "out/swipe_profile.json"
+    out = Path(args.out or "out/swipe_profile.json")
     save_model(model, out)
-    print(f"wrote {out}: {len(demos)} demonstrations ({', '.join(shown)} and {sum(d.label not in DYNAMIC_GESTURES for d in demos)} "
-          f"other motions), sensor {sensor!r}; use it with: gesturebot service dtw_classifier --set profile={Path(out)}")
-    return 0
+    return prompter.done(f"wrote {out}: {len(demos)} demonstrations ({', '.join(shown)} and "
+                         f"{sum(d.label not in DYNAMIC_GESTURES for d in demos)} other motions), sensor {sensor!r}; "
+                         f"use it with: gesturebot service dtw_classifier --set profile={out}", str(out))
 
 
-def checked_live(args, what: str, collect):
+def checked_live(args, prompter: Prompter, collect):
     """``collect()`` -> (*takes, the frames' source) from the live hand source, as (takes, source);
     None, after saying why, when the takes failed or came from another source than ``--sensor``."""
     try:
         *takes, sensor = collect()
     except ValueError as exc:
-        print(f"gesturebot calibrate {what}: {exc}", file=sys.stderr)
+        prompter.fail(str(exc), 2)
         return None
     if args.sensor and args.sensor != sensor:
-        print(f"gesturebot calibrate {what}: the frames came from {sensor!r}, not --sensor {args.sensor!r}",
-              file=sys.stderr)
+        prompter.fail(f"the frames came from {sensor!r}, not --sensor {args.sensor!r}", 2)
         return None
     return takes, sensor
 
 
-def live_demos(args):
+def live_demos(args, prompter: Prompter):
     """(Recordings of the prompted takes, the frames' source) from the live hand source."""
     from pipelines.evaluation.datasets import write_trajectories
     from pipelines.training.demonstrations import DemoTakes, prompts
 
     takes = take_live(args, DemoTakes(prompts(args.k, args.others), take_s=args.take_s),
-                      "make each motion once when prompted, then hold the hand still")
+                      "make each motion once when prompted, then hold the hand still", prompter)
     demos = takes.recordings()
     if args.save_demos:
         write_trajectories(args.save_demos, [d.pos for d in demos], [d.label for d in demos], demos[0].fps)
@@ -205,9 +255,9 @@ def live_demos(args):
     return demos, takes.source
 
 
-def take_live(args, takes, how: str):
+def take_live(args, takes, how: str, prompter: Prompter):
     """``takes`` (demonstrations.DemoTakes) filled from the live hand source ``args.live``, the
-    terminal prompting for each."""
+    prompter showing each prompt (terminal and bus)."""
     import yaml
 
     from pipelines.engines.catalog import make_node
@@ -227,16 +277,18 @@ def take_live(args, takes, how: str):
                 if topic == "hand/frame":
                     prompt = takes.feed(frame)
                     if prompt:
-                        print(prompt, flush=True)
+                        prompter.show(prompt)
             time.sleep(0.005)
     finally:
         source.close()
+        if takes.takes:
+            prompter.now = takes.now
     if not takes.done:
         raise ValueError(f"the hand source stopped after {len(takes.takes)} of {len(takes.labels)} takes")
     return takes
 
 
-def run_static(args) -> int:
+def run_static(args, prompter: Prompter) -> int:
     import numpy as np
 
     from services.static_classifier.model import StaticModel, default_model_path
@@ -245,7 +297,7 @@ def run_static(args) -> int:
     if args.live:
         model_path = args.model or default_model_path("native")
         model = StaticModel.load(model_path)
-        got = checked_live(args, "static", lambda: live_static_demos(args, model))
+        got = checked_live(args, prompter, lambda: live_static_demos(args, model, prompter))
         if got is None:
             return 2
         (X, y), sensor = got
@@ -254,35 +306,31 @@ def run_static(args) -> int:
             with np.load(args.demos, allow_pickle=False) as z:
                 X, y = np.asarray(z["X"], float), np.asarray(z["y"]).astype(int)
         except (OSError, KeyError, ValueError) as exc:
-            print(f"gesturebot calibrate static: {args.demos}: cannot read X and y ({exc})", file=sys.stderr)
-            return 2
+            return prompter.fail(f"{args.demos}: cannot read X and y ({exc})", 2)
         layout = next((name for name, n in N_FEATURES.items() if X.ndim == 2 and X.shape[1] == n), None)
         if layout is None:
-            print(f"gesturebot calibrate static: {args.demos}: X {X.shape} is neither layout "
-                  f"({', '.join(f'{k} {n}' for k, n in N_FEATURES.items())} features per frame)", file=sys.stderr)
-            return 2
+            return prompter.fail(f"{args.demos}: X {X.shape} is neither layout "
+                                 f"({', '.join(f'{k} {n}' for k, n in N_FEATURES.items())} features per frame)", 2)
         model_path = args.model or default_model_path(layout)
         model, sensor = StaticModel.load(model_path), args.sensor
     else:
-        print("gesturebot calibrate static: --demos DEMOS.npz and --sensor SOURCE, or --live SOURCE, are required",
-              file=sys.stderr)
-        return 2
+        return prompter.fail("--demos DEMOS.npz and --sensor SOURCE, or --live SOURCE, are required", 2)
     try:
         profile = fit_profile(X, y, model.classes, model.layout, sensor,
                               meta={"demos": str(args.demos or f"live {args.live}"), "model": str(model_path)})
         PersonalTerm(profile, model)
     except ProfileError as exc:
-        print(f"gesturebot calibrate static: {exc}", file=sys.stderr)
-        return 2
+        return prompter.fail(str(exc), 2)
     out = save_profile(profile, args.out or "out/static_profile.json")
     shown = ", ".join(f"{model.classes[c]} {int(np.sum(y == c))}" for c in np.unique(y))
-    print(f"wrote {out}: {len(profile.prototypes)} of {len(X)} frames kept ({shown}), layout {model.layout}, sensor "
-          f"{sensor!r}; use it with: gesturebot service static_classifier --set profile={out}"
-          + ("" if args.model is None and model.layout == "native" else f" --set model={model_path}"))
-    return 0
+    return prompter.done(f"wrote {out}: {len(profile.prototypes)} of {len(X)} frames kept ({shown}), layout "
+                         f"{model.layout}, sensor {sensor!r}; use it with: gesturebot service static_classifier "
+                         f"--set profile={out}"
+                         + ("" if args.model is None and model.layout == "native" else f" --set model={model_path}"),
+                         str(out))
 
 
-def live_static_demos(args, model):
+def live_static_demos(args, model, prompter: Prompter):
     """(X, y, the frames' source) of the prompted held hand shapes from the live hand source;
     ``--save-demos`` keeps them as an X, y .npz (the ``--demos`` format)."""
     import numpy as np
@@ -290,7 +338,7 @@ def live_static_demos(args, model):
     from pipelines.training.static_demonstrations import StaticTakes, static_prompts
 
     takes = take_live(args, StaticTakes(static_prompts(args.k, args.others), take_s=args.take_s),
-                      "show each hand shape when prompted and hold it still")
+                      "show each hand shape when prompted and hold it still", prompter)
     X, y = takes.frames(model)
     if args.save_demos:
         np.savez_compressed(args.save_demos, X=X.astype(np.float32), y=y)

@@ -4,7 +4,8 @@ The person is prompted for ``k`` takes of each swipe and a few takes of "anythin
 that is not a swipe: the templates that keep their own habits from firing). A take is the first
 hand's palm and index fingertip during ``take_s`` of frame time from its prompt; frames without a
 hand add nothing. Time comes only from frame stamps (``DemoTakes`` is pure: the command feeds it
-frames and prints the prompts it returns).
+frames; at each change of what the person is to do it returns a schemas.CalibrationPrompt, whose
+``text`` the terminal prints and which the command publishes for the viewer).
 """
 from __future__ import annotations
 
@@ -13,12 +14,12 @@ from typing import Optional
 
 import numpy as np
 
+from schemas.calibration import OTHER, CalibrationPhase, CalibrationPrompt
 from schemas.gesture import DYNAMIC_GESTURES
 from schemas.hand import FINGER_NAMES, HandFrame
 
 from .dynamic import Recording
 
-OTHER = "other"            # the label of an "anything else" take
 SAY = {"swipe_left": "swipe LEFT", "swipe_right": "swipe RIGHT", "swipe_up": "swipe UP", "swipe_down": "swipe DOWN",
        OTHER: "anything else that is NOT a swipe (wave, point, scratch, reach ...)"}
 _INDEX = FINGER_NAMES.index("index")
@@ -40,8 +41,13 @@ class Take:
 
 
 class DemoTakes:
-    """Feed hand frames; ``feed`` returns the prompt to show when a take starts; ``done`` when
-    every take is in. ``source`` is the frames' sensor (a profile applies to that one only)."""
+    """Feed hand frames; ``feed`` returns the prompt to show when what the person is to do changes
+    (a take starts, its held part starts, it ends); ``done`` when every take is in. ``source`` is
+    the frames' sensor (a profile applies to that one only). ``held_from``: the fraction of a take
+    after which it counts (None: all of it, no ``hold`` prompt)."""
+
+    calibrating = "swipes"
+    held_from: Optional[float] = None
 
     def __init__(self, labels: list[str], take_s: float = 3.0, pause_s: float = 1.0) -> None:
         if take_s <= 0.5 or pause_s < 0:
@@ -50,12 +56,13 @@ class DemoTakes:
         self.takes: list[Take] = []
         self.source: Optional[str] = None
         self.now = -np.inf
+        self.phase: Optional[CalibrationPhase] = None
 
     @property
     def done(self) -> bool:
         return len(self.takes) == len(self.labels) and self.now >= self.takes[-1].start + self.take_s
 
-    def feed(self, frame: HandFrame) -> Optional[str]:
+    def feed(self, frame: HandFrame) -> Optional[CalibrationPrompt]:
         if self.done:
             return None
         if self.source is None:
@@ -66,18 +73,41 @@ class DemoTakes:
         self.now = frame.stamp
         take, prompt = (self.takes[-1] if self.takes else None), None
         if take is None or frame.stamp >= take.start + self.take_s:          # between takes
+            if take is not None and self.phase != "relax":
+                prompt = self.prompt("relax", frame.stamp)
             due = frame.stamp if take is None else take.start + self.take_s + self.pause_s
             if self.done or frame.stamp < due:
-                return None
+                return prompt
             take = Take(self.labels[len(self.takes)], frame.stamp)
             self.takes.append(take)
-            n = sum(t.label == take.label for t in self.takes)
-            prompt = (f"[{len(self.takes)}/{len(self.labels)}] {self.say(take.label)} "
-                      f"({n} of {self.labels.count(take.label)}), within {self.take_s:.0f} s")
+            prompt = self.prompt("show", frame.stamp)
+        elif self.phase == "show" and self.held_from is not None \
+                and frame.stamp >= take.start + self.held_from * self.take_s:
+            prompt = self.prompt("hold", frame.stamp)
         if frame.hands:
             take.times.append(frame.stamp)
             take.points.append(self.keep(frame.hands[0]))
         return prompt
+
+    def prompt(self, phase: CalibrationPhase, stamp: float) -> CalibrationPrompt:
+        """The prompt of ``phase`` for the latest take, its ``text`` as the terminal prints it."""
+        self.phase = phase
+        take = self.takes[-1]
+        i, n = len(self.takes), len(self.labels)
+        k, of = sum(t.label == take.label for t in self.takes), self.labels.count(take.label)
+        show_s = self.take_s if self.held_from is None else self.held_from * self.take_s
+        if phase == "show":
+            text, seconds = f"[{i}/{n}] {self.say(take.label)} ({k} of {of}), within {self.take_s:.0f} s", show_s
+        elif phase == "hold":
+            seconds = self.take_s - show_s
+            text = f"    hold it still: the last {seconds:.1f} s count"
+        elif i < n:
+            text, seconds = f"    relax; next: {self.say(self.labels[i])}", self.pause_s
+        else:
+            text, seconds = f"    all {n} takes in: making the profile", 0.0
+        return CalibrationPrompt(stamp=stamp, calibrating=self.calibrating, phase=phase, text=text,
+                                 label=take.label, say=self.say(take.label), take=i, takes=n, label_take=k,
+                                 label_takes=of, seconds=seconds)
 
     def say(self, label: str) -> str:
         return SAY.get(label, label)

@@ -3,7 +3,7 @@
 The same prompted takes as for swipes (demonstrations.DemoTakes: time from frame stamps only, one
 sensor): k takes of each static gesture, then a few of "any other hand shape" (``none``). A take
 keeps the first hand of every frame; only the second half of each take counts (the first is the
-hand getting into the shape).
+hand getting into the shape; a ``hold`` prompt says when the counted half starts).
 """
 from __future__ import annotations
 
@@ -28,6 +28,9 @@ def static_prompts(k: int, others: int) -> list[str]:
 
 
 class StaticTakes(DemoTakes):
+    calibrating = "static"
+    held_from = 0.5          # the first half of a take is the hand getting into the shape
+
     def say(self, label: str) -> str:
         return f"show {SAY.get(label, label)} and hold it"
 
@@ -38,7 +41,7 @@ class StaticTakes(DemoTakes):
         """(X, y): ``model``'s features of the held half of every take, labels as model class indices."""
         Xs, ys = [], []
         for take in self.takes:
-            held = [h for t, h in zip(take.times, take.points) if t >= take.start + self.take_s / 2]
+            held = [h for t, h in zip(take.times, take.points) if t >= take.start + self.held_from * self.take_s]
             if held:
                 Xs.append(model.features(*F.hand_arrays(held)))
                 ys.append(np.full(len(held), model.classes.index(take.label)))

@@ -27,6 +27,9 @@ What is drawn (entity paths):
   gestures/static/<side>/<label>                 Scalars: calibrated probabilities over time
   gestures/dynamic, feedback, intent             TextLog lines
   sentence, plan                                 TextDocument (markdown)
+  calibration/prompt, calibration/log            a live calibration's prompt now (TextDocument, markdown:
+                                                 what to do, take i of n, progress; the profile at the
+                                                 end) and every prompt line (TextLog)
 """
 from __future__ import annotations
 
@@ -39,7 +42,7 @@ import numpy as np
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from runtime.ordering import InOrder
-from schemas import (BtStatus, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
+from schemas import (BtStatus, CalibrationPrompt, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
                      SceneObjects, Sentence, SimGeometry, SimLinks, SimState, StaticGesture)
 from schemas.domain import NO_GESTURE, domain
 from schemas.scene import Geom
@@ -109,6 +112,28 @@ def _fmt_value(slot) -> str:
     if isinstance(v, float):
         return f"{v:.3g} {slot.unit}".strip()
     return str(v)
+
+
+CALIBRATION_HEADING = {"show": "\u25b6 {say}", "hold": "\u25b6 {say}", "relax": "relax",
+                       "done": "\u2713 calibration done", "failed": "\u2717 calibration failed"}
+TAKE_MARKS = ("\u25a0", "\u25a1")   # a take done, a take to come
+MAX_TAKE_MARKS = 40                  # the progress line's length at most
+
+
+def calibration_text(msg: CalibrationPrompt) -> str:
+    """The calibration panel: what to do now as a heading, the prompt's own line (what the terminal
+    printed), the profile when written, and the takes done as a line of marks."""
+    lines = [f"# {CALIBRATION_HEADING[msg.phase].format(say=msg.say)}", "", f"**{msg.text.strip()}**", ""]
+    if msg.profile:
+        lines += [f"profile: `{msg.profile}`", ""]
+    if msg.takes > 0:
+        done = {"show": msg.take - 1, "hold": msg.take - 1, "done": msg.takes}.get(msg.phase, msg.take)
+        done = max(0, min(done, msg.takes))
+        marks = min(msg.takes, MAX_TAKE_MARKS)
+        filled = round(marks * done / msg.takes)
+        bar = TAKE_MARKS[0] * filled + TAKE_MARKS[1] * (marks - filled)
+        lines.append(f"{msg.calibrating}: `{bar}` {done} of {msg.takes} takes done")
+    return "\n".join(lines)
 
 
 class Throttle:
@@ -487,6 +512,12 @@ class Viewer(Node):
         if msg.params:
             what += " " + " ".join(f"{k}={v:.3g}" for k, v in sorted(msg.params.items()))
         return [Draw("intent", "TextLog", {"text": f"{msg.id}: {what} ({msg.confidence:.2f})", "level": "INFO"})]
+
+    @on("calibration/prompt")
+    def on_calibration(self, msg: CalibrationPrompt) -> list[Draw]:
+        level = "ERROR" if msg.phase == "failed" else "INFO"
+        return self._doc("calibration/prompt", calibration_text(msg)) + [
+            Draw("calibration/log", "TextLog", {"text": msg.text.strip(), "level": level})]
 
     def _doc(self, path: str, text: str) -> list[Draw]:
         if self._docs.get(path) == text:

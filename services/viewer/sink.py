@@ -9,13 +9,18 @@ from typing import Iterable, Optional
 from .draw import KINDS, Draw
 
 WALL_CLOCK_EPOCH = 1e8  # stamps above this are seconds since 1970 (wall clock), below: sim time
+CALIBRATION_PANEL = "calibration/prompt"   # drawn: a calibration runs, its panel comes into the layout
 
 
-def blueprint():
+def blueprint(calibrating: bool = False):
     """3D scene left; camera image (when a camera is the source) and gesture probabilities,
-    sentence, plan and event log right; timeline below."""
+    sentence and plan (``calibrating``: the calibration's prompt instead) and event log right;
+    timeline below."""
     import rerun.blueprint as rrb
 
+    middle = (rrb.TextDocumentView(origin=CALIBRATION_PANEL, name="calibration") if calibrating else
+              rrb.Horizontal(rrb.TextDocumentView(origin="sentence", name="sentence"),
+                             rrb.TextDocumentView(origin="plan", name="plan")))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="scene",
@@ -24,9 +29,9 @@ def blueprint():
             rrb.Vertical(
                 rrb.Horizontal(rrb.Spatial2DView(origin="camera", name="camera"),
                                rrb.TimeSeriesView(origin="gestures/static", name="static gestures")),
-                rrb.Horizontal(rrb.TextDocumentView(origin="sentence", name="sentence"),
-                               rrb.TextDocumentView(origin="plan", name="plan")),
-                rrb.TextLogView(origin="/", contents=["feedback", "intent", "gestures/dynamic"], name="events"),
+                middle,
+                rrb.TextLogView(origin="/", contents=["feedback", "intent", "gestures/dynamic", "calibration/log"],
+                                name="events"),
                 row_shares=[2, 2, 1.5],
             ),
             column_shares=[3, 2],
@@ -63,7 +68,8 @@ def archetype(d: Draw):
 class RerunSink:
     """``log(stamp, draws)`` from one thread. ``save`` writes an .rrd; ``web`` serves the data over
     gRPC (buffered up to ``memory_limit`` so a browser opened later sees the whole session) and the
-    offline web viewer on ``web_port``."""
+    offline web viewer on ``web_port``. The first calibration prompt drawn makes the calibrating
+    layout the active one (``blueprint(calibrating=True)``)."""
 
     def __init__(self, save: Optional[str] = None, web: bool = False, web_port: int = 9090,
                  grpc_port: int = 9876, bind: str = "127.0.0.1", memory_limit: str = "25%",
@@ -89,6 +95,7 @@ class RerunSink:
             self.web = OfflineWebViewer(port=web_port, grpc_port=grpc_port, bind=bind)
         self.logged = 0
         self.lag: Optional[Lag] = Lag() if web else None
+        self.calibrating = False
 
     @property
     def url(self) -> Optional[str]:
@@ -105,6 +112,9 @@ class RerunSink:
         if self.lag is not None and stamp >= WALL_CLOCK_EPOCH:
             self.lag.add(stamp)
         for d in draws:
+            if d.path == CALIBRATION_PANEL and not self.calibrating:
+                self.calibrating = True
+                self.rec.send_blueprint(blueprint(calibrating=True), make_active=True)
             self.rec.log(d.path, archetype(d), static=d.static)
             self.logged += 1
 
