@@ -407,6 +407,47 @@ def test_live_calibration_prompts_one_take_at_a_time():
         mixed.feed(msgspec.structs.replace(frame, source="leap"))
 
 
+@pytest.mark.timeout(180)
+def test_live_calibration_publishes_its_prompts_for_the_viewer(tmp_path, bus_config):
+    # `gesturebot calibrate swipes --live operator` as a person runs it beside an open viewer: every
+    # line it prompts with reaches a subscriber over Zenoh, in order, in frame time, then the profile
+    import os
+    import subprocess
+    import sys
+    import threading
+    from pathlib import Path
+
+    from runtime.bus import Bus
+    from runtime.codec import decode
+    from schemas import CalibrationPrompt
+    from tests.waits import wait_for
+
+    root = Path(__file__).resolve().parent.parent
+    out, got, lock = tmp_path / "me.json", [], threading.Lock()
+
+    def heard(_topic, payload):
+        with lock:
+            got.append(decode(payload, CalibrationPrompt))
+
+    env = dict(os.environ, GB_NAMESPACE=bus_config.namespace, GB_PORT=str(bus_config.port), PYTHONPATH=str(root))
+    with Bus(bus_config) as bus:
+        bus.subscribe_topic("calibration/prompt", heard)
+        r = subprocess.run([sys.executable, "-m", "pipelines.cli", "calibrate", "swipes", "--live", "operator",
+                            "--source-set", "script=swipe left; swipe right", "--source-set", "loop=true",
+                            "--k", "1", "--others", "1", "--take-s", "0.8", "--out", str(out)],
+                           cwd=root, env=env, capture_output=True, text=True, timeout=150)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert wait_for(lambda: got and got[-1].phase == "done", 10), [p.text for p in got]
+    printed = r.stdout.splitlines()[1:]                    # after the line that says what is coming
+    assert [p.text for p in got] == printed                # the terminal's lines, every one, in order
+    assert [p.phase for p in got] == ["show", "relax"] * 5 + ["done"]
+    assert [p.label for p in got[:-1:2]] == ["swipe_up", "swipe_down", "swipe_left", "swipe_right", "other"]
+    assert [p.take for p in got[:-1]] == [1, 1, 2, 2, 3, 3, 4, 4, 5, 5] and {p.takes for p in got} == {5}
+    stamps = [p.stamp for p in got]
+    assert stamps == sorted(stamps) and stamps[-1] - stamps[0] > 5 * 0.8 + 4 * 1.0 - 0.1   # takes and pauses
+    assert got[-1].profile == str(out) and out.exists() and got[-1].text.startswith(f"wrote {out}")
+
+
 def test_history_keeps_the_recent_samples_in_order():
     from services.dtw_classifier.strokes import History
     h = History(keep_s=1.0, capacity=16)

@@ -13,7 +13,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from schemas import (Bone, BtNode, BtStatus, CameraImage, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
+from schemas import (Bone, BtNode, BtStatus, CalibrationPrompt, CameraImage, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
                      HandFrame, HandGesture, Intent, Pose, RobotState, SceneObject, SceneObjects, Sentence, SimState,
                      Slot, StaticGesture)
 from schemas.camera import ImageHand
@@ -188,6 +188,38 @@ def test_plan_marks_done_active_and_reason():
     assert "\u2717 pour" in text and "the bowl is full" in text
 
 
+def calibration_prompt(stamp, phase, take, text, label="swipe_left", say="swipe LEFT", profile=""):
+    return CalibrationPrompt(stamp=stamp, calibrating="swipes", phase=phase, text=text, label=label, say=say,
+                             take=take, takes=11, label_take=1, label_takes=2, seconds=3.0, profile=profile)
+
+
+def test_a_calibration_prompt_is_drawn_big_with_its_progress_and_logged():
+    v = Viewer()
+    draws = by_path(v.draw("calibration/prompt", calibration_prompt(5.0, "show", 3, "[3/11] swipe LEFT (1 of 2), within 3 s")))
+    doc, log = draws["calibration/prompt"], draws["calibration/log"]
+    assert doc.kind == "TextDocument" and doc.data["media_type"] == "text/markdown"
+    assert doc.data["text"].splitlines()[0] == "# \u25b6 swipe LEFT"            # what to do: the heading
+    assert "**[3/11] swipe LEFT (1 of 2), within 3 s**" in doc.data["text"]     # the terminal's own line
+    assert "### \u25a0\u25a0" + "\u25a1" * 9 + "  2 of 11 takes done" in doc.data["text"]
+    assert log.kind == "TextLog" and log.data == {"text": "[3/11] swipe LEFT (1 of 2), within 3 s", "level": "INFO"}
+    text = by_path(v.draw("calibration/prompt", calibration_prompt(8.0, "relax", 3, "    relax; next: swipe LEFT")))
+    assert text["calibration/prompt"].data["text"].startswith("# relax\n\n**relax; next: swipe LEFT**")
+    assert "3 of 11 takes done" in text["calibration/prompt"].data["text"]
+    done = by_path(v.draw("calibration/prompt", calibration_prompt(
+        40.0, "done", 11, "wrote me.json: 10 demonstrations", label=None, say="", profile="me.json")))
+    assert done["calibration/prompt"].data["text"].startswith("# \u2713 calibration done")
+    assert "profile: `me.json`" in done["calibration/prompt"].data["text"]
+    assert "11 of 11 takes done" in done["calibration/prompt"].data["text"]
+    failed = by_path(v.draw("calibration/prompt", calibration_prompt(
+        41.0, "failed", 0, "the hand source stopped after 0 of 11 takes", label=None, say="")))
+    assert failed["calibration/prompt"].data["text"].startswith("# \u2717 calibration failed")
+    assert failed["calibration/log"].data["level"] == "ERROR"
+    # a hostile count (no takes, more done than there are) still draws a bounded line
+    odd = v.draw("calibration/prompt", msgspec.structs.replace(calibration_prompt(42.0, "relax", 10**6, "x"),
+                                                               takes=10**6))
+    assert len(by_path(odd)["calibration/prompt"].data["text"]) < 400
+
+
 def test_gestures_feedback_intent_and_robot():
     v = Viewer()
     probs = {"point": 0.7, "grab": 0.1, "none": 0.2}
@@ -325,12 +357,33 @@ def camera_image(stamp: float) -> CameraImage:
                        hands=[ImageHand(side="right", landmarks=marks)])
 
 
-def write_recording(path: Path) -> None:
+def calibrating(takes_shown=3):
+    """What a viewer hears while `gesturebot calibrate swipes --live operator` runs beside it: the
+    prompts (the command's own DemoTakes, fed the simulated person's frames), up to the start of
+    take ``takes_shown`` of 11 (k = 2, 3 others)."""
+    from pipelines.training.demonstrations import DemoTakes, prompts
+    from services.hand_source.node import HandSource, HandSourceConfig
+
+    src = HandSource(HandSourceConfig(script="swipe left; swipe right", loop=True, rate_hz=60, drop_rate=0.0,
+                                      start_delay_s=0.0))
+    takes, t = DemoTakes(prompts(2, 3)), 0.0
+    while t < 60.0:
+        for _, frame in src.tick(t):
+            prompt = takes.feed(frame)
+            if prompt:
+                yield "calibration/prompt", prompt
+                if prompt.phase == "show" and prompt.take == takes_shown:
+                    return
+        t += 0.02
+
+
+def write_recording(path: Path, messages=None) -> None:
+    """An MCAP of ``messages`` ((topic, message) pairs; default: session())."""
     from runtime.codec import encode
     from services.recorder.node import McapSink
 
     sink = McapSink(path, "gb", {"namespace": "gb"})
-    for topic, msg in session():
+    for topic, msg in messages or session():
         sink.put(f"gb/{topic}", encode(msg), int(1e9 + msg.stamp * 1e9))
     sink.close()
 
@@ -347,7 +400,9 @@ def colour_stats(png: bytes):
             "camera_px": near(CAMERA_GREEN, 25)}
 
 
-def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
+def screenshot_of(tmp_path, messages, keep_as: str):
+    """`gesturebot view` of a recording of ``messages`` in headless Chromium: (PNG, its stderr); the
+    PNG is also written where the environment variable ``keep_as`` says (the docs' images)."""
     pytest.importorskip("rerun")
     pytest.importorskip("PIL")
     from services.viewer.browser import find_chromium
@@ -356,7 +411,7 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     if find_chromium() is None:
         pytest.skip("chromium is not installed (Debian: apt-get install chromium); the web viewer is untested")
     rec = tmp_path / "session.mcap"
-    write_recording(rec)
+    write_recording(rec, messages)
     shot = tmp_path / "viewer.png"
     cmd = [sys.executable, "-m", "pipelines.cli", "view", str(rec), "--web", "--port", str(free_port()),
            "--grpc-port", str(free_port()), "--bind", "127.0.0.1", "--screenshot", str(shot), "--wait", "60"]
@@ -365,17 +420,38 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert shot.exists(), r.stderr[-3000:]
     png = shot.read_bytes()
-    if os.environ.get("GB_VIEWER_SHOT"):
-        Path(os.environ["GB_VIEWER_SHOT"]).write_bytes(png)
+    if os.environ.get(keep_as):
+        Path(os.environ[keep_as]).write_bytes(png)
+    return png, r.stderr
+
+
+def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
+    png, stderr = screenshot_of(tmp_path, session(), "GB_VIEWER_SHOT")
     stats = colour_stats(png)
-    print("screenshot", stats, r.stderr.strip().splitlines()[-1])
+    print("screenshot", stats, stderr.strip().splitlines()[-1])
     assert stats["distinct"] > 300, stats          # the viewer drew its UI and a scene, not a blank page
     assert stats["dominant"] < 0.9, stats           # no single colour covers the page (blank / loading screen)
     assert stats["std"] > 25, stats
     assert stats["target_px"] > 50, stats          # the highlighted target box is on screen (yellow)
     assert stats["hand_px"] > 20, stats            # and the right hand's skeleton (pink)
     assert stats["camera_px"] > 2000, stats        # and the camera panel's image (green)
-    assert ", 0 to other hosts" in r.stderr, r.stderr[-2000:]  # offline: nothing fetched from the internet
+    assert ", 0 to other hosts" in stderr, stderr[-2000:]  # offline: nothing fetched from the internet
+
+
+def test_a_calibration_in_chromium_shows_its_prompt_panel(tmp_path):
+    from PIL import Image
+
+    png, stderr = screenshot_of(tmp_path, calibrating(), "GB_VIEWER_CALIBRATION_SHOT")
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    h, w, _ = img.shape
+    # the right column's middle row, below its title bar: the prompt's heading and progress marks
+    # (dark on the light theme; ~2,300 px). Without the calibrating layout the row holds the empty
+    # sentence and plan panels: 0 px
+    panel = img[int(0.43 * h):int(0.62 * h), int(0.6 * w):].max(axis=2)
+    text_px = int((panel < 60).sum())
+    print("screenshot: calibration panel text px", text_px, stderr.strip().splitlines()[-1])
+    assert text_px > 800, text_px
+    assert ", 0 to other hosts" in stderr, stderr[-2000:]
 
 
 def stop_service(proc: subprocess.Popen, grace: float = 20.0) -> str:

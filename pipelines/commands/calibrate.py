@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Optional
 
 
 def register(sub) -> None:
@@ -82,15 +81,14 @@ def parse_points(text: str):
 
 class Prompter:
     """A calibration's prompts and its outcome: printed (a failure on stderr) and, given a bus
-    (live), published on calibration/prompt for the viewer. ``now``: the frame time of the last
-    frame taken, the outcome's stamp (wall clock before any frame: what live frames are stamped in)."""
+    (live), published on calibration/prompt for the viewer. The outcome is stamped by the clock the
+    hand source is ticked with (take_live: wall clock), so in the frames' time."""
 
     TOPIC = "calibration/prompt"
 
     def __init__(self, calibrating: str, bus=None) -> None:
         self.calibrating, self.bus = calibrating, bus
         self.last = None                      # the last prompt published
-        self.now: Optional[float] = None
 
     def show(self, prompt) -> None:
         """One of the takes' prompts (demonstrations.DemoTakes.feed)."""
@@ -111,7 +109,7 @@ class Prompter:
         from schemas import CalibrationPrompt
 
         last = self.last
-        return CalibrationPrompt(stamp=time.time() if self.now is None else self.now, calibrating=self.calibrating,
+        return CalibrationPrompt(stamp=time.time(), calibrating=self.calibrating,
                                  phase=phase, text=text, take=last.take if last else 0,
                                  takes=last.takes if last else 0, profile=profile)
 
@@ -281,8 +279,6 @@ def take_live(args, takes, how: str, prompter: Prompter):
             time.sleep(0.005)
     finally:
         source.close()
-        if takes.takes:
-            prompter.now = takes.now
     if not takes.done:
         raise ValueError(f"the hand source stopped after {len(takes.takes)} of {len(takes.labels)} takes")
     return takes

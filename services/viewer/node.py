@@ -132,7 +132,7 @@ def calibration_text(msg: CalibrationPrompt) -> str:
         marks = min(msg.takes, MAX_TAKE_MARKS)
         filled = round(marks * done / msg.takes)
         bar = TAKE_MARKS[0] * filled + TAKE_MARKS[1] * (marks - filled)
-        lines.append(f"{msg.calibrating}: `{bar}` {done} of {msg.takes} takes done")
+        lines.append(f"### {bar}  {done} of {msg.takes} takes done")
     return "\n".join(lines)
 
 
