@@ -448,6 +448,33 @@ def test_live_calibration_publishes_its_prompts_for_the_viewer(tmp_path, bus_con
     assert got[-1].profile == str(out) and out.exists() and got[-1].text.startswith(f"wrote {out}")
 
 
+def test_a_live_calibration_that_fails_says_why_on_the_bus_too(capsys):
+    # the viewer must not keep showing "swipe LEFT" after the command gave up
+    from pipelines.commands.calibrate import Prompter
+    from runtime.codec import decode
+    from schemas import CalibrationPrompt
+    from schemas.examples import SAMPLES
+
+    class Bus:
+        def __init__(self):
+            self.sent = []
+
+        def put(self, topic, payload):
+            self.sent.append((topic, decode(payload, CalibrationPrompt)))
+
+    bus = Bus()
+    prompter = Prompter("swipes", bus)
+    prompter.show(SAMPLES["calibration/prompt"])                      # take 3 of 11 starts
+    assert prompter.fail("the hand source stopped after 2 of 11 takes", 2) == 2
+    (_, shown), (topic, failed) = bus.sent
+    assert shown == SAMPLES["calibration/prompt"] and topic == "calibration/prompt"
+    assert (failed.phase, failed.take, failed.takes, failed.profile) == ("failed", 3, 11, "")
+    assert failed.text == "the hand source stopped after 2 of 11 takes" and failed.stamp > 1e9   # the frames' clock
+    out = capsys.readouterr()
+    assert out.out == SAMPLES["calibration/prompt"].text + "\n"
+    assert out.err == "gesturebot calibrate swipes: the hand source stopped after 2 of 11 takes\n"
+
+
 def test_history_keeps_the_recent_samples_in_order():
     from services.dtw_classifier.strokes import History
     h = History(keep_s=1.0, capacity=16)

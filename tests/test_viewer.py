@@ -13,9 +13,9 @@ import msgspec
 import numpy as np
 import pytest
 
-from schemas import (Bone, BtNode, BtStatus, CalibrationPrompt, CameraImage, Deixis, DeixisCandidate, DynamicGesture, Feedback, Finger, Hand,
-                     HandFrame, HandGesture, Intent, Pose, RobotState, SceneObject, SceneObjects, Sentence, SimState,
-                     Slot, StaticGesture)
+from schemas import (Bone, BtNode, BtStatus, CalibrationPrompt, CameraImage, Deixis, DeixisCandidate, DynamicGesture,
+                     Feedback, Finger, Hand, HandFrame, HandGesture, Intent, Pose, RobotState, SceneObject, SceneObjects,
+                     Sentence, SimState, Slot, StaticGesture)
 from schemas.camera import ImageHand
 from schemas.scene import BodyState
 from services.viewer.node import OBJECT, SELECTED, TARGET, Viewer, ViewerConfig
@@ -195,13 +195,14 @@ def calibration_prompt(stamp, phase, take, text, label="swipe_left", say="swipe 
 
 def test_a_calibration_prompt_is_drawn_big_with_its_progress_and_logged():
     v = Viewer()
-    draws = by_path(v.draw("calibration/prompt", calibration_prompt(5.0, "show", 3, "[3/11] swipe LEFT (1 of 2), within 3 s")))
+    line = "[3/11] swipe LEFT (1 of 2), within 3 s"
+    draws = by_path(v.draw("calibration/prompt", calibration_prompt(5.0, "show", 3, line)))
     doc, log = draws["calibration/prompt"], draws["calibration/log"]
     assert doc.kind == "TextDocument" and doc.data["media_type"] == "text/markdown"
     assert doc.data["text"].splitlines()[0] == "# \u25b6 swipe LEFT"            # what to do: the heading
-    assert "**[3/11] swipe LEFT (1 of 2), within 3 s**" in doc.data["text"]     # the terminal's own line
+    assert f"**{line}**" in doc.data["text"]                                     # the terminal's own line
     assert "### \u25a0\u25a0" + "\u25a1" * 9 + "  2 of 11 takes done" in doc.data["text"]
-    assert log.kind == "TextLog" and log.data == {"text": "[3/11] swipe LEFT (1 of 2), within 3 s", "level": "INFO"}
+    assert log.kind == "TextLog" and log.data == {"text": line, "level": "INFO"}
     text = by_path(v.draw("calibration/prompt", calibration_prompt(8.0, "relax", 3, "    relax; next: swipe LEFT")))
     assert text["calibration/prompt"].data["text"].startswith("# relax\n\n**relax; next: swipe LEFT**")
     assert "3 of 11 takes done" in text["calibration/prompt"].data["text"]

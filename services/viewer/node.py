@@ -42,8 +42,8 @@ import numpy as np
 from runtime.geometry import quat_to_matrix
 from runtime.node import Node, on
 from runtime.ordering import InOrder
-from schemas import (BtStatus, CalibrationPrompt, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent, RobotState,
-                     SceneObjects, Sentence, SimGeometry, SimLinks, SimState, StaticGesture)
+from schemas import (BtStatus, CalibrationPrompt, CameraImage, Deixis, DynamicGesture, Feedback, HandFrame, Intent,
+                     RobotState, SceneObjects, Sentence, SimGeometry, SimLinks, SimState, StaticGesture)
 from schemas.domain import NO_GESTURE, domain
 from schemas.scene import Geom
 
