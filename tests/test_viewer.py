@@ -439,6 +439,7 @@ def test_view_serves_a_web_viewer_that_chromium_renders(tmp_path):
     assert ", 0 to other hosts" in stderr, stderr[-2000:]  # offline: nothing fetched from the internet
 
 
+@pytest.mark.slow  # a second headless Chromium session (25-60 s on 2 cores): the slow tier, run by CI
 def test_a_calibration_in_chromium_shows_its_prompt_panel(tmp_path):
     from PIL import Image
 
