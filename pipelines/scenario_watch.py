@@ -14,7 +14,9 @@ from runtime.geometry import in_world
 from schemas import INTENT_ENDED, BtStatus, Intent, RobotState, SimState
 from schemas.keys import TOPICS
 
-WATCHED = ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback")
+WATCHED = ("intent", "bt/status", "hand/frame", "robot/state", "sim/state", "feedback", "sentence",
+           "gesture/dynamic")
+TRACE_LINES = 200  # what a failed run's message shows of the pipeline's story (the first lines kept)
 
 
 class Outcome(msgspec.Struct, kw_only=True):
@@ -30,6 +32,13 @@ class Outcome(msgspec.Struct, kw_only=True):
     sim_wall_s: float = 0.0  # of wall_s, the simulator's: advancing the world (sim_robot's wall_s)
     world_wall_s: float = 0.0  # of sim_wall_s, the backend's steps alone (physics or kinematics)
     reason: str = ""
+    trace: list[str] = []  # the pipeline's story: swipes, sentence changes, feedback, intents, results
+
+    def story(self) -> str:
+        """What went wrong and what the pipeline did: a failed run's message."""
+        failed = [f"{check}: {detail}" for check, ok, detail in self.checks if not ok]
+        return "\n".join([f"{self.scenario} (seed {self.seed}): {self.reason or failed}; intents {self.intents} "
+                          f"-> {self.results}", *self.trace])
 
 
 class Watch:
@@ -56,6 +65,8 @@ class Watch:
         self.rejected = 0
         self.palm: Optional[tuple] = None  # the operator's palm in the world while in view
         self.palm_at_release: dict[str, tuple] = {}  # object -> the palm when the robot let go of it
+        self.trace: list[str] = []
+        self._sentence: Optional[tuple] = None
 
     def __call__(self, now: float, topic: str, payload: bytes) -> None:
         if self.sink is not None:
@@ -78,7 +89,10 @@ class Watch:
         return True
 
     def _take(self, topic: str, msg, now: Optional[float]) -> None:
+        now = msg.stamp if now is None else now  # a live subscriber has only the message's own time
         if topic == "hand/frame":
+            if bool(msg.hands) != (self.palm is not None):
+                self._note(now, "hand in view" if msg.hands else "hand gone")
             self.palm = tuple(in_world(msg.sensor_pose, msg.hands[0].palm_position)) if msg.hands else None
             if msg.hands:
                 self.first_hand = self.first_hand if self.first_hand is not None else msg.stamp
@@ -98,6 +112,16 @@ class Watch:
             self._say(now, f"intent {msg.action} {' '.join(msg.objects)} {dict(msg.params) or ''}".rstrip())
         elif topic == "feedback":
             self._say(now, f"{'!' if msg.level != 'info' else ' '} {msg.text}")
+        elif topic == "sentence":
+            filled = " ".join(f"{s.name}={'+'.join(s.objects) or s.value}" for s in msg.slots if s.filled)
+            seen = (msg.episode_id, msg.state, msg.action, filled, tuple(msg.missing), msg.refusal)
+            if seen != self._sentence:
+                self._sentence = seen
+                refused = f" refused: {msg.refusal}" if msg.refusal else ""
+                self._note(now, f"sentence {msg.episode_id} {msg.state} {msg.action or '-'} [{filled}] "
+                                f"missing {','.join(msg.missing) or '-'}{refused}")
+        elif topic == "gesture/dynamic" and msg.label != "none":
+            self._note(now, f"swipe {msg.side} {msg.label} {msg.confidence:.2f}")
         elif topic == "bt/status" and msg.intent_id:
             old = self.status.get(msg.intent_id)
             self.status[msg.intent_id] = msg
@@ -108,8 +132,13 @@ class Watch:
                 self._say(now, f"  {msg.state}{': ' + msg.reason if msg.reason else ''}")
 
     def _say(self, now: Optional[float], text: str) -> None:
+        self._note(now, text)
         if self.echo:
             self.echo(f"[{now:7.2f}s] {text}" if now is not None else text)
+
+    def _note(self, stamp: Optional[float], text: str) -> None:
+        if len(self.trace) < TRACE_LINES:
+            self.trace.append(f"[{stamp:7.2f}s] {text}" if stamp is not None else text)
 
     def user_intents(self) -> list[Intent]:
         """The operator's intents (a scenario's setup intents are not the user's)."""
@@ -144,7 +173,7 @@ def judge(scenario: Scenario, seed: int, watch: Watch, start: SimState, end: Sim
                    user_s=(watch.last_hand - watch.first_hand) if watch.first_hand is not None else 0.0,
                    intents=[f"{i.action} {' '.join(i.objects)}".strip() for i in user],
                    results=[watch.status[i.id].state if i.id in watch.status else "none" for i in user],
-                   wall_s=wall_s, reason=problem, **figures)
+                   wall_s=wall_s, reason=problem, trace=list(watch.trace), **figures)
 
 
 def describe(check) -> str:

@@ -2,6 +2,8 @@
 The sensor pose is identity here, so sensor coordinates are world coordinates."""
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 import schemas
@@ -47,22 +49,31 @@ def scene(*objects) -> SceneObjects:
                                  for i, k, p in objects])
 
 
-def perform(fuser, steps, rate=60.0, start=0.0, palm=(0.9, 0.0, 0.25)):
+def perform(fuser, steps, rate=60.0, start=0.0, palm=(0.9, 0.0, 0.25), static_lag=0):
     """Drive a fuser through gesture steps: (label, seconds, aim[, palm normal]) where aim is a world
     point or None. Returns every output, then a hand-leave. Like the live pipeline, a frame precedes
-    its gesture."""
+    its gesture; ``static_lag`` frames later, when the static classifier lags the frames (a busy
+    machine)."""
     out, t, seq = [], start, 0
+    late: deque = deque()
+
+    def show(hand_frame, gesture):
+        nonlocal out
+        out += fuser.handle("hand/frame", hand_frame)
+        late.append(gesture)
+        while len(late) > static_lag:
+            out += fuser.handle("gesture/static", late.popleft())
+
     for label, seconds, aim, *normal in steps:
         for _ in range(int(seconds * rate)):
             direction = np.subtract(aim, palm) if aim is not None else (-1.0, 0.0, -0.3)
             aperture = 0.05 if label == "none" else None
             hand = hand_pointing(palm, direction, normal=normal[0] if normal else (0.0, 0.0, -1.0), aperture=aperture)
-            out += fuser.handle("hand/frame", frame(t, seq, [hand]))
-            out += fuser.handle("gesture/static", static(t, seq, label))
+            show(frame(t, seq, [hand]), static(t, seq, label))
             t += 1.0 / rate
             seq += 1
-    for _ in range(int(0.5 * rate)):
-        out += fuser.handle("hand/frame", frame(t, seq, []))
+    for _ in range(int(0.5 * rate) + static_lag):
+        show(frame(t, seq, []), StaticGesture(stamp=t, frame_seq=seq))  # no hands: nothing to classify
         t += 1.0 / rate
         seq += 1
     return out

@@ -116,6 +116,11 @@ class Tap(Watch):
                        for i, t in self.running_cmd.items())
 
 
+def story(tap: Tap, log) -> str:
+    """A failed wait's message: what the pipeline did (the watch's trace) and the runner's log."""
+    return "\n".join(["pipeline:", *tap.trace, "runner:", log.getvalue()[-3000:]])
+
+
 def crash_compose(tmp_path, seed: int, speed: float, script: Optional[str] = SCRIPT, loop: bool = True):
     """put_into_bowl with ``script`` (None: the scenario's own sentence), looping or not, and the
     recorder (profile ``record``) writing to tmp_path/crash.mcap."""
@@ -149,7 +154,7 @@ def live_pipeline(compose, names, bus_config):
         tap.bus = bus   # the watch's session, for more subscriptions and queries
         thread.start()
         try:
-            assert wait_for(lambda: tap.first_hand is not None, 120), "the pipeline never started:\n" + log.getvalue()[-3000:]
+            assert wait_for(lambda: tap.first_hand is not None, 120), "the pipeline never started:\n" + story(tap, log)
             yield runner, tap, log
         finally:
             runner.stop_requested.set()
@@ -168,7 +173,7 @@ def kill_and_wait(runner: Runner, tap: Tap, name: str, log) -> dict:
     gone = wait_for(lambda: not runner.token_alive(name), 10, step=0.005)
     ok = gone and wait_for(lambda: p.pid != old and p.state == "running" and runner.token_alive(name)
                            and p.healthy, RESTART_LIMIT_S)
-    assert ok, f"{name} not restarted within {RESTART_LIMIT_S}s:\n" + log.getvalue()[-3000:]
+    assert ok, f"{name} not restarted within {RESTART_LIMIT_S}s:\n" + story(tap, log)
     return dict(service=name, killed_at=t_kill, old=old, new=p.pid, restart_s=time.time() - t_kill,
                 executing=was_executing)
 
@@ -206,10 +211,10 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
         order = ["static_classifier", "bt_executor", "dtw_classifier", "intent_fuser", "pose_source"]
         for name in order:
             if name == "bt_executor":
-                assert wait_for(tap.executing, 60), "no intent ever ran:\n" + log.getvalue()[-3000:]
+                assert wait_for(tap.executing, 60), "no intent ever ran:\n" + story(tap, log)
                 time.sleep(rng.uniform(0.0, 0.4))
                 # still, or again (the script loops), inside an intent: the case the abort exists for
-                assert wait_for(tap.mid_intent, 60, step=0.005), "no intent ran again:\n" + log.getvalue()[-3000:]
+                assert wait_for(tap.mid_intent, 60, step=0.005), "no intent ran again:\n" + story(tap, log)
             else:
                 time.sleep(rng.uniform(0.3, 2.5))
             faults.append(kill_and_wait(runner, tap, name, log))
@@ -222,7 +227,7 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
                 fresh = [i.id for i, t in zip(tap.intents, tap.arrivals["intent"]) if t > t_last + 1.0]
             return any(ended(tap, i) for i in fresh)
 
-        assert wait_for(resumed, 120), "no intent ran to its end after the last restart:\n" + log.getvalue()[-3000:]
+        assert wait_for(resumed, 120), "no intent ran to its end after the last restart:\n" + story(tap, log)
         time.sleep(1.0)
     out = log.getvalue()
 
@@ -266,9 +271,13 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
     stop_sent = [c.id for _, c in by_intent[straddled[0]] if c.id.endswith("/abort")]
 
     # ---- messages lost (hand frames the static classifier never answered) -------------------------------
+    # a SIGKILL loses the classifier's inbox: frames it had not answered yet when it died (on a busy
+    # machine it lags the tap by a few hundred ms), those after the last one it answered
     sc = next(f for f in faults if f["service"] == "static_classifier")
     unanswered = sorted(s for s in tap.frames if s not in tap.static_seqs)
-    outside = [s for s in unanswered if not sc["killed_at"] - 0.1 <= tap.frames[s] <= sc["killed_at"] + sc["restart_s"] + 0.5]
+    last_answered = max(s for s in tap.static_seqs if tap.frames.get(s, sc["killed_at"]) < sc["killed_at"])
+    outside = [s for s in unanswered if not (s > last_answered and sc["killed_at"] - 1.0 <= tap.frames[s]
+                                             <= sc["killed_at"] + sc["restart_s"] + 0.5)]
     assert len(outside) <= 3, f"gesture/static missing outside the classifier's outage: {outside[:10]}"
 
     # ---- the recording covers the run ------------------------------------------------------------------
@@ -336,10 +345,10 @@ def test_sigkill_the_simulator_while_it_carries(tmp_path, bus_config):
     scenario, compose, _ = crash_compose(tmp_path, SEED, speed=3.0, script=None, loop=False)
     with live_pipeline(compose, compose.select(), bus_config) as (runner, tap, log):
         carrying = lambda: tap.executing() and tap.last_robot.holding == "can"  # noqa: E731
-        assert wait_for(carrying, 90), "the arm never carried the can:\n" + log.getvalue()[-3000:]
+        assert wait_for(carrying, 90), "the arm never carried the can:\n" + story(tap, log)
         time.sleep(rng.uniform(0.0, 0.3))
         fault = kill_and_wait(runner, tap, "sim_robot", log)
-        assert wait_for(lambda: tap.intents and ended(tap, tap.intents[0].id), 90), log.getvalue()[-3000:]
+        assert wait_for(lambda: tap.intents and ended(tap, tap.intents[0].id), 90), story(tap, log)
         time.sleep(0.5)
     back = fault["killed_at"] + 0.2          # messages the old process had in flight are in by then
     before = [m for t, m in tap.sims if t <= fault["killed_at"]][-1]
@@ -383,11 +392,11 @@ def test_sigkill_the_hand_source_mid_sentence(tmp_path, bus_config):
     scenario, compose, _ = crash_compose(tmp_path, SEED, speed=3.0, script=None, loop=False)
     with live_pipeline(compose, compose.select(), bus_config) as (runner, tap, log):
         half = lambda: any(s.state == "building" and s.action for _, s in tap.sentences)  # noqa: E731
-        assert wait_for(half, 90), "no sentence ever got its action gesture:\n" + log.getvalue()[-3000:]
+        assert wait_for(half, 90), "no sentence ever got its action gesture:\n" + story(tap, log)
         time.sleep(rng.uniform(0.0, 0.3))
         episode = next(s.episode_id for _, s in tap.sentences if s.state == "building" and s.action)
         fault = kill_and_wait(runner, tap, "hand_source", log)
-        assert wait_for(lambda: tap.intents and ended(tap, tap.intents[-1].id), 90), log.getvalue()[-3000:]
+        assert wait_for(lambda: tap.intents and ended(tap, tap.intents[-1].id), 90), story(tap, log)
         time.sleep(0.5)
     seqs_before = [q for t, q in tap.frame_seqs if t <= fault["killed_at"]]
     seqs_after = [q for t, q in tap.frame_seqs if t > fault["killed_at"] + 0.1]

@@ -35,6 +35,60 @@ def test_grab_then_point_is_pick(fuser):
     assert of(out, "sentence")[-1].state == "complete"
 
 
+@pytest.mark.parametrize("lag_s", [0.5, 1.0])
+def test_a_static_classifier_lagging_the_frames_changes_nothing(fuser, lag_s):
+    """On a busy machine the classifications arrive after later frames (and after the swipe
+    detector's answers): each frame is still read with its own hand shape (align.py)."""
+    steps = [("pinch", 1.0, None), ("point", 0.8, objects_at("can")), ("point", 0.0, None), ("none", 0.2, None),
+             ("point", 0.8, objects_at("bowl"))]
+    in_order = perform(make_fresh_fuser(), steps)
+    lagging = perform(fuser, steps, static_lag=int(lag_s * 60))
+    assert [(i.action, i.objects) for i in of(lagging, "intent")] == [("put", ["can", "bowl"])]
+    assert [m.target_object for m in of(lagging, "deixis")] == [m.target_object for m in of(in_order, "deixis")]
+    assert fuser.service_status() == {"frames_fused_unclassified": 0}
+
+
+def test_the_aligner_releases_each_frame_with_its_classification_then_the_swipes_it_ended():
+    from schemas import DynamicGesture, HandFrame, StaticGesture
+    from services.intent_fuser.align import StreamAligner
+
+    def f(seq):
+        return HandFrame(stamp=seq / 60, seq=seq)
+
+    def st(seq):
+        return StaticGesture(stamp=seq / 60, frame_seq=seq)
+
+    swipe = DynamicGesture(stamp=1 / 60, side="right", label="swipe_left", confidence=0.9, scores={}, window_start=0.0)
+    a = StreamAligner(wait_s=2.0)
+    assert a.frame(f(1)) == [] and a.swipe(swipe) == [] and a.frame(f(2)) == []
+    assert a.static(st(1)) == [f(1), st(1), swipe]          # the swipe after the frame it ended, and its shape
+    assert a.static(st(3)) == []                             # before its frame: waits for it
+    assert a.static(st(2)) == [f(2), st(2)]
+    assert a.frame(f(3)) == [f(3), st(3)]
+    assert a.static(st(3)) == [st(3)] and a.swipe(swipe) == [swipe]   # late ones go straight through
+    assert a.frame(f(4)) == [] and a.frame(f(0)) == [f(4)]  # the source restarted: the old run first
+    assert a.frame(f(200)) == [f(0)] and a.unclassified == 2  # waited 2 s of newer frames: without it
+
+
+def make_fresh_fuser():
+    node = make_node("intent_fuser")
+    node.handle("scene/objects", SCENE)
+    node.handle("robot/state", RobotState(q=[0.0] * 7))
+    return node
+
+
+def test_a_frame_whose_classification_never_comes_is_fused_without_it(fuser):
+    """The static classifier is down: frames go on without it after static_wait_s (the hand's
+    leaving still ends the sentence)."""
+    from tests.fuser_kit import frame, hand_pointing
+    hand = hand_pointing((0.9, 0.0, 0.25), (-1.0, 0.0, -0.3))
+    out = []
+    for k in range(int(3.5 * 60)):
+        out += fuser.handle("hand/frame", frame(k / 60, k, [hand] if k < 60 else []))
+    assert fuser.service_status()["frames_fused_unclassified"] >= 60
+    assert [(s.episode_id, s.state) for s in of(out, "sentence")][-1] == (1, "rejected")
+
+
 def test_gesture_below_hold_time_does_not_activate(fuser):
     out = perform(fuser, [("grab", 0.2, None), ("point", 0.8, objects_at("can"))])
     assert of(out, "intent") == []

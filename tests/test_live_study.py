@@ -12,5 +12,5 @@ from pipelines.live_scenario import run_live
 @pytest.mark.parametrize("name", ["put_into_bowl", "swap", "put_into_occupied_bowl"])
 def test_study_task_over_live_zenoh(name, bus_config):
     out = run_live(name, seed=0, speed=3.0, bus_cfg=bus_config)
-    assert out.success, f"{name}: {out.reason or out.checks}; intents {out.intents} -> {out.results}"
-    assert out.results == ["succeeded"]  # one sentence, one intent, executed once
+    assert out.success, out.story()
+    assert out.results == ["succeeded"], out.story()  # one sentence, one intent, executed once

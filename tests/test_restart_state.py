@@ -8,7 +8,7 @@ import pytest
 
 from pipelines.engines.catalog import make_node
 from runtime.run_state import run_state_path
-from schemas import CommandStatus, Intent, MoveTo, RobotCommand, RobotState
+from schemas import CommandStatus, Intent, MoveTo, RobotCommand, RobotState, StaticGesture
 
 pytestmark = pytest.mark.reliability
 
@@ -123,13 +123,14 @@ def test_fuser_drops_a_sentence_whose_frames_stopped():
             out += fuser.handle("gesture/static", static(k / 60, 100 + k, "grab"))
         assert of(out, "sentence")[-1].action == "pick"
         seq = 0 if restarted else 200
-        out = fuser.handle("hand/frame", frame(2.5, seq, [hand]))
+        out = fuser.handle("hand/frame", frame(2.5, seq, [hand])) + fuser.handle("gesture/static", static(2.5, seq, "grab"))
         dropped = of(out, "sentence")
         assert [(s.episode_id, s.state) for s in dropped][:1] == [(1, "rejected")]
         assert dropped[0].refusal == "no hand frames for 1.5 s mid-sentence: sentence dropped"
         assert (fuser.episode is not None) == restarted       # a new performance begins at once, or not
         if not restarted:
             out = fuser.handle("hand/frame", frame(2.52, seq + 1, []))     # the hand leaves
+            out += fuser.handle("gesture/static", StaticGesture(stamp=2.52, frame_seq=seq + 1))
         out = perform(fuser, [("grab", 0.8, None), ("none", 0.2, None), ("point", 0.8, can)], start=2.6)
         assert [(i.action, i.objects, i.episode_id) for i in of(out, "intent")] == [("pick", ["can"], 2)]
 

@@ -11,8 +11,7 @@ from pipelines.scenarios import load_scenario, scenario_names
 @pytest.mark.parametrize("name", scenario_names())
 def test_scenario(name):
     out = run_scenario(name, seed=0)
-    failed = [f"{check}: {detail}" for check, ok, detail in out.checks if not ok]
-    assert out.success, f"{name}: {out.reason or failed}; intents {out.intents} -> {out.results}"
+    assert out.success, out.story()
     assert out.intents, "the operator's gestures produced no intent"
 
 
@@ -21,7 +20,7 @@ def test_study_tasks_hold_for_another_user_and_world(name):
     """Another seed changes the simulated user (hand size, timing, pointing bias) and the object
     placements."""
     out = run_scenario(name, seed=3)
-    assert out.success, f"{name}: {out.checks}"
+    assert out.success, out.story()
 
 
 def test_every_scenario_declares_a_valid_checkable_goal():
@@ -36,6 +35,10 @@ def test_a_new_sentence_supersedes_the_wrong_one():
     out = run_scenario("corrected_by_new_sentence", seed=0)
     assert out.intents == ["put spam bowl", "put can bowl"]
     assert out.results == ["cancelled", "succeeded"], out.results
+    # the run's story (what a failure message shows) tells both sentences as the fuser read them
+    told = [line.split("s] ", 1)[1] for line in out.trace if " complete " in line]
+    assert told == ["sentence 1 complete put [object=spam container=bowl] missing -",
+                    "sentence 2 complete put [object=can container=bowl] missing -"], out.story()
 
 
 KINEMATIC_QUICK = ["put_into_bowl", "open_drawer", "pour_into_bowl", "stack_three"]
@@ -47,5 +50,4 @@ def test_scenario_on_the_kinematic_backend(name):
     """The same closed loop and checks with the kinematic world behind the robot protocol (a few by
     default, every scenario in the slow tier; all of them, timed: ``gesturebot bench backends``)."""
     out = run_scenario(name, seed=0, sim_overrides={"backend": "kinematic"})
-    failed = [f"{check}: {detail}" for check, ok, detail in out.checks if not ok]
-    assert out.success, f"{name}: {out.reason or failed}; intents {out.intents} -> {out.results}"
+    assert out.success, out.story()

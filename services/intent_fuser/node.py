@@ -23,6 +23,7 @@ from schemas import (BtStatus, Deixis, DynamicGesture, Feedback, HandFrame, Inte
                      SceneObjects, Sentence, StaticGesture)
 from schemas.domain import StaticLabel, domain
 
+from .align import StreamAligner
 from .deixis import PointingCalibration, object_likelihoods, table_point
 from .grammar import Context, Grammar, actions_for, load_grammar
 from .handgeo import WorldHand
@@ -61,12 +62,15 @@ class FuserConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     swipe_min_confidence: float = 0.5
     table_z: float = 0.0
     max_frame_gap_s: float = 0.5  # no hand frame at all this long mid-episode: the sentence is dropped
+    static_wait_s: float = 2.0  # a frame waits this long (frame time) for its static classification (align.py)
 
     def __post_init__(self) -> None:
         if not 0 < self.threshold < 1:
             raise ValueError("threshold must be in (0, 1)")
         if self.hold_s <= 0 or self.timeout_s <= self.hold_s:
             raise ValueError("need 0 < hold_s < timeout_s")
+        if not self.static_wait_s >= 0:
+            raise ValueError(f"static_wait_s must be >= 0, got {self.static_wait_s}")
 
 
 class Episode:
@@ -138,6 +142,7 @@ class IntentFuser(Node):
         self.wait_for_leave = False  # after a timeout, the hand must leave before a new episode
         self.last_seq: Optional[int] = None
         self.sensor_pose = Pose()
+        self.aligner = StreamAligner(config.static_wait_s)
 
     # ---- inputs -------------------------------------------------------------------------
     @on("scene/objects")
@@ -157,8 +162,31 @@ class IntentFuser(Node):
         self.executing_until = msg.stamp + 1.0 if msg.state == "running" else -1.0
         return []
 
+    # ---- the hand's streams, in the order of its frames (align.py) ----------------------------
+    @on("hand/frame")
+    def on_frame(self, msg: HandFrame) -> list[Output]:
+        return self._fuse(self.aligner.frame(msg))
+
+    @on("gesture/static")
+    def on_static(self, msg: StaticGesture) -> list[Output]:
+        return self._fuse(self.aligner.static(msg))
+
     @on("gesture/dynamic")
     def on_dynamic(self, msg: DynamicGesture) -> list[Output]:
+        return self._fuse(self.aligner.swipe(msg))
+
+    def _fuse(self, released) -> list[Output]:
+        out: list[Output] = []
+        for msg in released:
+            fuse = (self._frame if isinstance(msg, HandFrame) else self._static if isinstance(msg, StaticGesture)
+                    else self._swipe)
+            out += fuse(msg)
+        return out
+
+    def service_status(self) -> dict:
+        return {"frames_fused_unclassified": self.aligner.unclassified}
+
+    def _swipe(self, msg: DynamicGesture) -> list[Output]:
         ep = self.episode
         if (ep is None or msg.side != self.cfg.primary_hand or msg.label == "none"
                 or msg.confidence < self.cfg.swipe_min_confidence or msg.label not in self.grammar.gestures):
@@ -168,8 +196,7 @@ class IntentFuser(Node):
         ep.swipes.append(msg)
         return self._sentence_outputs(msg.stamp, f"swipe {msg.label.split('_')[-1]}")
 
-    @on("gesture/static")
-    def on_static(self, msg: StaticGesture) -> list[Output]:
+    def _static(self, msg: StaticGesture) -> list[Output]:
         ep = self.episode
         hand = next((h for h in msg.hands if h.side == self.cfg.primary_hand), None)
         if ep is None or hand is None:
@@ -189,8 +216,7 @@ class IntentFuser(Node):
             out += self._sentence_outputs(msg.stamp)
         return out
 
-    @on("hand/frame")
-    def on_frame(self, msg: HandFrame) -> list[Output]:
+    def _frame(self, msg: HandFrame) -> list[Output]:
         hand = next((h for h in msg.hands if h.side == self.cfg.primary_hand), None)
         ep = self.episode
         out: list[Output] = []
