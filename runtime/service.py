@@ -11,6 +11,7 @@ loop; the session is closed before exit.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import signal
@@ -18,7 +19,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, ContextManager, Optional, Sequence
 
 import yaml
 
@@ -202,7 +203,10 @@ def service_parser(name: str) -> argparse.ArgumentParser:
     return p
 
 
-def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = None) -> int:
+def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = None,
+         attach: Optional[Callable[[Node, BusConfig], ContextManager]] = None) -> int:
+    """Run a service from its command line. ``attach(node, bus_cfg)``: what the service's adapter
+    runs beside the node (sim_robot: its stop guard); a RuntimeError from it refuses the start."""
     name = node_cls.name
     args = service_parser(name).parse_args(argv)
     setup_logging()
@@ -217,7 +221,15 @@ def main(node_cls: type[Node], config_cls: type, argv: Sequence[str] | None = No
     if callable(serve):  # a service that is not plain dispatch (recorder, viewer) brings its own adapter
         return int(serve(bus_cfg) or 0)
     clock = args.clock or getattr(node_cls, "default_clock", "sim")
-    run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz, config=config)
+    with contextlib.ExitStack() as beside:
+        if attach is not None:
+            try:
+                beside.enter_context(attach(node, bus_cfg))
+            except RuntimeError as exc:
+                print(f"{name}: refusing to start: {exc}", file=sys.stderr)
+                node.close()
+                return 1
+        run(node, bus_cfg, clock=clock, tick_hz=args.tick_hz, config=config)
     return node.exit_code or 0
 
 

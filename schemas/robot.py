@@ -139,3 +139,8 @@ class StopRequest(Message, kw_only=True):
 
     station: str = ""  # who asked (the stop key, viewer, bt_executor...), for the log
     reason: str = ""
+
+    @property
+    def command_id(self) -> str:
+        """The id the driver reports this stop under (``RobotState.command``)."""
+        return f"stop:{self.station or 'unnamed station'}@{self.stamp:.3f}"

@@ -1,5 +1,5 @@
-"""``gesturebot bench stop_ack [--stops N] [--loads idle,flood,hostile,teleop] [--json]``: how long a
-stop waits for its acknowledgement while the bus is busy.
+"""``gesturebot bench stop_ack [--stops N] [--loads idle,flood,hostile,teleop] [--no-guard] [--json]``:
+how long a stop waits for its acknowledgement while the bus is busy.
 
 sim_robot runs as its own process (``python -m services.sim_robot``, wall clock, loopback) and a
 second process loads it without pause for the whole run:
@@ -11,10 +11,17 @@ second process loads it without pause for the whole run:
   nesting, huge declared lengths, ext types, bad versions, boundary numbers);
 - ``teleop``: a RobotTeleop stream at 1 kHz toward targets across the box.
 
-This process publishes a Stop every 50-250 ms and measures, in wall time, the stop's put to its
-``succeeded`` robot/state received here (ack); the robot's own stats (the ``urgent_path`` entry of
-``gesturebot ps``) split that into the time inside the robot's process (stop callback -> its state
-published) and the rest (the bus, both ways).
+This process sends a stop every 50-250 ms, in turn on the two ways there are, and measures, in wall
+time, the stop's put to its ``succeeded`` robot/state received here (ack):
+
+- ``robot/stop``: a StopRequest on the safety channel (the stop key, any authorised station), acked
+  under its id ``stop:<station>@<stamp>``; with the robot's stop guard (services/sim_robot/
+  stop_guard.py, on by default) the guard's process answers it; ``--no-guard`` runs the robot
+  without one (``stop_guard=false``), so the robot's process answers it among the load;
+- ``robot/cmd``: a RobotCommand ``Stop`` inside the command stream (the executor's), which the
+  robot's process answers (its urgent path); the robot's stats (the ``urgent_path`` entry of
+  ``gesturebot ps``) split those stops into the time inside the robot's process (callback -> its
+  state published) and the rest (the bus, both ways).
 """
 from __future__ import annotations
 
@@ -33,9 +40,10 @@ import numpy as np
 
 from pipelines.bench._report import emit, percentiles, table
 from runtime.codec import encode
-from schemas.robot import CommandStatus, MoveTo, RobotCommand, RobotTeleop, Stop
+from schemas.robot import CommandStatus, MoveTo, RobotCommand, RobotTeleop, Stop, StopRequest
 
 LOADS = ("idle", "flood", "hostile", "teleop")
+CHANNELS = ("robot/stop", "robot/cmd")
 
 
 class _StatePeek(msgspec.Struct):
@@ -57,11 +65,12 @@ def _env(bus_cfg) -> dict:
 
 
 @contextlib.contextmanager
-def robot_process(bus_cfg, bus) -> Iterator[subprocess.Popen]:
-    """sim_robot (scene ``stack``, no snapshot) in its own process on ``bus_cfg``, up and
-    subscribed once this yields."""
+def robot_process(bus_cfg, bus, guard: bool = True) -> Iterator[subprocess.Popen]:
+    """sim_robot (scene ``stack``, no snapshot; with its stop guard unless ``guard`` is False) in its
+    own process on ``bus_cfg``, up and subscribed once this yields."""
     service = subprocess.Popen([sys.executable, "-m", "services.sim_robot", "--set", "scene=stack",
-                                "--set", "snapshot=''"], env=_env(bus_cfg), stderr=subprocess.DEVNULL)
+                                "--set", "snapshot=''", "--set", f"stop_guard={str(guard).lower()}"],
+                               env=_env(bus_cfg), stderr=subprocess.DEVNULL)
     try:
         deadline = time.perf_counter() + 60
         while "sim_robot" not in bus.alive(timeout=0.5):
@@ -113,49 +122,68 @@ def load_process(kind: str, bus_cfg) -> Iterator[None]:
         gen.wait(30)
 
 
-def measure(kind: str, stops: int, port: int, seed: int = 0) -> dict:
-    """``stops`` stops under load ``kind``: ack latency (wall ms) and the robot's own share of it."""
+STATION = "stop_ack bench"
+
+
+def stop_message(channel: str, k: int) -> tuple[str, str, bytes]:
+    """(topic, the id its ack carries, payload) of the ``k``-th stop sent on ``channel``."""
+    if channel == "robot/stop":
+        req = StopRequest(stamp=float(k), station=STATION)
+        return channel, req.command_id, encode(req)
+    return channel, f"ack{k}", encode(RobotCommand(id=f"ack{k}", op=Stop()))
+
+
+def measure(kind: str, stops: int, port: int, seed: int = 0, guard: bool = True) -> list[dict]:
+    """``stops`` stops on each channel (in turn) under load ``kind``: ack latency (wall ms) per
+    channel, and the robot's own share for the robot/cmd stops."""
     from runtime.bus import Bus
 
     bus_cfg = bus_config(port)
     rng = random.Random(seed)
     acked: dict[str, float] = {}
+    awaited = {"id": "", "event": threading.Event()}  # the stop waited for now
     states = [0]
     lock = threading.Lock()
 
     def on_state(_, payload: bytes) -> None:
         states[0] += 1
         cmd = state_peek.decode(payload).command
-        if cmd is not None and cmd.id.startswith("ack") and cmd.state == "succeeded":
+        if cmd is not None and cmd.state == "succeeded" and cmd.id not in acked:
             with lock:
                 acked.setdefault(cmd.id, time.perf_counter())
+            if cmd.id == awaited["id"]:
+                awaited["event"].set()
 
-    latencies: list[float] = []
-    lost = 0
+    latencies: dict[str, list[float]] = {c: [] for c in CHANNELS}
+    lost = dict.fromkeys(CHANNELS, 0)
     with Bus(bus_cfg) as bus:
         bus.subscribe_topic("robot/state", on_state)
         for topic in ("sim/state", "sim/links", "sim/geometry"):  # as the recorder does: the robot's
             bus.subscribe_topic(topic, lambda *_: None)         # first puts need not wait for a reader
-        with robot_process(bus_cfg, bus), load_process(kind, bus_cfg):
+        with robot_process(bus_cfg, bus, guard), load_process(kind, bus_cfg):
+            bus.wait_matched(["robot/stop"], 5.0)
             states0, w0 = states[0], time.perf_counter()
-            for k in range(stops):
+            for k in range(2 * stops):
+                channel = CHANNELS[k % 2]
                 time.sleep(rng.uniform(0.05, 0.25))
-                cid = f"ack{k}"
+                topic, ack_id, payload = stop_message(channel, k)
+                awaited["event"].clear()
+                awaited["id"] = ack_id
                 t0 = time.perf_counter()
-                bus.put("robot/cmd", encode(RobotCommand(id=cid, op=Stop())))
-                deadline = t0 + 5.0
-                while cid not in acked and time.perf_counter() < deadline:
-                    time.sleep(0.0002)
-                if cid in acked:
-                    latencies.append((acked[cid] - t0) * 1000)
+                bus.put(topic, payload)
+                awaited["event"].wait(5.0)
+                if ack_id in acked:
+                    latencies[channel].append((acked[ack_id] - t0) * 1000)
                 else:
-                    lost += 1
+                    lost[channel] += 1
             rate = (states[0] - states0) / (time.perf_counter() - w0)
             stats = bus.query_stats("sim_robot", timeout=2.0) or {}
-    inside = stats.get("urgent_path", {})
-    return {"load": kind, "stops": stops, "acked": len(latencies), "lost": lost,
-            "ack_ms": percentiles(latencies), "robot_states_per_s": round(rate), "inside_robot": inside,
-            "inbox": stats.get("inbox", {}), "rejected": stats.get("rejected", {})}
+    guard_stats = stats.get("status", {}).get("stop_guard", {})
+    common = {"load": kind, "stops": stops, "guard": guard, "robot_states_per_s": round(rate),
+              "inbox": stats.get("inbox", {}), "rejected": stats.get("rejected", {})}
+    return [dict(common, channel=c, acked=len(latencies[c]), lost=lost[c], ack_ms=percentiles(latencies[c]),
+                 inside_robot=stats.get("urgent_path", {}) if c == "robot/cmd" else {},
+                 inside_guard=guard_stats if c == "robot/stop" else {}) for c in CHANNELS]
 
 
 def main(argv=None) -> int:
@@ -163,6 +191,7 @@ def main(argv=None) -> int:
     ap.add_argument("--stops", type=int, default=100, help="stops per load")
     ap.add_argument("--loads", default=",".join(LOADS), help=f"comma-separated, of {', '.join(LOADS)}")
     ap.add_argument("--port", type=int, default=17490)
+    ap.add_argument("--no-guard", action="store_true", help="the robot without its stop guard (stop_guard=false)")
     ap.add_argument("--generate", choices=LOADS[1:], help=argparse.SUPPRESS)  # the load process
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -173,15 +202,18 @@ def main(argv=None) -> int:
     unknown = sorted(set(loads) - set(LOADS))
     if unknown:
         ap.error(f"unknown load(s) {unknown}: choose from {', '.join(LOADS)}")
-    runs = [measure(kind, args.stops, args.port + i) for i, kind in enumerate(loads)]
-    rows = [[r["load"], r["stops"], r["acked"], r["ack_ms"]["p50"], r["ack_ms"]["p99"], r["ack_ms"]["max"],
+    runs = [r for i, kind in enumerate(loads) for r in measure(kind, args.stops, args.port + i, guard=not args.no_guard)]
+    rows = [[r["load"], r["channel"], r["stops"], r["acked"], r["ack_ms"]["p50"], r["ack_ms"]["p99"], r["ack_ms"]["max"],
              *[r["inside_robot"].get(k, {}).get(q) for k in ("total", "wait") for q in ("p50", "max")],
+             r["inside_guard"].get("p50"), r["inside_guard"].get("max"),
              r["robot_states_per_s"],
              r["inbox"].get("overflow", 0), sum(r["rejected"].values())] for r in runs]
-    text = table(["load", "stops", "acked", "ack p50 ms", "p99", "max", "in robot p50 ms", "max", "waited p50", "max",
-                  "robot/state /s", "queue full", "undecodable"], rows,
-                 "stop put -> its succeeded robot/state received (wall clock, loopback); in robot: stop "
-                 "callback -> its state published; waited: callback -> the node free (the robot's control cycle)")
+    text = table(["load", "stop on", "stops", "acked", "ack p50 ms", "p99", "max", "in robot p50 ms", "max", "waited p50",
+                  "max", "in guard p50 ms", "max", "robot/state /s", "queue full", "undecodable"], rows,
+                 f"stop put -> its succeeded robot/state received (wall clock, loopback; robot/stop answered by "
+                 f"{'the robot itself: no stop guard' if args.no_guard else 'the stop guard'}); in robot (robot/cmd "
+                 f"stops): callback -> its state published; waited: callback -> the node free (its control cycle); "
+                 f"in guard (robot/stop): the guard's callback -> its answer published")
     result = {"runs": runs}
     emit(result, args.json, text)
     return 0 if all(r["lost"] == 0 for r in runs) else 1

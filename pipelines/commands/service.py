@@ -13,7 +13,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pipelines.engines.catalog import load_service
+    from pipelines.engines.catalog import load_attachment, load_service
     from runtime.service import main
 
     try:
@@ -21,4 +21,4 @@ def run(args) -> int:
     except KeyError as exc:
         print(f"gesturebot service: {exc.args[0]}")
         return 2
-    return main(node_cls, config_cls, args.rest)
+    return main(node_cls, config_cls, args.rest, attach=load_attachment(args.name))

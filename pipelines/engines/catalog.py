@@ -22,6 +22,14 @@ def load_service(name: str):
     return module.NODE, module.CONFIG
 
 
+def load_attachment(name: str):
+    """What the service's adapter runs beside its node (``attach(node, bus_cfg)``, a context
+    manager in services/<name>/adapter.py: sim_robot's stop guard), or None."""
+    if not (SERVICES_DIR / name / "adapter.py").exists():
+        return None
+    return importlib.import_module(f"services.{name}.adapter").attach
+
+
 def make_config(name: str, config: dict | None = None):
     """A service's typed config from plain data (validated)."""
     from runtime.config import load_struct

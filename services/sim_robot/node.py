@@ -38,6 +38,7 @@ seen before the restart is still refused.
 """
 from __future__ import annotations
 
+import collections
 import itertools
 import json
 import math
@@ -100,6 +101,9 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     video_size: tuple[int, int] = (640, 480)
     snapshot: str = "auto"  # world snapshot to restart from: a path, "" (none), auto (the run's, under the runner)
     snapshot_period_s: float = 0.1  # sim s between snapshots (each ~0.5 ms: ~2% of a core at speed 3)
+    stop_guard: bool = True  # the Zenoh adapter runs a stop guard beside the node (stop_guard.py); without
+    #                          one a robot/stop waits for this process's interpreter among the command stream
+    stop_guard_priority: int = 10  # the guard's SCHED_FIFO priority (1-99; 0: normal scheduling; refused: normal)
 
     def __post_init__(self) -> None:
         if isinstance(self.speed, (int, float)) and not self.speed > 0:
@@ -118,8 +122,31 @@ class SimRobotConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                              f"got {self.brake_torque_scale}")
         if self.command_queue < 1:
             raise ValueError(f"command_queue must be >= 1, got {self.command_queue}")
+        if not 0 <= self.stop_guard_priority <= 99:
+            raise ValueError(f"stop_guard_priority must be 0..99, got {self.stop_guard_priority}")
         if self.video and self.backend != "mujoco":
             raise ValueError(f"video needs backend mujoco (the {self.backend} backend renders nothing)")
+
+
+class NoBrakeLine:
+    """The brake line of a node without a stop guard (in-process runs, the lock-step harness):
+    never pulled. The Zenoh adapter sets the real one (brake_line.py)."""
+
+    @staticmethod
+    def pulled(now: float) -> Optional[str]:
+        return None
+
+    @staticmethod
+    def waiting() -> bool:
+        return False
+
+    @staticmethod
+    def show(state: RobotState) -> None:
+        pass
+
+    @staticmethod
+    def stats() -> dict:
+        return {}
 
 
 class SimRobotNode(Node):
@@ -136,7 +163,7 @@ class SimRobotNode(Node):
                              cfg.path_box_tolerance, cfg.watch_box_margin, cfg.watch_joint_margin)
         self.arm.path_check = self.limits.path_reason
         self.arm.stop_bound = self._stoppable
-        self.arm.interrupted = lambda: self.urgent_waiting()
+        self.arm.interrupted = lambda: self.urgent_waiting() or self.brake_line.waiting()
         self.inbox_bounds = {"robot/cmd": cfg.command_queue}
         # command state
         self.motion: Optional[prim.Motion] = None
@@ -153,6 +180,9 @@ class SimRobotNode(Node):
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
         self.dead_man = False  # teleop went silent for teleop_timeout_s: braked, waiting for the next message
         self.state_seq = itertools.count(1)  # RobotState.seq: readers keep the newest (runtime/ordering.py)
+        self.brake_line = NoBrakeLine()  # the stop guard's (set by the adapter: stop_guard.py)
+        self.stops_pulled: dict[str, float] = {}  # stops the guard pulled, not heard here yet: sim time pulled
+        self.stops_heard: collections.deque[str] = collections.deque(maxlen=64)  # robot/stop ids heard here
         # clock
         self._last_now: Optional[float] = None
         self.rtf = 0.0
@@ -184,7 +214,7 @@ class SimRobotNode(Node):
         """Advance the physics by the clock time since the last tick x speed (or a fixed chunk)."""
         if self._last_now is None:
             self._last_now = now
-            return self._states(force=True)
+            return self._brake_line_check() + self._states(force=True)
         elapsed = now - self._last_now
         self._last_now = now
         if self.cfg.speed == "max":
@@ -210,10 +240,12 @@ class SimRobotNode(Node):
         out: list = []
         wall0 = time.perf_counter()
         while self.time + 0.5 * self.control_dt <= t:
+            out += self._brake_line_check()
             self._control()
             step0 = time.perf_counter()
             self.backend.step()
             self.world_wall_s += time.perf_counter() - step0
+            out += self._brake_line_check()
             out += self._states()
             if self.snapshot_path is not None and self.time + 1e-9 >= self._next_snapshot:
                 self._save(self.snapshot_path)
@@ -250,7 +282,9 @@ class SimRobotNode(Node):
         out = []
         t = self.time
         if force or t + 1e-9 >= self._next_robot:
-            out.append(("robot/state", self.robot_state()))
+            state = self.robot_state()
+            self.brake_line.show(state)
+            out.append(("robot/state", state))
             self._next_robot = t + 1.0 / self.cfg.robot_state_hz - 1e-9
         if force or t + 1e-9 >= self._next_sim:
             out.append(("sim/state", self.sim_state()))
@@ -265,11 +299,14 @@ class SimRobotNode(Node):
         return out
 
     # --- commands ------------------------------------------------------------------------------
+    def handle(self, topic: str, msg: msgspec.Struct) -> list:
+        return self._brake_line_check() + super().handle(topic, msg)
+
     @on("robot/cmd")
     def on_cmd(self, cmd: RobotCommand) -> list:
         if isinstance(cmd.op, Stop):
             return self.stop(cmd.id)
-        reason = self._validate(cmd)
+        reason = self._overtaken_by_pull() or self._validate(cmd)
         if reason:
             return [self._refusal(cmd.id, reason)]
         self.seen_ids.add(cmd.id)
@@ -286,8 +323,34 @@ class SimRobotNode(Node):
     @on("robot/stop")
     def on_stop_request(self, req: StopRequest) -> list:
         """A stop from any station the deployment authorises: the same halt as a Stop command,
-        reported under an id naming the station."""
-        return self.stop(f"stop:{req.station or 'unnamed station'}@{req.stamp:.3f}")
+        reported under an id naming the station. With a stop guard this is the robot's own copy of
+        a stop the guard may have pulled the brake line for already: stopped again all the same."""
+        self.stops_pulled.pop(req.command_id, None)
+        self.stops_heard.append(req.command_id)
+        return self.stop(req.command_id)
+
+    STOP_COPY_WAIT_S = 1.0  # sim s: a pulled stop's own copy not heard by then holds commands off no more
+
+    def _brake_line_check(self) -> list:
+        """The stop guard's brake line (brake_line.py), read at every point where the node is about
+        to build states (they are stamped ``self.time`` until the next check): a stop pulled and not
+        heard here yet is handled now, under its id."""
+        stop_id = self.brake_line.pulled(self.time)
+        if stop_id is None or stop_id in self.stops_heard:
+            return []
+        self.stops_pulled[stop_id] = self.time
+        return self.stop(stop_id)
+
+    def _overtaken_by_pull(self) -> str:
+        """Why a command is refused while a stop the guard pulled has not reached this process yet:
+        on this process's session the command came before that stop (a stop preempts everything
+        sent before it, as the inbox's overtaking does for a stop heard here)."""
+        for stop_id, pulled in list(self.stops_pulled.items()):
+            if self.time - pulled > self.STOP_COPY_WAIT_S:
+                del self.stops_pulled[stop_id]
+        if not self.stops_pulled:
+            return ""
+        return f"overtaken by {next(iter(self.stops_pulled))}, which the stop guard heard first (sent before it)"
 
     def stop(self, cmd_id: str) -> list:
         """Halt now and hold: whatever runs or was accepted is preempted; teleoperation stays off
@@ -356,9 +419,10 @@ class SimRobotNode(Node):
         """Answer a command the adapter refused (queue full, overtaken by a stop) or could not decode
         (NaN, a bad field): rejected with its id, when the id can be read."""
         seen = peek(payload) if topic == "robot/cmd" else None
+        out = self._brake_line_check()
         if seen is None or not seen.id:
-            return []
-        return [self._refusal(seen.id, reason)]
+            return out
+        return out + [self._refusal(seen.id, reason)]
 
     def _motion_for(self, op: Operation) -> prim.Motion:
         if isinstance(op, MoveTo):
@@ -420,6 +484,8 @@ class SimRobotNode(Node):
 
     @on("robot/teleop")
     def on_teleop(self, msg: RobotTeleop) -> list:
+        if self._overtaken_by_pull():  # sent before the stop the guard pulled: not even a release
+            return []
         paused = self.time - self.teleop_t > self.cfg.teleop_timeout_s
         if not msg.active or (self.teleop_blocked and paused):
             self.teleop_blocked = ""  # released: the next active message takes the arm again
@@ -545,6 +611,9 @@ class SimRobotNode(Node):
             gripper_width=self.arm.width(), holding=self.arm.held,
             mode="teleop" if self.teleop is not None else self.mode,
             command=status or self.status, faults=list(self.faults), seq=next(self.state_seq))
+
+    def service_status(self) -> dict:
+        return self.brake_line.stats()  # the stop guard's answers
 
     def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, 3x3 rotation) of an object body in the world."""
