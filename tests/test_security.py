@@ -205,6 +205,21 @@ def test_rogue_publishers_never_reach_the_robot(router, bus_config):
     assert frames == [b"legit-frame-%d" % i for i in range(n)]
 
 
+def test_the_robots_stop_guard_works_through_the_acl(router, bus_config, tmp_path):
+    """sim_robot's stop guard runs as the sim_robot principal (its bus config and password): the
+    operator's stop key reaches it and its acknowledgement reaches the operator (it answers while
+    the robot's own process is frozen: tests/test_stop_guard.py)."""
+    from tests.test_stop_guard import StateLog, ends_still_in_order, robot, stop_while_frozen, write_bus
+
+    port, ns = bus_config.port, bus_config.namespace
+    bus_file = write_bus(client_config("sim_robot", port, ns), tmp_path / "sim_robot.yaml")
+    with Bus(client_config("operator", port, ns)) as operator, Bus(client_config("bt_executor", port, ns)) as executor:
+        log = StateLog(operator)
+        with robot(bus_file, operator) as proc:
+            assert executor.wait_matched(["robot/cmd"], 5.0) and operator.wait_matched(["robot/stop"], 5.0)
+            ends_still_in_order(log, stop_while_frozen(proc, operator, executor, log, "secure"))
+
+
 def test_clients_without_valid_credentials_cannot_connect(router, bus_config):
     port, ns = bus_config.port, bus_config.namespace
     attempts = {
