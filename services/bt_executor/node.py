@@ -30,7 +30,7 @@ from runtime.geometry import in_world, quat_to_matrix, yaw_of
 from runtime.node import Node, Output, on
 from runtime.run_state import run_state_path
 from runtime.service import data_dir
-from schemas import INTENT_ENDED, BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop
+from schemas import INTENT_ENDED, BtNode, BtStatus, HandFrame, Intent, RobotCommand, RobotState, RobotTeleop, SceneObjects, Stop, StopRequest
 
 from schemas.actions import load_actions
 
@@ -134,7 +134,7 @@ class Teleop:
 
 class BtExecutor(Node):
     name = "bt_executor"
-    publishes = ("robot/cmd", "bt/status", "robot/teleop")
+    publishes = ("robot/cmd", "bt/status", "robot/teleop", "robot/stop")
 
     def __init__(self, config: ExecutorConfig) -> None:
         self.cfg = config
@@ -316,10 +316,10 @@ class BtExecutor(Node):
         return out
 
     def _stop(self, intent: Intent) -> list[Output]:
-        run = Run(self.world, intent.id)
-        halt(run)
-        return [("robot/cmd", c) for c in run.outbox] + [
-            ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="stopped"))]
+        """The operator's stop sign: on robot/stop, the safety channel (the robot's stop guard
+        acknowledges it within 10 ms whatever the command stream carries; docs/reliability.md)."""
+        request = StopRequest(stamp=intent.stamp, station=self.name, reason=f"stop gesture ({intent.id})")
+        return [("robot/stop", request), ("bt/status", self._status(intent.stamp, intent.id, "succeeded", reason="stopped"))]
 
     def _teleop(self, intent: Intent) -> list[Output]:
         if intent.active is False or self.teleop is not None:
