@@ -73,7 +73,7 @@ def test_restarted_executor_never_reports_a_finished_intent_again(tmp_path):
     ex.handle("robot/state", _state(1.0, "boot/c1", "succeeded"))
     out = ex.handle("intent", Intent(stamp=1.1, id="ep1-100", action="stop"))
     assert [(t, getattr(m, "state", None)) for t, m in out][-1] == ("bt/status", "succeeded")
-    assert out[0][1].id == "ep1-100/c1"
+    assert out[0][0] == "robot/stop" and out[0][1].station == "bt_executor"  # the stop sign: the safety channel
     ex.close()
 
     # restart: the robot still shows the finished intent's last command
