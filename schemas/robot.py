@@ -108,7 +108,9 @@ class RobotState(Message, kw_only=True):
     """The arm at ``stamp``: joints (rad, rad/s), end-effector pose, gripper opening (m), the
     object held (if the driver knows it), the mode, and the current or last command. ``seq``
     counts the driver's states from 1: states can overtake one another on the bus, so readers keep
-    the newest by (stamp, seq) (runtime/ordering.py); 0: the driver does not count them."""
+    the newest by (stamp, seq) (runtime/ordering.py); 0: the driver does not count them. A stop
+    guard's acknowledgement of a robot/stop (services/sim_robot/stop_guard.py) repeats the newest
+    periodic state's seq, stamped just after every state the driver had built when it was pulled."""
 
     q: list[Finite]
     dq: list[Finite] = []

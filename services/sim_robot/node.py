@@ -23,7 +23,10 @@ queued: it halts the arm in its handler and preempts whatever is running or acce
 id (a repeated stop is still a stop); under the Zenoh adapter it overtakes the inbox
 (``urgent``, runtime/inbox.py) and planning gives way to it. While a motion runs the controller
 watches the measured arm and stops it, failed, if the EE leaves the workspace box or a joint nears
-its limit. Checks and limits: protocol.py.
+its limit. Checks and limits: protocol.py. Under the Zenoh adapter a stop guard, a process of its
+own, hears robot/stop too and pulls the ``brake_line`` (an injected interface, as ``urgent_waiting``
+is; brake_line.py), which the node reads before every control cycle, after every physics step and
+before every message, and stops under the stop's id (stop_guard.py).
 In tests drive it in-process: ``node.handle("robot/cmd", cmd)``, ``node.advance(seconds)``, or
 ``node.execute(op)`` which sends one command and steps until it ends.
 
@@ -180,7 +183,7 @@ class SimRobotNode(Node):
         self.braking: Optional[prim.Brake] = None  # a stop's controlled deceleration, then hold
         self.dead_man = False  # teleop went silent for teleop_timeout_s: braked, waiting for the next message
         self.state_seq = itertools.count(1)  # RobotState.seq: readers keep the newest (runtime/ordering.py)
-        self.brake_line = NoBrakeLine()  # the stop guard's (set by the adapter: stop_guard.py)
+        self.brake_line = NoBrakeLine()  # the stop guard's (set by the adapter: adapter.py)
         self.stops_pulled: dict[str, float] = {}  # stops the guard pulled, not heard here yet: sim time pulled
         self.stops_heard: collections.deque[str] = collections.deque(maxlen=64)  # robot/stop ids heard here
         # clock
@@ -350,7 +353,8 @@ class SimRobotNode(Node):
                 del self.stops_pulled[stop_id]
         if not self.stops_pulled:
             return ""
-        return f"overtaken by {next(iter(self.stops_pulled))}, which the stop guard heard first (sent before it)"
+        return (f"overtaken by {next(iter(self.stops_pulled))}: the stop guard heard it first, and this "
+                f"command came before it")
 
     def stop(self, cmd_id: str) -> list:
         """Halt now and hold: whatever runs or was accepted is preempted; teleoperation stays off
