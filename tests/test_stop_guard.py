@@ -161,6 +161,16 @@ def test_the_guard_dies_with_a_killed_robot_and_a_restarted_robot_stops_with_a_n
         assert wait_for(lambda: not alive(renewed[0]), 10.0), "the stop guard outlived its robot's exit"
 
 
+def test_a_robot_whose_guard_cannot_start_refuses_to_start(monkeypatch, capsys):
+    from runtime.service import main
+    from services.sim_robot.adapter import attach
+
+    monkeypatch.setattr(sys, "executable", "/bin/false")  # the guard's interpreter: exits at once
+    argv = ["--set", "backend=kinematic", "--set", "snapshot=''"]
+    assert main(SimRobotNode, SimRobotConfig, argv, attach=attach) == 1
+    assert "sim_robot: refusing to start: the stop guard did not come up" in capsys.readouterr().err
+
+
 # ----------------------------------------------------------------------------- in-process: the brake line
 
 
