@@ -17,8 +17,9 @@ Measured per stop: ack latency (wall time from the stop entering the inbox to it
 RobotState leaving the node; in sim time it is 0, as the stop is handled before the clock moves),
 time to still (sim time until every joint is below 0.01 rad/s and stays below it for 0.2 s, moving
 under 0.01 rad in that time; looked for over 1 s after the stop). Always: the EE's distance outside the workspace box every control cycle, where each
-motion ends, and that every command got a status with its id. With ``--bus`` also the flood case
-over the real Zenoh bus on loopback (the sim_robot service in a thread, wall clock).
+motion ends, and that every command got a status with its id. With ``--bus N`` also the flood case
+over the real Zenoh bus on loopback (the sim_robot service in its own process with its stop guard,
+wall clock), N runs with the stop on robot/stop (the safety channel) and N with a Stop command.
 Every sequence is seeded (seed, index): the same arguments give the same sim-time figures.
 """
 from __future__ import annotations
@@ -38,7 +39,7 @@ from runtime.inbox import Inbox
 from runtime.node import Dispatcher
 from runtime.service import deliver
 from schemas.robot import (CommandStatus, Grasp, Home, MoveJoints, MoveTo, Push, Release, RobotCommand, RobotState,
-                           RobotTeleop, RotateWrist, SetGripper, Stop, Tilt)
+                           RobotTeleop, RotateWrist, SetGripper, Stop, StopRequest, Tilt)
 
 CASES = ("normal", "push", "teleop", "reused_id", "flood")
 STILL = 0.01  # rad/s: every joint slower than this is still
@@ -337,15 +338,19 @@ def summary(results: list[dict]) -> dict:
             "still_sim_ms": percentiles([r["still_ms"] for r in results], 3)}
 
 
-def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
-    """The sim_robot service in its own process (``python -m services.sim_robot``, wall clock),
-    this process a client on loopback: once the arm moves, ``n`` MoveTo published back to back,
-    then a Stop; wall time from the stop's put to its ``succeeded`` robot/state, and to the first
+def bus_flood(channel: str, n: int = FLOOD, port: int = 17480) -> dict:
+    """The sim_robot service in its own process (``python -m services.sim_robot``, wall clock,
+    with its stop guard), this process a client on loopback: once the arm moves, ``n`` MoveTo
+    published back to back, then a stop on ``channel`` (``robot/stop``: a StopRequest, the safety
+    channel its guard answers; ``robot/cmd``: a Stop command, behind the flood on the robot's own
+    path); wall time from the stop's put to its ``succeeded`` robot/state, and to the first
     robot/state after it with every joint below 0.01 rad/s."""
     from pipelines.bench.stop_ack import bus_config, robot_process, state_peek
     from runtime.bus import Bus
 
     bus_cfg = bus_config(port)
+    request = StopRequest(stamp=1.0, station="bench")
+    stop_id = request.command_id if channel == "robot/stop" else "bus-stop"
     got: dict = {"states": Counter()}
     with Bus(bus_cfg) as bus:
         def on_state(_, payload: bytes) -> None:
@@ -358,7 +363,7 @@ def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
                 return
             if cmd.id.startswith("flood"):
                 got["states"][(cmd.id, cmd.state)] += 1
-            if cmd.id == "bus-stop" and cmd.state == "succeeded":
+            if cmd.id == stop_id and cmd.state == "succeeded":
                 got.setdefault("ack", now)
                 if speed < STILL:
                     got.setdefault("still", now)
@@ -374,14 +379,17 @@ def bus_flood(n: int = FLOOD, port: int = 17480) -> dict:
                 p = rng.uniform((0.35, -0.3, 0.1), (0.65, 0.3, 0.4))
                 bus.put("robot/cmd", encode(RobotCommand(id=f"flood{i}", op=MoveTo(position=tuple(p.tolist())))))
             got["t0"] = t0 = time.perf_counter()
-            bus.put("robot/cmd", encode(RobotCommand(id="bus-stop", op=Stop())))
+            if channel == "robot/stop":
+                bus.put("robot/stop", encode(request))
+            else:
+                bus.put("robot/cmd", encode(RobotCommand(id=stop_id, op=Stop())))
             deadline = t0 + 30
             while "still" not in got and time.perf_counter() < deadline:
                 time.sleep(0.001)
             time.sleep(2.0)  # the refusals of what the stop overtook
     by_state = Counter(state for (_, state), _n in got["states"].items())
     ms = {k: round((got[k] - t0) * 1000, 2) for k in ("ack", "still") if k in got}
-    return {"commands": n, "speed_at_stop": round(got.get("speed", 0.0), 3), "ack_ms": ms.get("ack"),
+    return {"channel": channel, "commands": n, "speed_at_stop": round(got.get("speed", 0.0), 3), "ack_ms": ms.get("ack"),
             "still_ms": ms.get("still"), "flood_statuses": dict(by_state)}
 
 
@@ -399,11 +407,13 @@ def main(argv=None) -> int:
     w0 = time.perf_counter()
     result = run(args.sequences, args.seed, workers=args.workers, backend=args.backend, progress=args.progress)
     result["wall_s"] = round(time.perf_counter() - w0, 1)
-    if args.bus:
-        runs = [bus_flood() for _ in range(args.bus)]
+    result["bus_flood"] = {}
+    for channel in ("robot/stop", "robot/cmd") if args.bus else ():
+        runs = [bus_flood(channel) for _ in range(args.bus)]
         acks = [r["ack_ms"] for r in runs if r["ack_ms"] is not None]
-        result["bus_flood"] = {"runs": runs, "acked": len(acks), "ack_ms": percentiles(acks, 3),
-                               "still_ms": percentiles([r["still_ms"] for r in runs if r["still_ms"] is not None], 3)}
+        result["bus_flood"][channel] = {
+            "runs": runs, "acked": len(acks), "ack_ms": percentiles(acks, 3),
+            "still_ms": percentiles([r["still_ms"] for r in runs if r["still_ms"] is not None], 3)}
     rows = [[c, s["n"], s["moving_at_stop"], s["acked"], s["stayed_still"], s["ack_wall_ms"]["p50"], s["ack_wall_ms"]["p99"],
              s["ack_wall_ms"]["max"], s["still_sim_ms"]["p50"], s["still_sim_ms"]["p99"], s["still_sim_ms"]["max"]]
             for c, s in sorted(result["cases"].items())]
@@ -414,9 +424,9 @@ def main(argv=None) -> int:
         f"{result['unanswered']} commands without a status; {len(result['failures'])} failures",
         table(["case", "stops", "moving", "acked", "still after", "ack p50 ms", "p99", "max", "to still p50 ms", "p99", "max"],
               rows, "stop: ack latency (wall, through inbox + dispatcher + node) and time to still (sim)"),
-        *([f"flood over Zenoh (sim_robot's own process, loopback, wall clock), {args.bus} runs: stop acked "
-           f"{result['bus_flood']['acked']}/{args.bus}, ack ms {result['bus_flood']['ack_ms']}, "
-           f"still ms {result['bus_flood']['still_ms']}"] if args.bus else []),
+        *[f"flood over Zenoh (sim_robot's own process with its stop guard, loopback, wall clock), stop on "
+          f"{channel}, {args.bus} runs: acked {flood['acked']}/{args.bus}, ack ms {flood['ack_ms']}, "
+          f"still ms {flood['still_ms']}" for channel, flood in result["bus_flood"].items()],
         *result["failures"][:20],
     ])
     emit(result, args.json, text)
