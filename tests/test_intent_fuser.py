@@ -14,12 +14,16 @@ SCENE = scene(("can", "soup_can", (0.45, -0.2, 0.05)), ("bowl", "bowl", (0.5, 0.
               ("spam", "potted_meat", (0.65, 0.0, 0.04)), ("drawer", "drawer", (0.45, -0.45, 0.1)))
 
 
-@pytest.fixture
-def fuser():
+def make_fresh_fuser():
     node = make_node("intent_fuser")
     node.handle("scene/objects", SCENE)
     node.handle("robot/state", RobotState(q=[0.0] * 7))
     return node
+
+
+@pytest.fixture
+def fuser():
+    return make_fresh_fuser()
 
 
 def objects_at(name):
@@ -68,13 +72,6 @@ def test_the_aligner_releases_each_frame_with_its_classification_then_the_swipes
     assert a.static(st(3)) == [st(3)] and a.swipe(swipe) == [swipe]   # late ones go straight through
     assert a.frame(f(4)) == [] and a.frame(f(0)) == [f(4)]  # the source restarted: the old run first
     assert a.frame(f(200)) == [f(0)] and a.unclassified == 2  # waited 2 s of newer frames: without it
-
-
-def make_fresh_fuser():
-    node = make_node("intent_fuser")
-    node.handle("scene/objects", SCENE)
-    node.handle("robot/state", RobotState(q=[0.0] * 7))
-    return node
 
 
 def test_a_frame_whose_classification_never_comes_is_fused_without_it(fuser):

@@ -1,6 +1,6 @@
 """How far any swipe detector could go on SHREC'17's depth-camera skeletons: a ceiling probe.
 
-``python -m pipelines.evaluation.swipe_ceiling [--data ../shared/data] [--seeds 2] [--epochs 60] [--json]``
+``python -m pipelines.evaluation.swipe_ceiling [--data ../shared/data] [--seeds 2] [--epochs 60] [--plot PNG] [--json]``
 
 The shipped detector decides online, on a stream, from the palm and the index tip. This probe is
 given far more: each recording already cut to the gesture (the true start and end), all 14 classes
@@ -16,6 +16,7 @@ will not either.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from types import SimpleNamespace
 
@@ -100,6 +101,11 @@ def fit(x: np.ndarray, y: np.ndarray, classes: int, seed: int, epochs: int) -> t
     return model.eval()
 
 
+def share(values) -> float | None:
+    """The mean, rounded; None for a subject with none of those recordings."""
+    return round(float(np.mean(values)), 3) if len(values) else None
+
+
 def score(pred: np.ndarray, labels: np.ndarray, subjects: list[str], names: list[str]) -> dict:
     swipe = [names.index(s) for s in SWIPES]
     drawn = [names.index(s) for s in DRAWN]
@@ -109,8 +115,7 @@ def score(pred: np.ndarray, labels: np.ndarray, subjects: list[str], names: list
         recalls = [float(np.mean(pred[mask & (labels == c)] == c)) for c in swipe if np.any(mask & (labels == c))]
         other = mask & ~np.isin(labels, swipe + drawn)
         shapes = mask & np.isin(labels, drawn)
-        return {"ba": round(float(np.mean(recalls)), 3), "fa_other": round(float(fired[other].mean()), 3),
-                "fa_drawn": round(float(fired[shapes].mean()), 3),
+        return {"ba": share(recalls), "fa_other": share(fired[other]), "fa_drawn": share(fired[shapes]),
                 "recall": {s: round(float(np.mean(pred[mask & (labels == c)] == c)), 3)
                            for s, c in zip(SWIPES, swipe) if np.any(mask & (labels == c))}}
 
@@ -122,11 +127,37 @@ def score(pred: np.ndarray, labels: np.ndarray, subjects: list[str], names: list
             "accuracy_14": round(float(np.mean(pred == labels)), 3)}
 
 
+def save_plot(result: dict, path: str) -> None:
+    """Balanced accuracy by subject, one bar per view, the target's line across."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    views = result["views"]
+    subjects = list(next(iter(views.values()))["by_subject"])
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    width = 0.8 / len(views)
+    for k, (view, r) in enumerate(views.items()):
+        ax.bar(np.arange(len(subjects)) + k * width, [r["by_subject"][s]["ba"] for s in subjects], width,
+               label=f"{view}: BA {r['all']['ba']}, FA other {r['all']['fa_other']}, drawn {r['all']['fa_drawn']}")
+    ax.axhline(0.97, color="k", lw=0.8, ls="--")
+    ax.set_xticks(np.arange(len(subjects)) + 0.4 - width / 2, subjects)
+    ax.set_ylim(0.5, 1.01)
+    ax.set_ylabel("swipe balanced accuracy")
+    ax.set_title("SHREC'17 ceiling probe by subject (segmented, 14 classes, leave-subjects-out); dashed: target", fontsize=9)
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pipelines.evaluation.swipe_ceiling")
     ap.add_argument("--data", default="../shared/data")
     ap.add_argument("--seeds", type=int, default=2, help="nets per fold (their mean probability decides)")
     ap.add_argument("--epochs", type=int, default=60)
+    ap.add_argument("--plot", metavar="PNG", help="balanced accuracy by subject, per view")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -146,8 +177,10 @@ def main(argv=None) -> int:
                 with torch.no_grad():
                     prob[test] += torch.softmax(model(torch.from_numpy(x[test] / scale)), 1).numpy()
             print(f"[{view}] fold {fold + 1}/{folds.max() + 1}: {test.sum()} recordings scored "
-                  f"({time.perf_counter() - t0:.0f} s)", flush=True)
+                  f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
         result["views"][view] = score(prob.argmax(1), labels, subjects, names)
+    if args.plot:
+        save_plot(result, args.plot)
     rows = [[v, r["all"]["ba"], r["all"]["fa_other"], r["all"]["fa_drawn"], r["subject_ba_min"],
              r["subjects_ba_ge_097"], r["accuracy_14"], " ".join(f"{k[5:].lower()} {x}" for k, x in r["all"]["recall"].items())]
             for v, r in result["views"].items()]

@@ -64,6 +64,7 @@ class Rows:
     features: np.ndarray                       # (n, len(CONTEXT_FEATURES))
     labels: list[str] = field(default_factory=list)
     positive: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    spans: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (t0, t1) of each stroke, the node's clock
 
 
 # ----------------------------------------------------------------------------- recordings
@@ -198,7 +199,7 @@ def candidate_rows(rec: Recording, params: StrokeParams | None = None) -> Rows:
         span = (cands[best].t0 - 1e-6, cands[best].t1 + 1e-6) if best is not None else (-1.0, -1.0)
     positive = np.array([rec.label in DYNAMIC_GESTURES and c.label == rec.label
                          and (span is None or (c.t0 - 0.5 < span[1] and c.t1 > span[0])) for c in cands], bool)
-    return Rows(feats, labels, positive)
+    return Rows(feats, labels, positive, np.array([(c.t0, c.t1) for c in cands]).reshape(len(cands), 2))
 
 
 def extract(recs: list[Recording], progress: bool = False, desc: str = "candidates", workers: int = 2) -> list[Rows]:
