@@ -42,6 +42,7 @@ WINDOW = 32
 REST_S, REST_MPS = 0.3, 0.07   # a movement ends where both points stay under the detector's v_rest this long
 PAD_S = 0.5   # replay's stillness before a recording: the node's clock runs this far ahead of it
 THRESHOLDS = ((0.5, 0.9), (0.7, 0.9), (0.8, 0.9), (0.9, 0.95))
+MOVEMENT_THRESHOLDS = tuple((p, p) for p in (0.3, 0.4, 0.5, 0.7))   # one threshold, either point's stroke
 
 
 def movement_span(rec: D.Recording, t0: float, t1: float) -> tuple[float, float]:
@@ -146,6 +147,10 @@ def fit_movement(recs, rows, moves, keep, classes: list[str], epochs: int):
     return prob
 
 
+def thresholds(judge: str) -> tuple:
+    return MOVEMENT_THRESHOLDS if judge == "movement" else THRESHOLDS
+
+
 def run_fold(job):
     recs, rows, wins, moves, weights, fold, f, epochs, judges = job
     keep = fold != f
@@ -170,7 +175,7 @@ def run_fold(job):
         r = rows[i]
         out[i] = {(name, pair): D.outcome(Fixed(p(i) if r.labels else np.zeros(0)), r,
                                           msgspec.structs.replace(D.PARAMS, p_fire=pair[0], p_fire_tip=pair[1]))
-                  for name, p in probs.items() for pair in THRESHOLDS}
+                  for name, p in probs.items() for pair in thresholds(name)}
     return out
 
 
@@ -203,7 +208,7 @@ def main(argv=None) -> int:
     result = {"data": "SHREC'17 training split, 20 subjects; 3 augmented copies per recording learned from",
               "epochs": args.epochs, "judges": {}}
     for name in judges:
-        for pair in THRESHOLDS:
+        for pair in thresholds(name):
             p = [preds[i][(name, pair)] if i in preds else None for i in range(len(recs))]
             s = D.by_subject(recs, p, sources=("SHREC17",))["SHREC17"]
             subj = [v["balanced_accuracy"] for v in s["subjects"].values()]
