@@ -33,3 +33,19 @@ def test_a_missed_swipe_and_a_firing_motion_count_by_subject():
     assert r["by_subject"]["s1"]["ba"] == 0.75 and r["by_subject"]["s2"]["ba"] == 1.0
     assert r["subject_ba_min"] == 0.75 and r["subjects_ba_ge_097"] == 1
     assert r["by_subject"]["s2"]["fa_other"] is None  # s2 showed no other motion: no figure, not a zero
+
+
+def test_a_movement_runs_from_the_rest_before_its_stroke_to_the_rest_after_it():
+    """Two swipes 1 s apart: each stroke's movement is its own, the rest between them cuts."""
+    from pipelines.evaluation.swipe_window_probe import PAD_S, movement_span
+    from pipelines.training.dynamic import Recording, candidate_rows
+
+    t = np.arange(120) / 30.0
+    x = 0.2 * (np.clip((t - 0.8) / 0.4, 0, 1) - np.clip((t - 2.4) / 0.4, 0, 1))   # right at 0.8 s, back left at 2.4 s
+    palm = np.stack([x, 0 * t, 0 * t], 1)
+    rec = Recording(np.stack([palm, palm + (0.0, 0.05, 0.0)], 1), 30.0, "swipe_right", "SHREC17", "s1")
+    rows = candidate_rows(rec)
+    assert rows.labels == ["swipe_right", "swipe_left"]
+    (a0, b0), (a1, b1) = (np.array(movement_span(rec, *span)) - PAD_S for span in rows.spans)
+    assert 0.5 <= a0 < 0.8 and 1.2 < b0 <= 1.6     # the first movement only, with a little rest either side
+    assert 2.0 <= a1 < 2.4 and 2.8 < b1 <= 3.2
