@@ -230,6 +230,25 @@ def test_a_stop_heard_first_by_the_robot_is_not_stopped_again_by_its_pull(lines)
     assert node.status.id == "next"  # the late pull of a stop already done preempts nothing
 
 
+def test_a_stop_repeated_alike_is_stopped_by_its_pull_every_time(lines):
+    """A station that stamps every stop alike (an external tool sending StopRequest() with its
+    defaults): the same id again, later, is another stop, and its pull halts the arm at once; the
+    guard's acknowledgement is never a stop the robot let pass."""
+    node, guard = lines
+    repeated = StopRequest(station="tool")
+    guard.pull(repeated.command_id)
+    node.advance(0.02)
+    node.handle("robot/stop", repeated)  # its own copy: the pair is done
+    for k in range(3):
+        node.send(MoveTo(position=(0.6, 0.25 * (k - 1), 0.3), speed=0.1), f"move{k}")
+        node.advance(1.1)  # later than the copy's wait: the next same-id stop is another stop
+        assert node.status.state == "running"
+        guard.pull(repeated.command_id)
+        node.advance(0.02)
+        assert node.mode == "stopped" and node.status.id == repeated.command_id, f"pull {k} let the arm run"
+        node.handle("robot/stop", repeated)
+
+
 def test_planning_gives_way_to_a_pulled_line(lines):
     node, guard = lines
     assert not node.arm.interrupted()

@@ -41,7 +41,6 @@ seen before the restart is still refused.
 """
 from __future__ import annotations
 
-import collections
 import itertools
 import json
 import math
@@ -185,7 +184,7 @@ class SimRobotNode(Node):
         self.state_seq = itertools.count(1)  # RobotState.seq: readers keep the newest (runtime/ordering.py)
         self.brake_line = NoBrakeLine()  # the stop guard's (set by the adapter: adapter.py)
         self.stops_pulled: dict[str, float] = {}  # stops the guard pulled, not heard here yet: sim time pulled
-        self.stops_heard: collections.deque[str] = collections.deque(maxlen=64)  # robot/stop ids heard here
+        self.stops_heard: dict[str, float] = {}  # robot/stop heard here before the guard's pull of it: sim time
         # clock
         self._last_now: Optional[float] = None
         self.rtf = 0.0
@@ -328,8 +327,9 @@ class SimRobotNode(Node):
         """A stop from any station the deployment authorises: the same halt as a Stop command,
         reported under an id naming the station. With a stop guard this is the robot's own copy of
         a stop the guard may have pulled the brake line for already: stopped again all the same."""
-        self.stops_pulled.pop(req.command_id, None)
-        self.stops_heard.append(req.command_id)
+        if self.stops_pulled.pop(req.command_id, None) is None:
+            self._forget_old(self.stops_heard)
+            self.stops_heard[req.command_id] = self.time  # its pull, when it comes, is this stop
         return self.stop(req.command_id)
 
     STOP_COPY_WAIT_S = 1.0  # sim s: a pulled stop's own copy not heard by then holds commands off no more
@@ -339,18 +339,27 @@ class SimRobotNode(Node):
         to build states (they are stamped ``self.time`` until the next check): a stop pulled and not
         heard here yet is handled now, under its id."""
         stop_id = self.brake_line.pulled(self.time)
-        if stop_id is None or stop_id in self.stops_heard:
+        if stop_id is None:
             return []
+        self._forget_old(self.stops_heard)
+        if self.stops_heard.pop(stop_id, None) is not None:
+            return []  # the pull of a stop already heard and done here
         self.stops_pulled[stop_id] = self.time
         return self.stop(stop_id)
+
+    def _forget_old(self, stops: dict[str, float]) -> None:
+        """Drop the stops whose other copy is overdue: a pull and the robot's own copy of one stop
+        come within ms; a same-id stop later than STOP_COPY_WAIT_S is another stop (a station
+        that stamps every stop alike)."""
+        for stop_id, at in list(stops.items()):
+            if self.time - at > self.STOP_COPY_WAIT_S:
+                del stops[stop_id]
 
     def _overtaken_by_pull(self) -> str:
         """Why a command is refused while a stop the guard pulled has not reached this process yet:
         on this process's session the command came before that stop (a stop preempts everything
         sent before it, as the inbox's overtaking does for a stop heard here)."""
-        for stop_id, pulled in list(self.stops_pulled.items()):
-            if self.time - pulled > self.STOP_COPY_WAIT_S:
-                del self.stops_pulled[stop_id]
+        self._forget_old(self.stops_pulled)
         if not self.stops_pulled:
             return ""
         return (f"overtaken by {next(iter(self.stops_pulled))}: the stop guard heard it first, and this "
