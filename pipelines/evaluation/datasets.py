@@ -114,12 +114,17 @@ def shrec_skeleton(frames: np.ndarray):
     return J, palm, wrist, d, n, sign
 
 
+def shrec17_file(data: str | Path) -> Path:
+    """SHREC'17's training split under ``data`` (../shared/data, or its shrec17_train folder)."""
+    root = Path(data)
+    return root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
+
+
 def shrec_static(data: str | Path, layout: str = "leap57", by_recording: bool = False):
     """(X, y, groups): held open-hand frames (five) of SHREC'17's whole-hand motions in ``layout``;
     groups = subject id, or with ``by_recording`` subject * 10000 + trial * 100 + gesture (one
     recording, trials in the order they were made)."""
-    root = Path(data)
-    path = root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
+    path = shrec17_file(data)
     with np.load(path, allow_pickle=False) as z:
         frames, off, gesture, finger, subject, trial = (z[k] for k in ("frames", "offsets", "gesture", "finger",
                                                                          "subject", "essai"))
@@ -197,8 +202,7 @@ def shrec17_trajectories(data: str | Path):
     palm joint and the index tip (m; the depth camera's axes match the Leap's: x the user's right,
     y up, z toward the user),
     30 fps; subjects as "s<n>", trials ordered (trial number, then one finger before whole hand)."""
-    root = Path(data)
-    path = root / "shrec17_train" / "shrec17_train.npz" if (root / "shrec17_train").is_dir() else root / "shrec17_train.npz"
+    path = shrec17_file(data)
     with np.load(path, allow_pickle=False) as z:
         frames, off = z["frames"], z["offsets"]
         names = [str(c) for c in z["class_names"]]

@@ -23,6 +23,7 @@ _BONE = Bone(prev_joint=(0.0, 0.0, 0.0), next_joint=(0.0, 0.0, 0.01))
 _HAND = Hand(side="right", palm_position=(0.0, 0.0, 0.0), palm_normal=(0.0, -1.0, 0.0), direction=(0.0, 0.0, -1.0),
              wrist=(0.0, 0.0, 0.05), fingers=[Finger(bones=[_BONE] * 4) for _ in range(5)])
 POINTS = ("palm", "index tip")
+PAD_S = 0.5  # the hand held still before a recording: the node's clock runs this far ahead of it
 _INDEX = 1
 
 
@@ -47,7 +48,7 @@ def swipe_node(model: SwipeModel | None = None, record_candidates: bool = False)
     return DtwClassifier(DtwClassifierConfig(record_candidates=record_candidates), model=model)
 
 
-def replay(node: DtwClassifier, pos: np.ndarray, fps: float, pad_s: float = 0.5,
+def replay(node: DtwClassifier, pos: np.ndarray, fps: float, pad_s: float = PAD_S,
            pad_after_s: float = 1.0) -> list[DynamicGesture]:
     """Every gesture/dynamic the node publishes while one trajectory (m, sensor axes; ``points``)
     streams through it; stamps and window starts in the recording's own clock (padding removed)."""

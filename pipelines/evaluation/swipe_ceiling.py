@@ -24,18 +24,19 @@ import numpy as np
 import torch
 
 from pipelines.bench._report import emit, table
-from pipelines.evaluation.datasets import SHREC_POINTS
+from pipelines.evaluation.datasets import DRAWN_SHAPES, SHREC_NAMES, SHREC_POINTS, shrec17_file
 from pipelines.training.dynamic import fold_of
+from schemas.gesture import DYNAMIC_GESTURES
 
 FRAMES = 32
-SWIPES = ("SwipeRight", "SwipeLeft", "SwipeUp", "SwipeDown")
-DRAWN = ("SwipeX", "SwipeV", "SwipePlus")
-PALM = 1
+SWIPES = tuple(name for name, label in SHREC_NAMES.items() if label in DYNAMIC_GESTURES)   # SHREC'17 class names
+DRAWN = tuple(name for name, label in SHREC_NAMES.items() if label in DRAWN_SHAPES)
+PALM = SHREC_POINTS[0]
 VIEWS = {"palm_tip": SHREC_POINTS, "skeleton": list(range(22))}
 
 
 def load(data: str):
-    with np.load(f"{data}/shrec17_train/shrec17_train.npz", allow_pickle=False) as z:
+    with np.load(shrec17_file(data), allow_pickle=False) as z:
         frames, off = z["frames"].astype(np.float64), z["offsets"]
         names = [str(c) for c in z["class_names"]]
         labels = z["gesture"] - 1
@@ -112,12 +113,12 @@ def score(pred: np.ndarray, labels: np.ndarray, subjects: list[str], names: list
     fired = np.isin(pred, swipe)
 
     def figures(mask: np.ndarray) -> dict:
-        recalls = [float(np.mean(pred[mask & (labels == c)] == c)) for c in swipe if np.any(mask & (labels == c))]
+        recall = {s: float(np.mean(pred[mask & (labels == c)] == c)) for s, c in zip(SWIPES, swipe)
+                  if np.any(mask & (labels == c))}
         other = mask & ~np.isin(labels, swipe + drawn)
         shapes = mask & np.isin(labels, drawn)
-        return {"ba": share(recalls), "fa_other": share(fired[other]), "fa_drawn": share(fired[shapes]),
-                "recall": {s: round(float(np.mean(pred[mask & (labels == c)] == c)), 3)
-                           for s, c in zip(SWIPES, swipe) if np.any(mask & (labels == c))}}
+        return {"ba": share(list(recall.values())), "fa_other": share(fired[other]), "fa_drawn": share(fired[shapes]),
+                "recall": {s: round(r, 3) for s, r in recall.items()}}
 
     who = np.asarray(subjects)
     by_subject = {s: figures(who == s) for s in sorted(set(subjects), key=lambda s: int(s[1:]))}

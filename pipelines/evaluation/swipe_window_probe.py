@@ -34,24 +34,23 @@ import numpy as np
 import torch
 
 from pipelines.bench._report import emit, table
-from pipelines.evaluation.dynamic import points
+from pipelines.evaluation.dynamic import PAD_S, points
 from pipelines.training import dynamic as D
 from services.dtw_classifier.strokes import AFTER_S, BEFORE_S, Judge
 
 WINDOW = 32
-REST_S, REST_MPS = 0.3, 0.07   # a movement ends where both points stay under the detector's v_rest this long
-PAD_S = 0.5   # replay's stillness before a recording: the node's clock runs this far ahead of it
+REST_S = 0.3   # a movement ends where both points stay under the detector's v_rest this long
 THRESHOLDS = ((0.5, 0.9), (0.7, 0.9), (0.8, 0.9), (0.9, 0.95))
 MOVEMENT_THRESHOLDS = tuple((p, p) for p in (0.3, 0.4, 0.5, 0.7))   # one threshold, either point's stroke
 
 
 def movement_span(rec: D.Recording, t0: float, t1: float) -> tuple[float, float]:
     """(start, end), the node's clock, of the movement holding the stroke t0..t1: back from its
-    start and on from its end to where palm and tip rest (under REST_MPS) for REST_S."""
+    start and on from its end to where palm and tip rest (under the detector's v_rest) for REST_S."""
     palm, tip = points(rec.pos)
     k = max(1, int(round(0.1 * rec.fps)))
     speed = np.maximum(np.linalg.norm(palm[k:] - palm[:-k], axis=1), np.linalg.norm(tip[k:] - tip[:-k], axis=1)) * rec.fps / k
-    still = np.concatenate([np.ones(k // 2, bool), speed < REST_MPS, np.ones(k - k // 2, bool)])
+    still = np.concatenate([np.ones(k // 2, bool), speed < D.PARAMS.v_rest, np.ones(k - k // 2, bool)])
     need = max(1, int(round(REST_S * rec.fps)))
     run = np.convolve(still, np.ones(need), "same") >= need - 0.5       # centred in a run of rest
     a, b = (int(np.clip(round((t - PAD_S) * rec.fps), 0, len(palm) - 1)) for t in (t0, t1))

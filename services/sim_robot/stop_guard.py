@@ -25,7 +25,8 @@ with the robot's process, however it ends) and asks the kernel to kill it if its
 (PR_SET_PDEATHSIG); it ignores SIGINT and SIGTERM, which reach the robot's whole process group, so
 the robot never runs a moment without it. If the guard dies the robot exits 1 (a robot without its
 stop is not safe): the runner restarts it, with a fresh guard. Run alone: ``python -m
-services.sim_robot.stop_guard FD PARENT_PID`` (FD: the brake line's descriptor, inherited).
+services.sim_robot.stop_guard FD PARENT_PID PRIORITY`` (FD: the brake line's descriptor, inherited;
+PRIORITY: its SCHED_FIFO priority, 0 for normal scheduling), the bus config as JSON on stdin.
 """
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ import signal
 import sys
 import threading
 import time
+
 import msgspec
 
 from runtime.codec import Rejected, decode, encode

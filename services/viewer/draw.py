@@ -6,6 +6,7 @@ from dataclasses import dataclass
 KINDS = ("Boxes3D", "Ellipsoids3D", "Cylinders3D", "Capsules3D", "Transform3D", "LineStrips3D", "Points3D",
          "Arrows3D", "Scalars", "SeriesLines", "TextDocument", "TextLog", "EncodedImage", "LineStrips2D", "Points2D",
          "Clear")
+CALIBRATION_PANEL = "calibration/prompt"   # drawn while a calibration runs; the sink brings it into the layout
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ from schemas import (BtStatus, CalibrationPrompt, CameraImage, Deixis, DynamicGe
 from schemas.domain import NO_GESTURE, domain
 from schemas.scene import Geom
 
-from .draw import Draw
+from .draw import CALIBRATION_PANEL, Draw
 from .shapes import geom_draws, transform
 
 # colours (RGB)
@@ -516,7 +516,7 @@ class Viewer(Node):
     @on("calibration/prompt")
     def on_calibration(self, msg: CalibrationPrompt) -> list[Draw]:
         level = "ERROR" if msg.phase == "failed" else "INFO"
-        return self._doc("calibration/prompt", calibration_text(msg)) + [
+        return self._doc(CALIBRATION_PANEL, calibration_text(msg)) + [
             Draw("calibration/log", "TextLog", {"text": msg.text.strip(), "level": level})]
 
     def _doc(self, path: str, text: str) -> list[Draw]:

@@ -6,10 +6,9 @@ import time
 from dataclasses import dataclass
 from typing import Iterable, Optional
 
-from .draw import KINDS, Draw
+from .draw import CALIBRATION_PANEL, KINDS, Draw
 
 WALL_CLOCK_EPOCH = 1e8  # stamps above this are seconds since 1970 (wall clock), below: sim time
-CALIBRATION_PANEL = "calibration/prompt"   # drawn: a calibration runs, its panel comes into the layout
 
 
 def blueprint(calibrating: bool = False):
