@@ -127,7 +127,13 @@ def ends_still_in_order(log: StateLog, ack: RobotState) -> None:
         if order.fresh(s):
             after_ack = after_ack or s is ack
             if after_ack:
-                assert s.mode == "stopped" and s.command.id == ack.command.id, (s.mode, s.command)
+                assert says_stopped(s, ack.command.id), (s.mode, s.command)
+
+
+def says_stopped(state: RobotState, stop_id: str) -> bool:
+    """Stopped, under the stop or ending a command it preempted (nothing running)."""
+    command = state.command
+    return state.mode == "stopped" and (command.id == stop_id or (command.state == "preempted" and stop_id in command.reason))
 
 
 @pytest.mark.timeout(180)
@@ -205,6 +211,30 @@ def test_a_pulled_line_stops_the_arm_at_the_next_cycle_and_the_guards_answer_is_
     key = lambda s: (s.stamp, s.seq)  # noqa: E731 (readers' order: runtime/ordering.py)
     assert all(key(s) < key(ack) for s in before + built_at_horizon)  # dropped if they arrive after it
     assert all(key(s) > key(ack) for s in after[1:])  # the next control cycles' are taken
+
+
+def test_a_line_pulled_during_a_physics_step_leaves_no_running_state_newer_than_the_answer(lines):
+    """The robot frozen inside a step (as SIGSTOP may find it): the guard reads the horizon of the
+    check before the step; the robot sees the pull after the step, at a later stamp. Every state
+    built from then on, the preempted command's end included, is newer than the answer and must say
+    stopped (CI once saw a "busy" there)."""
+    node, guard = lines
+    node.send(MoveTo(position=(0.6, 0.3, 0.3), speed=0.5), "m")
+    node.advance(0.2)
+    step, answers = node.backend.step, []
+
+    def step_with_a_pull():
+        if not answers:
+            horizon, newest = guard.pull("stop:test@4.000")
+            answers.append(decode(acknowledgement("stop:test@4.000", horizon, newest), RobotState))
+        step()
+
+    node.backend.step = step_with_a_pull
+    built = states(node.advance(0.1))
+    key = lambda s: (s.stamp, s.seq)  # noqa: E731 (readers' order: runtime/ordering.py)
+    newer = [s for s in built if key(s) > key(answers[0])]
+    assert any(s.command.id == "m" and s.command.state == "preempted" for s in newer)
+    assert all(says_stopped(s, "stop:test@4.000") for s in newer), [(s.mode, s.command.id) for s in newer]
 
 
 def test_commands_sent_before_a_pulled_stop_are_refused_until_its_own_copy_arrives(lines):

@@ -368,15 +368,15 @@ class SimRobotNode(Node):
     def stop(self, cmd_id: str) -> list:
         """Halt now and hold: whatever runs or was accepted is preempted; teleoperation stays off
         until it is released (``active=False``) or paused for ``teleop_timeout_s``."""
-        out = self._end_current("preempted", f"preempted by stop {cmd_id}")
-        self.seen_ids.add(cmd_id)
+        self.mode = "stopped"  # first: the end of what it preempts says so too (a guard's answer may be older)
         if self.teleop is not None:
             self.teleop = None
             self.teleop_blocked = f"stopped by {cmd_id}"
+        out = self._end_current("preempted", f"preempted by stop {cmd_id}")
+        self.seen_ids.add(cmd_id)
         self.motion = None
         self._brake()
         self.arm.set_gripper(self.arm.width() if self.arm.held is None else self.arm.grip_target)
-        self.mode = "stopped"
         self.status = CommandStatus(id=cmd_id, state="succeeded", progress=1.0)
         return out + [("robot/state", self.robot_state())]
 
