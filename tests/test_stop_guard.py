@@ -167,11 +167,20 @@ def test_the_guard_dies_with_a_killed_robot_and_a_restarted_robot_stops_with_a_n
         assert wait_for(lambda: not alive(renewed[0]), 10.0), "the stop guard outlived its robot's exit"
 
 
-def test_a_robot_whose_guard_cannot_start_refuses_to_start(monkeypatch, capsys):
+@pytest.mark.parametrize("gone_before_written_to", [False, True])
+def test_a_robot_whose_guard_cannot_start_refuses_to_start(monkeypatch, capsys, gone_before_written_to):
     from runtime.service import main
     from services.sim_robot.adapter import attach
 
     monkeypatch.setattr(sys, "executable", "/bin/false")  # the guard's interpreter: exits at once
+    if gone_before_written_to:  # as CI once found it: the robot's write to the guard breaks its pipe
+        popen = subprocess.Popen
+
+        def started_and_gone(*args, **kwargs):
+            proc = popen(*args, **kwargs)
+            proc.wait()
+            return proc
+        monkeypatch.setattr(subprocess, "Popen", started_and_gone)
     argv = ["--set", "backend=kinematic", "--set", "snapshot=''"]
     assert main(SimRobotNode, SimRobotConfig, argv, attach=attach) == 1
     assert "sim_robot: refusing to start: the stop guard did not come up" in capsys.readouterr().err

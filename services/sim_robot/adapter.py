@@ -42,8 +42,9 @@ def attach(node, bus_cfg: BusConfig) -> Iterator[None]:
                               str(node.cfg.stop_guard_priority)],
                              stdin=subprocess.PIPE, pass_fds=(line.fd,))
     try:
-        guard.stdin.write(msgspec.json.encode(bus_cfg) + b"\n")
-        guard.stdin.flush()
+        with contextlib.suppress(BrokenPipeError):   # a guard that died at once: said below, with its exit code
+            guard.stdin.write(msgspec.json.encode(bus_cfg) + b"\n")
+            guard.stdin.flush()
         deadline = time.monotonic() + GUARD_START_S
         while not line.guard_ready:
             if guard.poll() is not None or time.monotonic() > deadline:
