@@ -278,7 +278,7 @@ def sample_combo(rng: np.random.Generator, combo: str, n: int, spread=(0.0, 0.6)
     P = np.zeros((n, 5, 4))
     digits = _digit_states(combo)
     thumb = rng.choice([c if c in _THUMB else "E" for c in digits[0]], size=n)
-    for ts in set(thumb):
+    for ts in np.unique(thumb):       # sorted: the draws never depend on the hash seed
         rows = thumb == ts
         for k in range(4):
             P[rows, 0, k] = _uniform(rng, _THUMB[ts][k], int(rows.sum()))
@@ -286,7 +286,7 @@ def sample_combo(rng: np.random.Generator, combo: str, n: int, spread=(0.0, 0.6)
     for f in range(1, 5):
         P[:, f, 0] = s * SPREAD[f] + rng.normal(0, 2.0, n) * D
         states = rng.choice(list(digits[f]), size=n)
-        for st in set(states):
+        for st in np.unique(states):
             rows = states == st
             m = int(rows.sum())
             (a, b), (c, e), (r0, r1) = _RANGES[st]
@@ -330,7 +330,7 @@ def _sample_none(rng: np.random.Generator, n: int, users: Users) -> np.ndarray:
     for _ in range(20):
         combos = rng.choice(NONE_COMBOS, size=int(redraw.sum()))
         rows = np.flatnonzero(redraw)
-        for c in set(combos):
+        for c in np.unique(combos):
             P[rows[combos == c]] = sample_combo(rng, c, int(np.sum(combos == c)))
         J = forward_local(users, P)
         redraw = np.linalg.norm(J[:, 0, 4] - J[:, 1, 4], axis=-1) < NONE_MIN_PINCH_GAP
