@@ -13,12 +13,12 @@ Why the answer is in order (readers keep the newest by (stamp, seq): runtime/ord
 robot writes the horizon, then reads ``pulls``; the guard writes ``pulls``, then reads the horizon,
 each with a full fence between (Dekker's pattern). So either the robot's check sees the pull (and
 every state it builds from then on says stopped, the end of the command it preempts included), or
-the guard reads a horizon at least the stamp of
-every state the robot builds before its next check. The answer, stamped ``ACK_AFTER_S`` after that
-horizon, is newer than every state built without the pull, and older than the robot's next control
-cycle's (a whole cycle later): a reader never takes a "running" after it, nor drops it for one
-built before. The robot's own states at the horizon's stamp that follow it are dropped by readers
-as stale; they say the same (and the executor still logs the commands they end).
+the guard reads a horizon at least the stamp of every state the robot builds before its next
+check. The answer, stamped ``ACK_AFTER_S`` after that horizon, is newer than every state built
+without the pull, and older than the robot's next control cycle's (a whole cycle later): a reader
+never takes a "running" after it, nor drops it for one built before. The robot's own states at
+the horizon's stamp that follow it are dropped by readers as stale; they say the same (and the
+executor still logs the commands they end).
 
 Memory is an anonymous file (``os.memfd_create``) the guard inherits by its descriptor: nothing is
 named, nothing outlives the two processes. Words are aligned 8-byte fields (single stores on
