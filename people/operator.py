@@ -264,7 +264,10 @@ class Operator:
                 return k
             motion = Activity(0, dur, fn, kind)
             final = fn(dur)
-            return self._then(prep, settle, motion, self._hold(0, final, 0.3 * tempo, kind))
+            act = self._then(prep, settle, motion, self._hold(0, final, 0.3 * tempo, kind))
+            begin = t0 + prep.duration + settle.duration
+            act.stroke = (begin, begin + dur)     # when the motion itself runs: training's ground truth
+            return act
         raise ValueError(f"cannot perform step {step.kind!r}")
 
     def _point(self, step: Step, t0: float, hold: float, corrections: int = 0, error_scale: float = 1.0,

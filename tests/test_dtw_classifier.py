@@ -64,6 +64,24 @@ def _operator_swipes(direction, seeds):
 OPPOSITE = {"left": "right", "right": "left", "up": "down", "down": "up"}
 
 
+@pytest.mark.parametrize("direction", ["up", "down"])
+def test_the_operators_swipe_is_learned_from_its_own_stroke_not_the_hand_entering_or_leaving(direction):
+    # The operator reports when its swipe stroke runs; training's positives are the judged strokes
+    # of that direction inside it. Measured: the old rule (the most forceful stroke of the swipe's
+    # direction) took the hand rising into view (t < 1.2 s) as swipe_up's positive, and the hand
+    # lowering away at the end as swipe_down's.
+    from pipelines.training.dynamic import candidate_rows, operator_recordings
+    for seed in range(3):
+        rec, = operator_recordings([seed], scripts=[(f"swipe {direction}", f"swipe_{direction}")])
+        s0, s1 = rec.span
+        assert 1.0 < s0 < s1 < len(rec.pos) / rec.fps - 0.5          # after the hand enters, before it leaves
+        rows = candidate_rows(rec)
+        pos = rows.spans[rows.positive]
+        assert len(pos) and all(t0 - 0.5 < s1 and t1 > s0 for t0, t1 in pos), (rec.span, rows.spans, rows.labels)
+        entering_or_leaving = [k for k, (t0, t1) in enumerate(rows.spans) if rows.labels[k] == rec.label and (t1 <= s0 or t0 - 0.5 >= s1)]
+        assert entering_or_leaving and not rows.positive[entering_or_leaving].any()
+
+
 @pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 8), ("down", 11)])
 def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
     # The simulated operator first moves the hand half a stroke the other way (a wind-up), then

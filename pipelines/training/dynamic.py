@@ -7,7 +7,7 @@ their CONTEXT_FEATURES. The features depend on the stroke parameters only, never
 the candidates are extracted once and every fit (cross-validation folds, the shipped model, a
 personal calibration) reuses them. A candidate is positive when it is the swipe of a swipe
 recording (its direction; for generated swipes inside the swipe's own span, for the simulated
-operator the most forceful stroke of its direction); every other candidate (wind-ups, returns,
+operator inside the span of its swipe stroke); every other candidate (wind-ups, returns,
 strokes of drawn shapes, shakes, grabs ...) is negative.
 
 Data (docs/gestures.md "Protocol"): generated demonstrations (people/motion.py) and
@@ -39,14 +39,13 @@ PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.7, p_fi
 # docs/gestures.md): the person's strokes as templates, weight 8; fine-tuning the net did worse.
 FINE_TUNE_STEPS = 0
 TEMPLATE_WEIGHT = 8.0
-_LOG_LENGTH, _LOG_PEAK = CONTEXT_FEATURES.index("log_length"), CONTEXT_FEATURES.index("log_peak")
 
 
 @dataclass
 class Recording:
     """One segmented recording: path (m, sensor axes; (T, 3) palm or (T, 2, 3) palm and index tip,
     pipelines/evaluation/dynamic.py ``points``), fps, label, the swipe's span (s) if
-    known ("largest": the most forceful stroke of its direction), where it comes from, whose it is,
+    known, where it comes from, whose it is,
     its trial number, and whether it is an augmented copy (never scored)."""
     pos: np.ndarray
     fps: float
@@ -104,7 +103,7 @@ def operator_scripts() -> list[tuple[str, str]]:
 def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recording]:
     """The simulated operator's own sentences (people/operator.py; default
     operator_scripts), one episode each (it winds up half a stroke the other way before a swipe):
-    its palm and index tip."""
+    its palm and index tip, and for a swipe the span of its swipe stroke (the operator's own)."""
     from people.operator import Operator
     from people.script import parse
 
@@ -112,15 +111,17 @@ def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recordi
     out = []
     for seed in seeds:
         for i, (text, label) in enumerate(scripts):
-            op, t, path = Operator(parse(text), seed=seed * 100 + i), 0.0, []
+            op, t, path, span = Operator(parse(text), seed=seed * 100 + i), 0.0, [], None
             while t < 12.0 and not op.done:
                 k = op.state(t)
                 if k is not None:
+                    stroke = getattr(op.cur, "stroke", None)
+                    if stroke is not None and span is None and label in DYNAMIC_GESTURES:
+                        span = tuple(len(path) / fps + (s - t) for s in stroke)     # the recording's clock
                     path.append((k.palm, op.pose(k).J[0][INDEX_TIP]))
                 t += 1 / fps
             if len(path) > 10:
-                out.append(Recording(np.array(path), fps, label, "operator", f"op{seed}",
-                                     span="largest" if label in DYNAMIC_GESTURES else None))
+                out.append(Recording(np.array(path), fps, label, "operator", f"op{seed}", span=span))
     return out
 
 
@@ -193,10 +194,6 @@ def candidate_rows(rec: Recording, params: StrokeParams | None = None) -> Rows:
     feats = np.array([c.features for c in cands]).reshape(len(cands), len(CONTEXT_FEATURES))
     labels = [c.label for c in cands]
     span = rec.span
-    if span == "largest":
-        mine = [i for i, c in enumerate(cands) if c.label == rec.label]
-        best = max(mine, key=lambda i: feats[i, _LOG_LENGTH] + feats[i, _LOG_PEAK]) if mine else None
-        span = (cands[best].t0 - 1e-6, cands[best].t1 + 1e-6) if best is not None else (-1.0, -1.0)
     positive = np.array([rec.label in DYNAMIC_GESTURES and c.label == rec.label
                          and (span is None or (c.t0 - 0.5 < span[1] and c.t1 > span[0])) for c in cands], bool)
     return Rows(feats, labels, positive, np.array([(c.t0, c.t1) for c in cands]).reshape(len(cands), 2))
