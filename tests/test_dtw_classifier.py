@@ -78,8 +78,9 @@ def test_the_operators_swipe_is_learned_from_its_own_stroke_not_the_hand_enterin
         rows = candidate_rows(rec)
         pos = rows.spans[rows.positive]
         assert len(pos) and all(t0 - 0.5 < s1 and t1 > s0 for t0, t1 in pos), (rec.span, rows.spans, rows.labels)
-        entering_or_leaving = [k for k, (t0, t1) in enumerate(rows.spans) if rows.labels[k] == rec.label and (t1 <= s0 or t0 - 0.5 >= s1)]
-        assert entering_or_leaving and not rows.positive[entering_or_leaving].any()
+        outside = [k for k, (t0, t1) in enumerate(rows.spans)
+                   if rows.labels[k] == rec.label and (t1 <= s0 or t0 - 0.5 >= s1)]     # entering or leaving
+        assert outside and not rows.positive[outside].any()
 
 
 @pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 8), ("down", 11)])
