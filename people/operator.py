@@ -80,10 +80,12 @@ def blend(a: Key, b: Key, s: float) -> Key:
 
 
 class Activity:
-    """A timed piece of the performance; ``at(t)`` gives the hand state (None: no hand)."""
+    """A timed piece of the performance; ``at(t)`` gives the hand state (None: no hand);
+    ``stroke``: for a swipe, when the swipe stroke itself runs (training's ground truth)."""
 
     def __init__(self, t0: float, duration: float, fn, label: str = "") -> None:
         self.t0, self.duration, self.fn, self.label = t0, duration, fn, label
+        self.stroke: tuple[float, float] | None = None
 
     @property
     def t1(self) -> float:
@@ -266,7 +268,7 @@ class Operator:
             final = fn(dur)
             act = self._then(prep, settle, motion, self._hold(0, final, 0.3 * tempo, kind))
             begin = t0 + prep.duration + settle.duration
-            act.stroke = (begin, begin + dur)     # when the motion itself runs: training's ground truth
+            act.stroke = (begin, begin + dur)
             return act
         raise ValueError(f"cannot perform step {step.kind!r}")
 

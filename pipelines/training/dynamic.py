@@ -115,9 +115,8 @@ def operator_recordings(seeds, fps: float = 120.0, scripts=None) -> list[Recordi
             while t < 12.0 and not op.done:
                 k = op.state(t)
                 if k is not None:
-                    stroke = getattr(op.cur, "stroke", None)
-                    if stroke is not None and span is None and label in DYNAMIC_GESTURES:
-                        span = tuple(len(path) / fps + (s - t) for s in stroke)     # the recording's clock
+                    if op.cur.stroke is not None and span is None and label in DYNAMIC_GESTURES:
+                        span = tuple(len(path) / fps + (s - t) for s in op.cur.stroke)     # the recording's clock
                     path.append((k.palm, op.pose(k).J[0][INDEX_TIP]))
                 t += 1 / fps
             if len(path) > 10:
