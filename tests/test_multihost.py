@@ -351,8 +351,11 @@ def test_real_services_on_three_hosts_survive_a_link_cut(tmp_path):
     assert out_json.exists(), output[-4000:]
     r = json.loads(out_json.read_text())
     log = r["log"]
+    # what each side saw, so a failure tells a silent link (hub streams, resume_s) from a stalled
+    # service (its own sent counters still rising or not)
     seen = json.dumps({k: r.get(k) for k in ("sentences", "intents", "results", "reasons", "robot_commands",
-                                             "rejected", "hand_frames", "detail")})
+                                             "rejected", "hand_frames", "detail", "resume_s", "streams",
+                                             "scene", "stats")})
     assert r["moving"], f"the arm never carried the can: {seen}\n" + log
     assert r["ended"], f"the intent never ended: {seen}\n" + log
     st = r["stats"]
