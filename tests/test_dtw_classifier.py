@@ -8,7 +8,7 @@ import pytest
 from pipelines.evaluation.dynamic import evaluate, replay, swipe_node
 from services.dtw_classifier.dtw import dtw_distance
 from services.dtw_classifier.model import ModelError, default_model_path, load_model, save_model
-from services.dtw_classifier.node import DtwClassifier
+from services.dtw_classifier.node import DtwClassifier, DtwClassifierConfig
 from services.dtw_classifier.strokes import CONTEXT_FEATURES
 from people.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
 
@@ -519,3 +519,23 @@ def test_two_hands_decide_on_different_frames():
             per_hand[m.side] += 1
     assert both[0] and not any(both[1:])
     assert 19 <= per_hand["left"] <= 21 and 19 <= per_hand["right"] <= 21    # 10 Hz each
+
+
+def test_the_first_judged_stroke_compiles_nothing():
+    # compile_kernels loads every signature the detector calls: a person's first swipe is judged
+    # in its usual time, not after numba loads a kernel for a new array layout (about 20 ms)
+    from services.dtw_classifier import dtw, strokes
+    from services.hand_source.node import HandSource, HandSourceConfig
+    DtwClassifier()                                         # compiles the kernels, once per process
+    kernels = [getattr(strokes, n) for n in dir(strokes) if hasattr(getattr(strokes, n), "signatures")]
+    kernels.append(dtw.dtw_distance)
+    ready = {k: list(k.signatures) for k in kernels}
+    src = HandSource(HandSourceConfig(script="swipe left; wait 1", drop_rate=0.0, rate_hz=120))
+    node = DtwClassifier(DtwClassifierConfig(record_candidates=True))
+    t = 0.0
+    while t < 5.0:
+        for _, f in src.tick(t):
+            node.handle("hand/frame", f)
+        t += 0.01
+    assert node.candidates                                  # strokes were judged
+    assert {k.__name__: list(k.signatures) for k in kernels} == {k.__name__: ready[k] for k in kernels}

@@ -410,7 +410,8 @@ def compile_kernels() -> None:
     p = np.ascontiguousarray(np.cumsum(np.full((40, 3), 0.01), axis=0))
     segment(t, p, StrokeParams())
     seg = _resample(p, 0, 39, 8)
-    turning(seg, 0.001), wiggle(p[2:30]), _resample(p[:, 0], 0, 39, SPEED_POINTS)
+    palm = np.concatenate([p, p], 1)[:, :3]     # the detector's palm: a strided view of palm + tip
+    turning(seg, 0.001), wiggle(p[2:30]), wiggle(palm[2:30]), _resample(p[:, 0], 0, 39, SPEED_POINTS)
     dtw_distance(_IDEAL[_AX_NAMES[0]], _IDEAL[_AX_NAMES[1]], 6)
 
 
