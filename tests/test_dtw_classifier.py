@@ -539,3 +539,11 @@ def test_the_first_judged_stroke_compiles_nothing():
         t += 0.01
     assert node.candidates                                  # strokes were judged
     assert {k.__name__: list(k.signatures) for k in kernels} == {k.__name__: ready[k] for k in kernels}
+
+
+def test_each_source_weighs_the_square_root_of_its_candidates():
+    from pipelines.training.dynamic import Recording, Rows, source_weights
+    recs = [Recording(np.zeros((3, 3)), 30.0, "grab", src, "s") for src in ("SHREC17", "GestureMidAir", "generated", "operator")]
+    rows = [Rows(np.zeros((n, len(CONTEXT_FEATURES))), ["swipe_up"] * n) for n in (400, 100, 50, 50)]
+    total = source_weights(recs, rows) * [len(x.labels) for x in rows]
+    assert np.allclose(total, [20.0, 10.0, 5.0, 5.0])    # sqrt(400), sqrt(100), sqrt(100) shared by simulated people

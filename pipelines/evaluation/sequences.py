@@ -51,13 +51,17 @@ def score(detections: list[tuple[str, float, float]], truth: list[tuple[str, flo
 def evaluate_sequences(model, sequences, fps: float = 20.0) -> dict:
     """Totals over ``sequences`` = [(index, palm, [(label, start s, end s)])]; per-sequence
     outcomes under ``per_sequence``."""
-    swipes = [c for c in DYNAMIC_GESTURES if any(g == c for _, _, tr in sequences for g, _, _ in tr)]
+    return tally([(idx, truth, stream(model, pos, fps), len(pos) / fps) for idx, pos, truth in sequences])
+
+
+def tally(outcomes) -> dict:
+    """The scores of streamed recordings, ``outcomes`` = [(index, truth, detections, seconds)]."""
+    swipes = [c for c in DYNAMIC_GESTURES if any(g == c for _, tr, _, _ in outcomes for g, _, _ in tr)]
     n = {c: 0 for c in swipes}
     hits = {c: 0 for c in swipes}
     n_other, n_false, seconds, per = 0, 0, 0.0, []
     false_by_context: dict[str, int] = {}
-    for idx, pos, truth in sequences:
-        det = stream(model, pos, fps)
+    for idx, truth, det, duration in outcomes:
         hit, false = score(det, truth)
         for (g, a, b), h in zip(truth, hit):
             if g in n:
@@ -66,7 +70,7 @@ def evaluate_sequences(model, sequences, fps: float = 20.0) -> dict:
             else:
                 n_other += 1
         n_false += len(false)
-        seconds += len(pos) / fps
+        seconds += duration
         for label, t, start in false:    # what the false activation overlapped (for the report)
             inside = [g for g, a, b in truth if a - EARLY_S <= start <= b + 0.5]
             key = inside[0] if inside else "between gestures"

@@ -46,7 +46,8 @@ class Recording:
     """One segmented recording: path (m, sensor axes; (T, 3) palm or (T, 2, 3) palm and index tip,
     pipelines/evaluation/dynamic.py ``points``), fps, label, the swipe's span (s) if
     known, where it comes from, whose it is,
-    its trial number, and whether it is an augmented copy (never scored)."""
+    its trial number, and whether it is an augmented copy (never scored); a chain of recordings
+    (chains.py) has the (label, start s, end s) of each of its ``parts``."""
     pos: np.ndarray
     fps: float
     label: str
@@ -55,6 +56,7 @@ class Recording:
     span: object = None
     trial: int = 0
     augmented: bool = False
+    parts: Optional[list] = None
 
 
 @dataclass
@@ -64,6 +66,7 @@ class Rows:
     labels: list[str] = field(default_factory=list)
     positive: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     spans: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (t0, t1) of each stroke, the node's clock
+    judged_at: np.ndarray = field(default_factory=lambda: np.zeros(0))   # the decision that judged it, the node's clock
 
 
 # ----------------------------------------------------------------------------- recordings
@@ -195,19 +198,20 @@ def candidate_rows(rec: Recording, params: StrokeParams | None = None) -> Rows:
     span = rec.span
     positive = np.array([rec.label in DYNAMIC_GESTURES and c.label == rec.label
                          and (span is None or (c.t0 - 0.5 < span[1] and c.t1 > span[0])) for c in cands], bool)
-    return Rows(feats, labels, positive, np.array([(c.t0, c.t1) for c in cands]).reshape(len(cands), 2))
+    return Rows(feats, labels, positive, np.array([(c.t0, c.t1) for c in cands]).reshape(len(cands), 2),
+                np.array([c.judged_at for c in cands]))
 
 
-def extract(recs: list[Recording], progress: bool = False, desc: str = "candidates", workers: int = 2) -> list[Rows]:
-    """Candidate rows of every recording (``workers`` processes: the machine has two cores)."""
+def extract(recs: list, progress: bool = False, desc: str = "candidates", workers: int = 2, fn=candidate_rows) -> list:
+    """``fn`` (candidate rows) of every recording (``workers`` processes: the machine has two cores)."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
 
     if workers <= 1 or len(recs) < 50:
-        return [candidate_rows(r) for r in tqdm(recs, desc=desc, disable=not progress, leave=False)]
+        return [fn(r) for r in tqdm(recs, desc=desc, disable=not progress, leave=False)]
     with ProcessPoolExecutor(workers) as pool:
-        return list(tqdm(pool.map(candidate_rows, recs, chunksize=16), total=len(recs), desc=desc,
+        return list(tqdm(pool.map(fn, recs, chunksize=16), total=len(recs), desc=desc,
                          disable=not progress, leave=False))
 
 
@@ -254,18 +258,16 @@ def fit_member(X, y, w, n_hidden: int = 16, weight_decay: float = 1e-3, steps: i
                      W2=r(net[2].weight.detach().numpy()[0]), b2=round(float(net[2].bias.detach().numpy()[0]), 5))
 
 
-def source_weights(recs: list[Recording], rows: list[Rows], real_weight: float = 1.0) -> np.ndarray:
-    """A weight per recording: generated + operator candidates weigh 1 in total, each real set
-    ``real_weight`` in total (SHREC'17's many candidates do not drown GestureMidAir's few)."""
+def source_weights(recs: list[Recording], rows: list[Rows]) -> np.ndarray:
+    """A weight per recording: each source (generated and operator together, each real set with its
+    augmented copies and chains) weighs the square root of its candidates in total, so SHREC'17's
+    many candidates count for more than GestureMidAir's few without drowning them (cross-validated,
+    docs/gestures.md: SHREC'17 0.836 -> 0.846 with the other sets unchanged, against equal totals)."""
+    key = lambda r: "generated" if r.source in ("generated", "operator") else r.source    # noqa: E731
     count: dict[str, int] = {}
     for r, x in zip(recs, rows):
-        key = "generated" if r.source in ("generated", "operator") else r.source
-        count[key] = count.get(key, 0) + len(x.labels)
-    w = []
-    for r in recs:
-        key = "generated" if r.source in ("generated", "operator") else r.source
-        w.append((1.0 if key == "generated" else real_weight) / max(count[key], 1))
-    return np.array(w)
+        count[key(r)] = count.get(key(r), 0) + len(x.labels)
+    return np.array([1.0 / np.sqrt(max(count[key(r)], 1)) for r in recs])
 
 
 def stack(rows: list[Rows], weights: np.ndarray, keep: np.ndarray):
@@ -284,14 +286,18 @@ def fit_net(rows, weights, keep, n_members: int = 3, seed: int = 0, **kw) -> lis
 _FROM_TIP = CONTEXT_FEATURES.index("from_tip")
 
 
+def firing_floor(features: np.ndarray, params: StrokeParams) -> np.ndarray:
+    """The probability each candidate fires from: p_fire, a tip stroke's p_fire_tip (as the node)."""
+    return np.where(features[:, _FROM_TIP] > 0.5, params.p_fire_tip, params.p_fire)
+
+
 def outcome(judge: Judge, rows: Rows, params: StrokeParams) -> str:
     """The node's verdict on a recording: the first candidate at p >= p_fire (a tip stroke's at
     p >= p_fire_tip), or none."""
     if not rows.labels:
         return NO_GESTURE
     p = judge.batch(rows.labels, rows.features)
-    floor = np.where(rows.features[:, _FROM_TIP] > 0.5, params.p_fire_tip, params.p_fire)
-    return next((lab for lab, q, f in zip(rows.labels, p, floor) if q >= f), NO_GESTURE)
+    return next((lab for lab, q, f in zip(rows.labels, p, firing_floor(rows.features, params)) if q >= f), NO_GESTURE)
 
 
 # ----------------------------------------------------------------------------- protocol
@@ -309,12 +315,15 @@ def fold_of(recs: list[Recording], folds: int = FOLDS) -> np.ndarray:
 
 def learning_set(data, seed: int = 0, n_users: int = 12, reps: int = 2, n_augment: int = 3, progress: bool = True):
     """(recordings, their candidate rows): generated and operator recordings, the real recordings
-    learned from (when ``data`` holds them) and ``n_augment`` augmented copies of each."""
+    learned from (when ``data`` holds them), ``n_augment`` augmented copies of each and each real
+    subject's recordings joined into continuous motion (chains.py)."""
+    from .chains import subject_chains
+
     recs = generated_recordings(seed, n_users, reps) + operator_recordings(range(1000 + seed, 1000 + seed + n_users))
     if data is not None and Path(data).is_dir():
         rng = np.random.default_rng(seed)
         real = real_recordings(data)
-        recs += real + [a for r in real for a in augment(r, rng, n_augment)]
+        recs += real + [a for r in real for a in augment(r, rng, n_augment)] + subject_chains(real, seed)
     return recs, extract(recs, progress)
 
 

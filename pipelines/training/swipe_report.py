@@ -1,6 +1,7 @@
 """``gesturebot train dynamic``: learn the swipe detector; with ``--cv`` first measure it by
 subject (leave-subjects-out folds, then personal calibration with k = 1, 2, 3 demonstrations of
-each class) into out/swipe_cv.json and a printed summary."""
+each class, and each real subject's recordings joined into continuous motion: chains.py) into
+out/swipe_cv.json and a printed summary."""
 from __future__ import annotations
 
 import json
@@ -9,9 +10,12 @@ import pickle
 import time
 from pathlib import Path
 
+import msgspec
+
 from services.dtw_classifier.model import save_model
 
 from . import dynamic as D
+from .chains import cross_validated_chains
 
 def _line(name: str, r: dict) -> str:
     return (f"  {name:28s} BA {r['balanced_accuracy']:.3f}  BA+none {r['balanced_accuracy_with_none']:.3f}  "
@@ -58,6 +62,11 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
         report["thresholds"] = D.threshold_sweep(recs, rows, fold, nets)
         if any(r.source == "SHREC17" for r in recs):
             report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, nets)
+        report["chains"] = cross_validated_chains(recs, rows, fold, nets, D.PARAMS)
+        report["chain_thresholds"] = {
+            f"{palm} / {tip}": {src: r["all"] for src, r in cross_validated_chains(
+                recs, rows, fold, nets, msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)).items()}
+            for palm, tip in D.THRESHOLDS}
         print("cross-validated (subjects never seen by the net that scored them):")
         for src, r in report["by_source"].items():
             print(_line(src, r["all"]))
@@ -67,7 +76,13 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
         for pair, by_source in report["thresholds"].items():
             print(f"  thresholds palm / tip {pair}: " + ", ".join(
                 f"{src} {r['balanced_accuracy']:.3f} / {r['false_activation_rate_other']:.3f} / "
-                f"{r['false_activation_rate_drawn']:.3f}" for src, r in by_source.items() if src in ("SHREC17", "SFINGE3D")))
+                f"{r['false_activation_rate_drawn']:.3f}" for src, r in by_source.items() if src in ("SHREC17", "SFINGE3D"))
+                + "; chains " + ", ".join(f"{src} {r['balanced_accuracy']:.3f} / {r['false_activation_rate']:.3f}"
+                                          for src, r in report["chain_thresholds"][pair].items()))
+        for src, r in report["chains"].items():
+            a = r["all"]
+            print(f"  {src + ' chains':28s} BA {a['balanced_accuracy']:.3f}  FA {a['false_activation_rate']:.3f} "
+                  f"({a['false_activations']} of {a['n_other_gestures']} other motions; {r['chains']} chains, no rest between)")
         for k, r in report.get("calibration_SHREC17", {}).items():
             print(_line(f"SHREC17 calibrated {k}", r["all"]))
             print(_line("  same trials, not calibrated", r["uncalibrated"]))

@@ -102,13 +102,14 @@ class Stroke:
 
 @dataclass(frozen=True, slots=True)
 class Candidate:
-    """A stroke past the gates, judged: its nearest swipe class, CONTEXT_FEATURES and the
-    probability the ContextNet gave it."""
+    """A stroke past the gates, judged: its nearest swipe class, CONTEXT_FEATURES, the
+    probability the ContextNet gave it and when it was judged (the decision's time)."""
     t0: float
     t1: float
     label: str
     features: np.ndarray
     probability: float
+    judged_at: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -686,7 +687,7 @@ class StrokeDetector:
                 label, dist, f = context_features(k, track, t, prm)
                 prob = self.judge(label, f)
                 if self.judged is not None:
-                    self.judged.append(Candidate(S.t0, S.t1, label, f, prob))
+                    self.judged.append(Candidate(S.t0, S.t1, label, f, prob, now))
                 twin = S.t0 < self.fired[1] and S.t1 > self.fired[0]   # the fired swipe seen by the other point
                 if prob >= (prm.p_fire_tip if track.name == "tip" else prm.p_fire) and not twin:
                     self.fired = (S.t0, S.t1)

@@ -1,0 +1,103 @@
+"""Continuous motion from the learning data, by subject: each real subject's recordings joined back
+to back with no rest between them (each starts where the previous one ended). The chains are
+learned from like augmented copies, and cross-validation scores the held subjects' chains with the
+fold net that never saw them, by the Sequences' rule (pipelines/evaluation/sequences.py: a swipe
+is hit by a detection of its direction whose stroke starts from 1 s before the recording to its
+end, fired by 1.5 s after; every other detection is a false activation). SFINGE3D's Sequences
+stay the untouched test of real continuous motion.
+
+A chain holds up to three recordings of one subject, at most one swipe (in the middle): other,
+swipe, other while the subject has both left, then three others. Segmented recordings end in the
+rest their recorder cut them at; a chain has no such rest between them, as a person who goes on
+gesturing has not.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from pipelines.evaluation.datasets import REAL_SETS
+from pipelines.evaluation.dynamic import PAD_S, points
+from pipelines.evaluation.sequences import tally
+from schemas.gesture import DYNAMIC_GESTURES
+from services.dtw_classifier.strokes import Judge, StrokeParams
+
+from .dynamic import Recording, Rows, firing_floor
+
+CHAIN = "chain"     # the label of a chain holding no swipe
+
+
+def join(parts: list[Recording]) -> Recording:
+    """One chain (an augmented copy of its subject's recordings): each recording translated so
+    that its first palm point is the previous one's last; its span is its swipe's part."""
+    fps = parts[0].fps
+    pieces, truth, t, end = [], [], 0.0, None
+    for r in parts:
+        if r.fps != fps:
+            raise ValueError(f"a chain joins recordings of one rate: {r.fps} != {fps}")
+        pos = np.asarray(r.pos, float)
+        pos = pos if end is None else pos + (end - points(pos)[0][0])
+        end = points(pos)[0][-1]
+        pieces.append(pos)
+        truth.append((r.label, t, t + (len(pos) - 1) / fps))
+        t += len(pos) / fps
+    swipe = next(((g, a, b) for g, a, b in truth if g in DYNAMIC_GESTURES), None)
+    return Recording(np.concatenate(pieces), fps, swipe[0] if swipe else CHAIN, parts[0].source, parts[0].subject,
+                     span=swipe[1:] if swipe else None, augmented=True, parts=truth)
+
+
+def subject_chains(recs: list[Recording], seed: int = 0) -> list[Recording]:
+    """The chains of every real subject's original recordings (shuffled by ``seed``)."""
+    rng = np.random.default_rng(seed)
+    mine: dict[tuple[str, str], list[Recording]] = {}
+    for r in recs:
+        if r.source in REAL_SETS and not r.augmented:
+            mine.setdefault((r.source, r.subject), []).append(r)
+    chains = []
+    for key in sorted(mine):
+        swipes = [r for r in mine[key] if r.label in DYNAMIC_GESTURES]
+        others = [r for r in mine[key] if r.label not in DYNAMIC_GESTURES]
+        swipes = [swipes[i] for i in rng.permutation(len(swipes))]
+        others = [others[i] for i in rng.permutation(len(others))]
+        while swipes or others:
+            if swipes:
+                parts = [*others[-1:], swipes.pop(), *others[-2:-1]]
+                del others[-2:]
+            else:
+                parts, others = others[-3:], others[:-3]
+            chains.append(join(parts))
+    return chains
+
+
+def detections(judge: Judge, rows: Rows, params: StrokeParams) -> list[tuple[str, float, float]]:
+    """What the node fires on a chain with ``judge``: (label, decision time, stroke start) in the
+    chain's clock, as the node decides (p over the stroke's floor, never the twin of the stroke
+    fired last)."""
+    if not rows.labels:
+        return []
+    p = judge.batch(rows.labels, rows.features)
+    fired, out = (np.inf, -np.inf), []
+    for label, q, f, (t0, t1), at in zip(rows.labels, p, firing_floor(rows.features, params), rows.spans, rows.judged_at):
+        if q >= f and not (t0 < fired[1] and t1 > fired[0]):
+            fired = (t0, t1)
+            out.append((label, float(at) - PAD_S, float(t0) - PAD_S))
+    return out
+
+
+def _brief(r: dict) -> dict:
+    return {k: v for k, v in r.items() if k != "per_sequence"}
+
+
+def cross_validated_chains(recs: list[Recording], rows: list[Rows], fold: np.ndarray, nets: list,
+                           params: StrokeParams) -> dict:
+    """Per real source, and per subject: its chains scored by the fold net that never saw the subject."""
+    judges = [Judge(m) for m in nets]
+    idx = [i for i, r in enumerate(recs) if r.parts is not None]
+    outcomes = {i: (i, recs[i].parts, detections(judges[fold[i]], rows[i], params), len(recs[i].pos) / recs[i].fps)
+                for i in idx}
+    out = {}
+    for src in sorted({recs[i].source for i in idx}):
+        mine = [i for i in idx if recs[i].source == src]
+        subjects = {w: _brief(tally([outcomes[i] for i in mine if recs[i].subject == w]))
+                    for w in sorted({recs[i].subject for i in mine})}
+        out[src] = dict(all=_brief(tally([outcomes[i] for i in mine])), subjects=subjects, chains=len(mine))
+    return out
