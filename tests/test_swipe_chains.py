@@ -5,9 +5,9 @@ import numpy as np
 
 from people.motion import Style, demo_trajectory
 from pipelines.evaluation.dynamic import PAD_S
-from pipelines.training.chains import CHAIN, detections, join, subject_chains
+from pipelines.training.chains import CHAIN, cross_validated_chains, detections, join, subject_chains
 from pipelines.training.dynamic import PARAMS, Recording, Rows, candidate_rows
-from services.dtw_classifier.strokes import CONTEXT_FEATURES
+from services.dtw_classifier.strokes import CONTEXT_FEATURES, NetMember
 
 
 def _rec(label, subject="s1", source="SHREC17", n=30, start=(0.0, 0.0, 0.0), augmented=False):
@@ -38,8 +38,8 @@ def test_chains_hold_one_subject_at_most_one_swipe_and_every_original_once():
     assert {c.source for c in chains} == {"SHREC17"}        # augmented copies and simulated people are not chained
 
 
-def test_a_swipe_in_a_chain_is_learned_from_its_own_stroke():
-    # the clocks line up: the chain's positive is the generated swipe's own stroke, judged after it ended
+def test_a_swipe_in_a_chain_is_judged_in_its_own_span():
+    # the clocks line up: the chain's swipe candidate is the generated swipe's own stroke, judged after it ended
     rng = np.random.default_rng(3)
     style = Style.sample(rng)
     parts, spans = [], {}
@@ -73,3 +73,21 @@ def test_detections_fire_as_the_node_does():
     # the second overlaps the first, fired: its twin never fires; the last is under p_fire
     out = detections(_Fixed([0.9, 0.95, PARAMS.p_fire, PARAMS.p_fire - 0.01]), rows, PARAMS)
     assert [(lab, round(t, 6), round(s, 6)) for lab, t, s in out] == [("swipe_left", 2.0, 1.0), ("swipe_up", 4.0, 3.0)]
+
+
+def _constant(p_logit):
+    n = len(CONTEXT_FEATURES)
+    return [NetMember([0.0] * n, [1.0] * n, [[0.0]] * n, [0.0], [0.0], p_logit)]
+
+
+def test_each_chain_is_scored_by_the_fold_net_that_never_saw_its_subject():
+    recs = [_rec("grab", subject="s1"), _rec("grab", subject="s2")]
+    chains = [join([_rec("grab", subject=w), _rec("swipe_up", subject=w)]) for w in ("s1", "s2")]
+    rows = [Rows(np.zeros((1, len(CONTEXT_FEATURES))), ["swipe_up"], np.zeros(1, bool),
+                 np.array([(c.parts[1][1] + PAD_S, c.parts[1][2] + PAD_S)]), np.array([c.parts[1][2] + 0.7 + PAD_S]))
+            for c in chains]
+    fold = np.array([1, 0])                                 # s1 is held out of fold 1's net, s2 of fold 0's
+    r = cross_validated_chains(recs, fold, chains, rows, [_constant(-9.0), _constant(9.0)], PARAMS)["SHREC17"]
+    assert r["subjects"]["s1"]["balanced_accuracy"] == 1.0      # fold 1's net fires on everything
+    assert r["subjects"]["s2"]["balanced_accuracy"] == 0.0      # fold 0's never does
+    assert r["all"]["n_swipes"] == {"swipe_up": 2} and r["chains"] == 2 and r["all"]["n_other_gestures"] == 2

@@ -1,7 +1,6 @@
 """Continuous motion from the learning data, by subject: each real subject's recordings joined back
-to back with no rest between them (each starts where the previous one ended). The chains are
-learned from like augmented copies, and cross-validation scores the held subjects' chains with the
-fold net that never saw them, by the Sequences' rule (pipelines/evaluation/sequences.py: a swipe
+to back with no rest between them (each starts where the previous one ended). Cross-validation
+scores every subject's chains with the fold net that never saw the subject, by the Sequences' rule (pipelines/evaluation/sequences.py: a swipe
 is hit by a detection of its direction whose stroke starts from 1 s before the recording to its
 end, fired by 1.5 s after; every other detection is a false activation). SFINGE3D's Sequences
 stay the untouched test of real continuous motion.
@@ -27,8 +26,9 @@ CHAIN = "chain"     # the label of a chain holding no swipe
 
 
 def join(parts: list[Recording]) -> Recording:
-    """One chain (an augmented copy of its subject's recordings): each recording translated so
-    that its first palm point is the previous one's last; its span is its swipe's part."""
+    """One chain (an augmented copy of its subject's recordings, never scored as one recording):
+    each recording translated so that its first palm point is the previous one's last; its span
+    is its swipe's part."""
     fps = parts[0].fps
     pieces, truth, t, end = [], [], 0.0, None
     for r in parts:
@@ -87,17 +87,18 @@ def _brief(r: dict) -> dict:
     return {k: v for k, v in r.items() if k != "per_sequence"}
 
 
-def cross_validated_chains(recs: list[Recording], rows: list[Rows], fold: np.ndarray, nets: list,
-                           params: StrokeParams) -> dict:
-    """Per real source, and per subject: its chains scored by the fold net that never saw the subject."""
+def cross_validated_chains(recs: list[Recording], fold: np.ndarray, chains: list[Recording], rows: list[Rows],
+                           nets: list, params: StrokeParams) -> dict:
+    """Per real source, and per subject: its chains (``rows``: their candidates) scored by the
+    fold net that never saw the subject (``fold``: of ``recs``, cross_validate's)."""
     judges = [Judge(m) for m in nets]
-    idx = [i for i, r in enumerate(recs) if r.parts is not None]
-    outcomes = {i: (i, recs[i].parts, detections(judges[fold[i]], rows[i], params), len(recs[i].pos) / recs[i].fps)
-                for i in idx}
+    fold_of = {(r.source, r.subject): int(f) for r, f in zip(recs, fold)}
+    outcomes = [(i, c.parts, detections(judges[fold_of[(c.source, c.subject)]], x, params), len(c.pos) / c.fps)
+                for i, (c, x) in enumerate(zip(chains, rows))]
     out = {}
-    for src in sorted({recs[i].source for i in idx}):
-        mine = [i for i in idx if recs[i].source == src]
-        subjects = {w: _brief(tally([outcomes[i] for i in mine if recs[i].subject == w]))
-                    for w in sorted({recs[i].subject for i in mine})}
+    for src in sorted({c.source for c in chains}):
+        mine = [i for i, c in enumerate(chains) if c.source == src]
+        subjects = {w: _brief(tally([outcomes[i] for i in mine if chains[i].subject == w]))
+                    for w in sorted({chains[i].subject for i in mine})}
         out[src] = dict(all=_brief(tally([outcomes[i] for i in mine])), subjects=subjects, chains=len(mine))
     return out

@@ -47,7 +47,8 @@ class Recording:
     pipelines/evaluation/dynamic.py ``points``), fps, label, the swipe's span (s) if
     known, where it comes from, whose it is,
     its trial number, and whether it is an augmented copy (never scored); a chain of recordings
-    (chains.py) has the (label, start s, end s) of each of its ``parts``."""
+    (chains.py, scored in cross-validation, never learned from) has the (label, start s, end s)
+    of each of its ``parts``."""
     pos: np.ndarray
     fps: float
     label: str
@@ -258,16 +259,18 @@ def fit_member(X, y, w, n_hidden: int = 16, weight_decay: float = 1e-3, steps: i
                      W2=r(net[2].weight.detach().numpy()[0]), b2=round(float(net[2].bias.detach().numpy()[0]), 5))
 
 
-def source_weights(recs: list[Recording], rows: list[Rows]) -> np.ndarray:
-    """A weight per recording: each source (generated and operator together, each real set with its
-    augmented copies and chains) weighs the square root of its candidates in total, so SHREC'17's
-    many candidates count for more than GestureMidAir's few without drowning them (cross-validated,
-    docs/gestures.md: SHREC'17 0.836 -> 0.846 with the other sets unchanged, against equal totals)."""
-    key = lambda r: "generated" if r.source in ("generated", "operator") else r.source    # noqa: E731
+def source_weights(recs: list[Recording], rows: list[Rows], real_weight: float = 1.0) -> np.ndarray:
+    """A weight per recording: generated + operator candidates weigh 1 in total, each real set
+    ``real_weight`` in total (SHREC'17's many candidates do not drown GestureMidAir's few)."""
     count: dict[str, int] = {}
     for r, x in zip(recs, rows):
-        count[key(r)] = count.get(key(r), 0) + len(x.labels)
-    return np.array([1.0 / np.sqrt(max(count[key(r)], 1)) for r in recs])
+        key = "generated" if r.source in ("generated", "operator") else r.source
+        count[key] = count.get(key, 0) + len(x.labels)
+    w = []
+    for r in recs:
+        key = "generated" if r.source in ("generated", "operator") else r.source
+        w.append((1.0 if key == "generated" else real_weight) / max(count[key], 1))
+    return np.array(w)
 
 
 def stack(rows: list[Rows], weights: np.ndarray, keep: np.ndarray):
@@ -315,15 +318,12 @@ def fold_of(recs: list[Recording], folds: int = FOLDS) -> np.ndarray:
 
 def learning_set(data, seed: int = 0, n_users: int = 12, reps: int = 2, n_augment: int = 3, progress: bool = True):
     """(recordings, their candidate rows): generated and operator recordings, the real recordings
-    learned from (when ``data`` holds them), ``n_augment`` augmented copies of each and each real
-    subject's recordings joined into continuous motion (chains.py)."""
-    from .chains import subject_chains
-
+    learned from (when ``data`` holds them) and ``n_augment`` augmented copies of each."""
     recs = generated_recordings(seed, n_users, reps) + operator_recordings(range(1000 + seed, 1000 + seed + n_users))
     if data is not None and Path(data).is_dir():
         rng = np.random.default_rng(seed)
         real = real_recordings(data)
-        recs += real + [a for r in real for a in augment(r, rng, n_augment)] + subject_chains(real, seed)
+        recs += real + [a for r in real for a in augment(r, rng, n_augment)]
     return recs, extract(recs, progress)
 
 

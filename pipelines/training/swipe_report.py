@@ -15,7 +15,7 @@ import msgspec
 from services.dtw_classifier.model import save_model
 
 from . import dynamic as D
-from .chains import cross_validated_chains
+from .chains import cross_validated_chains, subject_chains
 
 def _line(name: str, r: dict) -> str:
     return (f"  {name:28s} BA {r['balanced_accuracy']:.3f}  BA+none {r['balanced_accuracy_with_none']:.3f}  "
@@ -62,10 +62,12 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
         report["thresholds"] = D.threshold_sweep(recs, rows, fold, nets)
         if any(r.source == "SHREC17" for r in recs):
             report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, nets)
-        report["chains"] = cross_validated_chains(recs, rows, fold, nets, D.PARAMS)
+        chains = subject_chains(recs, seed)
+        chain_rows = D.extract(chains, progress, desc="chains")
+        report["chains"] = cross_validated_chains(recs, fold, chains, chain_rows, nets, D.PARAMS)
         report["chain_thresholds"] = {
             f"{palm} / {tip}": {src: r["all"] for src, r in cross_validated_chains(
-                recs, rows, fold, nets, msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)).items()}
+                recs, fold, chains, chain_rows, nets, msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)).items()}
             for palm, tip in D.THRESHOLDS}
         print("cross-validated (subjects never seen by the net that scored them):")
         for src, r in report["by_source"].items():
