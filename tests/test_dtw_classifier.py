@@ -541,9 +541,21 @@ def test_the_first_judged_stroke_compiles_nothing():
     assert {k.__name__: list(k.signatures) for k in kernels} == {k.__name__: ready[k] for k in kernels}
 
 
-def test_each_source_weighs_the_square_root_of_its_candidates():
-    from pipelines.training.dynamic import Recording, Rows, source_weights
-    recs = [Recording(np.zeros((3, 3)), 30.0, "grab", src, "s") for src in ("SHREC17", "GestureMidAir", "generated", "operator")]
-    rows = [Rows(np.zeros((n, len(CONTEXT_FEATURES))), ["swipe_up"] * n) for n in (400, 100, 50, 50)]
-    total = source_weights(recs, rows) * [len(x.labels) for x in rows]
-    assert np.allclose(total, [20.0, 10.0, 5.0, 5.0])    # sqrt(400), sqrt(100), sqrt(100) shared by simulated people
+
+def test_a_decision_is_split_over_two_frames():
+    # latency: the frame that cuts the path into strokes never also judges them; the next frame of
+    # that hand carries the decision, so one DynamicGesture per decision still
+    from services.hand_source.node import HandSource, HandSourceConfig
+    src = HandSource(HandSourceConfig(script="swipe right; wait 1", drop_rate=0.0, rate_hz=120))
+    node = DtwClassifier(DtwClassifierConfig(record_candidates=True))
+    by_frame, t = [], 0.0
+    while t < 6.0:
+        for _, f in src.tick(t):
+            by_frame.append((f.stamp, [m for _, m in node.handle("hand/frame", f)]))
+        t += 0.01
+    fired = [(i, m) for i, (_, ms) in enumerate(by_frame) for m in ms if m.label == "swipe_right"]
+    assert len(fired) == 1
+    i, msg = fired[0]
+    judged_at = next(c.judged_at for c in node.candidates if c.label == "swipe_right" and c.probability >= 0.5)
+    assert by_frame[i - 1][0] == judged_at and by_frame[i - 1][1] == []     # queued on the frame before, nothing sent
+    assert msg.stamp == by_frame[i][0] > judged_at

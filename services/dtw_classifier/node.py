@@ -3,8 +3,11 @@
 Keeps the palm and index fingertip trajectories of each hand (by side); every ``1 / decide_hz`` s
 of frame time (10 Hz by default; the left hand half a period after the right, so that a frame
 carries at most one decision) its StrokeDetector (strokes.py) decides on it with the swipe model
-(data/models/swipe_detector.json). One DynamicGesture per visible hand per decision; ``label`` is
-a swipe only on the decision that fires it. A hand that leaves the field has its history dropped.
+(data/models/swipe_detector.json). A decision is split over two frames so that no frame pays for
+both halves: the grid frame cuts the path into strokes, and when strokes are due the next frame
+of that hand judges them (their context features and the net) and carries the decision. One
+DynamicGesture per visible hand per decision; ``label`` is a swipe only on the decision that fires
+it. A hand that leaves the field has its queued strokes judged and its history dropped.
 """
 from __future__ import annotations
 
@@ -84,12 +87,14 @@ class DtwClassifier(Node):
 
     @on("hand/frame")
     def on_frame(self, frame: HandFrame):
+        out = []
         seen = {h.side for h in frame.hands}
         for side in list(self.detectors):
-            if side not in seen:                     # the hand left: its trajectory ends
-                del self.detectors[side]
+            if side not in seen:                     # the hand left: its trajectory ends, judged as far as it went
+                det = self.detectors.pop(side)
+                if det.queued:
+                    out.append(_message(frame.stamp, side, det.judge_queued()))
                 self.next_decision.pop(side, None)
-        out = []
         period = 1.0 / self.config.decide_hz
         for hand in frame.hands:
             det = self._detector(hand.side, frame.source)
@@ -97,14 +102,20 @@ class DtwClassifier(Node):
                 det.reset()                          # time went backwards (a new run): start over
                 self.next_decision.pop(hand.side, None)
             det.push(frame.stamp, hand.palm_position, hand.fingers[INDEX].bones[-1].next_joint)
+            if det.queued:                           # the strokes the last decision queued, judged a frame later
+                out.append(_message(frame.stamp, hand.side, det.judge_queued()))
             due = self.next_decision.setdefault(hand.side, frame.stamp)     # a new hand: decide now, then on its grid
             if frame.stamp + 1e-9 >= due:
                 self.next_decision[hand.side] = _grid_point(max(due + period, frame.stamp), period, PHASE[hand.side])
-                d = det.decide(frame.stamp)
-                out.append(("gesture/dynamic", DynamicGesture(
-                    stamp=frame.stamp, side=hand.side, label=d.label, confidence=float(d.scores.get(d.label, 0.0)),
-                    scores=d.scores, window_start=float(d.window_start), distance=float(min(d.distance, 1e6)))))
+                if not det.queue(frame.stamp):
+                    out.append(_message(frame.stamp, hand.side, det.none(frame.stamp)))
         return out
+
+
+def _message(stamp: float, side: str, d) -> tuple:
+    return ("gesture/dynamic", DynamicGesture(
+        stamp=stamp, side=side, label=d.label, confidence=float(d.scores.get(d.label, 0.0)), scores=d.scores,
+        window_start=float(d.window_start), distance=float(min(d.distance, 1e6))))
 
 
 NODE = DtwClassifier

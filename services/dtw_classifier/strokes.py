@@ -606,7 +606,8 @@ class History:
 
 
 class StrokeDetector:
-    """Streaming swipe decisions for one hand: ``push`` palm (and index tip) samples, ``decide(now)``."""
+    """Streaming swipe decisions for one hand: ``push`` palm (and index tip) samples; a decision
+    at ``now`` is ``queue(now)``, then ``judge_queued()`` if it queued strokes (else ``none``)."""
 
     def __init__(self, params: StrokeParams, judge: Judge, judged: Optional[list[Candidate]] = None) -> None:
         self.prm = params
@@ -619,12 +620,15 @@ class StrokeDetector:
         self.history = History(self.prm.history_s + 0.2)
         self.judged_until = dict.fromkeys(TRACKS, -np.inf)   # per track: strokes ending before this are judged
         self.fired = (np.inf, -np.inf)                       # span of the last stroke fired
+        self.queued: list = []                               # (track, stroke index) due for judgement
+        self.queued_at, self.queued_t = -np.inf, np.zeros(0)  # when they were queued, the path's times
 
     def push(self, t: float, palm, tip=None) -> None:
         """One sample; ``tip`` None: the hand has no fingertip to follow (it moves with the palm)."""
         self.history.push(t, (*palm, *(palm if tip is None else tip)))
 
-    def _none(self, now: float) -> Decision:
+    def none(self, now: float) -> Decision:
+        """The decision that no swipe fired."""
         s = {c: 0.0 for c in self.classes}
         s[NO_GESTURE] = 1.0
         return Decision(NO_GESTURE, s, float("inf"), now - 1.0)
@@ -669,30 +673,44 @@ class StrokeDetector:
             points = [("palm", palm, v_palm, tip, v_tip), ("tip", tip, v_tip, palm, v_palm)]
         return [Track(name, p, v, segment(t, p, prm, v), o, v if vo is None else vo) for name, p, v, o, vo in points]
 
-    def decide(self, now: float) -> Decision:
+    def queue(self, now: float) -> bool:
+        """The first half of a decision: cut the path into strokes and queue those due for
+        judgement, each track's in order (``judge_queued`` judges them); False when none is due
+        (the decision is ``none``). Apart, the two halves never fall on one frame (the node)."""
         prm = self.prm
+        self.queued = []
         path = self._path(now)
         if path is None:
-            return self._none(now)
-        t = path[0]
+            return False
         for track in self._tracks(*path):
             for k, S in enumerate(track.strokes):
                 if S.t1 <= self.judged_until[track.name] + 0.1 or S.moving or S.length < prm.min_len:
                     continue
                 if self._must_wait(k, track.strokes, now):
                     break                                   # judge a track's strokes in order
-                self.judged_until[track.name] = S.t1
-                if not passes_gates(S, prm):
-                    continue                                # gated out: not a swipe, nothing to learn
-                label, dist, f = context_features(k, track, t, prm)
-                prob = self.judge(label, f)
-                if self.judged is not None:
-                    self.judged.append(Candidate(S.t0, S.t1, label, f, prob, now))
-                twin = S.t0 < self.fired[1] and S.t1 > self.fired[0]   # the fired swipe seen by the other point
-                if prob >= (prm.p_fire_tip if track.name == "tip" else prm.p_fire) and not twin:
-                    self.fired = (S.t0, S.t1)
-                    scores = {c: 0.0 for c in self.classes}
-                    scores[label] = prob
-                    scores[NO_GESTURE] = 1.0 - prob
-                    return Decision(label, scores, dist, S.t0)
-        return self._none(now)
+                self.queued.append((track, k))
+        self.queued_at, self.queued_t = now, path[0]
+        return bool(self.queued)
+
+    def judge_queued(self) -> Decision:
+        """The second half: the queued strokes judged in order; the first that fires is the
+        decision, and the strokes after it wait for the next one."""
+        prm, now, t = self.prm, self.queued_at, self.queued_t
+        queued, self.queued = self.queued, []
+        for track, k in queued:
+            S = track.strokes[k]
+            self.judged_until[track.name] = S.t1
+            if not passes_gates(S, prm):
+                continue                                    # gated out: not a swipe, nothing to learn
+            label, dist, f = context_features(k, track, t, prm)
+            prob = self.judge(label, f)
+            if self.judged is not None:
+                self.judged.append(Candidate(S.t0, S.t1, label, f, prob, now))
+            twin = S.t0 < self.fired[1] and S.t1 > self.fired[0]   # the fired swipe seen by the other point
+            if prob >= (prm.p_fire_tip if track.name == "tip" else prm.p_fire) and not twin:
+                self.fired = (S.t0, S.t1)
+                scores = {c: 0.0 for c in self.classes}
+                scores[label] = prob
+                scores[NO_GESTURE] = 1.0 - prob
+                return Decision(label, scores, dist, S.t0)
+        return self.none(now)
