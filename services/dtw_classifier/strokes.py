@@ -66,7 +66,7 @@ class StrokeParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     max_wait_s: float = 1.2        # ... or later while linked strokes are under way, at most this long
     bend_cos: float = 0.5          # consecutive strokes bending less than this merge into one ...
     merge_straightness: float = 0.82   # ... while the merged stroke stays this straight
-    p_fire: float = 0.7            # cross-validated by subject, fewer false activations at no loss (docs/gestures.md)
+    p_fire: float = 0.7            # cross-validated by subject on segmented and continuous motion (docs/gestures.md)
     p_fire_tip: float = 0.9        # a stroke of the tip's track fires only at this (fingers move in many non-swipes)
     rigid_m: float = 0.004         # m: a tip whose offset from the palm varies less than this is not followed
 
@@ -682,12 +682,14 @@ class StrokeDetector:
         path = self._path(now)
         if path is None:
             return False
+        until = dict(self.judged_until)                      # as judge_queued will have moved it
         for track in self._tracks(*path):
             for k, S in enumerate(track.strokes):
-                if S.t1 <= self.judged_until[track.name] + 0.1 or S.moving or S.length < prm.min_len:
+                if S.t1 <= until[track.name] + 0.1 or S.moving or S.length < prm.min_len:
                     continue
                 if self._must_wait(k, track.strokes, now):
                     break                                   # judge a track's strokes in order
+                until[track.name] = S.t1
                 self.queued.append((track, k))
         self.queued_at, self.queued_t = now, path[0]
         return bool(self.queued)
