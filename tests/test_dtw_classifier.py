@@ -41,10 +41,10 @@ def _generated(seed, users=6):
 def test_detects_generated_swipes_and_rejects_others():
     trajs, labels = _generated(777)
     r = evaluate(None, trajs, labels, 60.0)
-    # Measured with the shipped model (v4, users never seen in training): 0.875 balanced accuracy
-    # (up, down 0.93, left 0.83, right 0.80: it fires from p 0.7 now, chosen on real people), 0.017
+    # Measured with the shipped model (v4.1, users never seen in training): 0.858 balanced accuracy
+    # (up 0.93, down 0.97, left 0.77, right 0.77: it fires from p 0.7, chosen on real people), 0.017
     # false activations (star 0.17; taps, grabs, rolls, shakes, circles, waves, pushes,
-    # rectangles, scratches 0). The v3 model, firing from 0.5: 0.942 / 0.050.
+    # rectangles, scratches 0). v4: 0.875 / 0.017; v3 (p 0.5): 0.942 / 0.050.
     assert r["balanced_accuracy"] >= 0.85, r["per_class_recall"]
     assert r["false_activation_rate"] <= 0.05, r["false_activations_by_motion"]
     fa = r["false_activations_by_motion"]
@@ -86,10 +86,10 @@ def test_the_operators_swipe_is_learned_from_its_own_stroke_not_the_hand_enterin
 @pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 8), ("down", 11)])
 def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
     # The simulated operator first moves the hand half a stroke the other way (a wind-up), then
-    # swipes; Leap x is the user's right. Measured with the shipped model (v4) over seeds 0-11: the
-    # commanded swipe fires in 12 / 11 / 8 / 12 of 12 (left / right / up / down; the slowest up
-    # swipes are judged below p 0.7), the wind-up never fires first, and no other direction ever
-    # fires.
+    # swipes; Leap x is the user's right. Measured with the shipped model (v4.1) over seeds 0-11:
+    # the commanded swipe fires in 12 of 12 in every direction (v4: 12 / 11 / 8 / 12, its slowest up
+    # swipes judged below p 0.7), the wind-up fires first once (right), and no other direction
+    # ever fires.
     fired = _operator_swipes(d, range(12))
     assert sum(f"swipe_{d}" in f for f in fired) >= fired_in, fired
     assert sum(f[:1] == [f"swipe_{OPPOSITE[d]}"] for f in fired) <= 2, fired
@@ -220,8 +220,8 @@ def test_real_swipes(shared_data):
     from pipelines.evaluation.datasets import real_trajectories
     # The shipped model on the Leap sets (docs/gestures.md). It learned from GestureMidAir and
     # SFINGE3D 1-18, so these guard against regressions; the figures on unseen people are the
-    # cross-validated ones of `gesturebot train dynamic --cv`. Measured: GestureMidAir 0.929 /
-    # 0.019 false activations, SFINGE3D all 0.889 / 0.056, its held-out instances 19-36 0.778 / 0.083.
+    # cross-validated ones of `gesturebot train dynamic --cv`. Measured (v4.1): GestureMidAir 0.929 /
+    # 0.000 false activations, SFINGE3D all 0.903 / 0.023, its held-out instances 19-36 0.806 / 0.037.
     for name, ba, fa in (("GestureMidAir", 0.89, 0.04), ("SFINGE3D", 0.85, 0.08)):
         tr, lab, who, fps = real_trajectories(shared_data, name)
         r = evaluate(None, tr, lab, fps)
@@ -229,9 +229,10 @@ def test_real_swipes(shared_data):
 
 
 def test_real_sequences(shared_data):
-    # SFINGE3D's unsegmented Sequences, online (never learned from; evaluated once with the model
-    # frozen: 0.780 balanced accuracy, 44 false activations / 240 other gestures = 0.183, 1.9 a
-    # minute; rule in pipelines/evaluation/sequences.py). A regression guard only.
+    # SFINGE3D's unsegmented Sequences, online (never learned from; evaluated once per shipped
+    # model, frozen: v4.1 1.000 balanced accuracy, 34 false activations / 240 other gestures =
+    # 0.142, 1.5 a minute; v4 0.835 / 0.063; rule in pipelines/evaluation/sequences.py). A
+    # regression guard only.
     from pipelines.evaluation.datasets import sfinge_sequences
     from pipelines.evaluation.sequences import evaluate_sequences
     r = evaluate_sequences(None, sfinge_sequences(shared_data))
@@ -559,3 +560,17 @@ def test_a_decision_is_split_over_two_frames():
     judged_at = next(c.judged_at for c in node.candidates if c.label == "swipe_right" and c.probability >= 0.5)
     assert by_frame[i - 1][0] == judged_at and by_frame[i - 1][1] == []     # queued on the frame before, nothing sent
     assert msg.stamp == by_frame[i][0] > judged_at
+
+
+def test_a_queued_decision_skips_what_the_strokes_before_it_covered():
+    # A track's stroke ending within 0.1 s of the last one judged is the same motion seen again and
+    # is not judged; inside one decision too, so the queue keeps its own running mark. Measured: a
+    # queue without it changed the candidates of 309 of the 11,096 learning recordings (here a
+    # generated shake's 1.17-1.30 s and 1.30-1.40 s strokes were both judged).
+    from pipelines.training.dynamic import candidate_rows, generated_recordings
+    tip = CONTEXT_FEATURES.index("from_tip")
+    for rec in generated_recordings(0, 2, 2):
+        rows = candidate_rows(rec)
+        for track in (False, True):
+            ends = [t1 for (_, t1), f in zip(rows.spans, rows.features) if (f[tip] > 0.5) == track]
+            assert all(b > a + 0.1 for a, b in zip(ends, ends[1:])), (rec.label, rows.spans)

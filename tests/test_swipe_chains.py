@@ -5,7 +5,7 @@ import numpy as np
 
 from people.motion import Style, demo_trajectory
 from pipelines.evaluation.dynamic import PAD_S
-from pipelines.training.chains import CHAIN, cross_validated_chains, detections, join, subject_chains
+from pipelines.training.chains import CHAIN, TRANSITION_MPS, cross_validated_chains, detections, join, subject_chains
 from pipelines.training.dynamic import PARAMS, Recording, Rows, candidate_rows
 from services.dtw_classifier.strokes import CONTEXT_FEATURES, NetMember
 
@@ -15,15 +15,20 @@ def _rec(label, subject="s1", source="SHREC17", n=30, start=(0.0, 0.0, 0.0), aug
     return Recording(pos, 30.0, label, source, subject, augmented=augmented)
 
 
-def test_a_chain_runs_on_without_a_jump_and_knows_what_each_part_is():
-    a, b = _rec("grab", n=30), _rec("swipe_left", n=20, start=(1.0, 2.0, 3.0))
-    c = join([a, b])
-    assert len(c.pos) == 50
-    step = np.linalg.norm(np.diff(c.pos, axis=0), axis=1)
-    assert step.max() < 0.01                                # b starts where a ended: no jump between them
-    assert c.parts == [("grab", 0.0, 29 / 30), ("swipe_left", 1.0, 1.0 + 19 / 30)]
-    assert (c.label, c.span, c.augmented, c.subject) == ("swipe_left", (1.0, 1.0 + 19 / 30), True, "s1")
-    assert join([a, a]).label == CHAIN and join([a, a]).span is None
+def test_a_chain_moves_between_its_recordings_without_a_rest_and_knows_what_each_part_is():
+    a, b = _rec("grab", n=30), _rec("swipe_left", n=20, start=(0.2, 0.0, 0.0))
+    c = join([a, b], np.random.default_rng(0))
+    gap = a.pos[-1] - b.pos[0]
+    assert np.allclose(c.pos[:30], a.pos) and np.allclose(c.pos[-20:], b.pos)     # each where it was recorded
+    between = c.pos[29:len(c.pos) - 19]                     # a's last sample, the move, b's first
+    step = np.linalg.norm(np.diff(between, axis=0), axis=1)
+    speed = np.linalg.norm(gap) / ((len(between) - 1) / 30.0)
+    assert step.min() > 0 and TRANSITION_MPS[0] - 0.02 <= speed <= TRANSITION_MPS[1] + 0.02   # moving all along
+    start = (len(c.pos) - 20) / 30.0
+    assert c.parts == [("grab", 0.0, 29 / 30), ("swipe_left", start, start + 19 / 30)]
+    assert (c.label, c.span, c.augmented, c.subject) == ("swipe_left", (start, start + 19 / 30), True, "s1")
+    only_others = join([a, a], np.random.default_rng(0))
+    assert only_others.label == CHAIN and only_others.span is None
 
 
 def test_chains_hold_one_subject_at_most_one_swipe_and_every_original_once():
@@ -47,7 +52,7 @@ def test_a_swipe_in_a_chain_is_judged_in_its_own_span():
         _, pos, s0, s1 = demo_trajectory(k, rng, style, fps=60.0)
         parts.append(Recording(pos, 60.0, k, "SHREC17", "s1"))
         spans[k] = (s0, s1)
-    chain = join(parts)
+    chain = join(parts, rng)
     rows = candidate_rows(chain)
     _, a, _ = chain.parts[1]
     s0, s1 = (a + s + PAD_S for s in spans["swipe_right"])          # the swipe's motion, the node's clock
@@ -82,7 +87,7 @@ def _constant(p_logit):
 
 def test_each_chain_is_scored_by_the_fold_net_that_never_saw_its_subject():
     recs = [_rec("grab", subject="s1"), _rec("grab", subject="s2")]
-    chains = [join([_rec("grab", subject=w), _rec("swipe_up", subject=w)]) for w in ("s1", "s2")]
+    chains = [join([_rec("grab", subject=w), _rec("swipe_up", subject=w)], np.random.default_rng(0)) for w in ("s1", "s2")]
     rows = [Rows(np.zeros((1, len(CONTEXT_FEATURES))), ["swipe_up"], np.zeros(1, bool),
                  np.array([(c.parts[1][1] + PAD_S, c.parts[1][2] + PAD_S)]), np.array([c.parts[1][2] + 0.7 + PAD_S]))
             for c in chains]

@@ -1,5 +1,6 @@
 """Continuous motion from the learning data, by subject: each real subject's recordings joined back
-to back with no rest between them (each starts where the previous one ended). Cross-validation
+to back with no rest between them (the hand moves from where one ended to where the next began,
+as it does between a person's gestures). Cross-validation
 scores every subject's chains with the fold net that never saw the subject, by the Sequences' rule (pipelines/evaluation/sequences.py: a swipe
 is hit by a detection of its direction whose stroke starts from 1 s before the recording to its
 end, fired by 1.5 s after; every other detection is a false activation). SFINGE3D's Sequences
@@ -8,7 +9,9 @@ stay the untouched test of real continuous motion.
 A chain holds up to three recordings of one subject, at most one swipe (in the middle): other,
 swipe, other while the subject has both left, then three others. Segmented recordings end in the
 rest their recorder cut them at; a chain has no such rest between them, as a person who goes on
-gesturing has not.
+gesturing has not. The moves between the recordings (a median 10-15 cm in these sets) are what a
+detector must not take for swipes: SFINGE3D's Sequences count a third of their false activations
+between gestures.
 """
 from __future__ import annotations
 
@@ -23,20 +26,34 @@ from services.dtw_classifier.strokes import Judge, StrokeParams
 from .dynamic import Recording, Rows, firing_floor
 
 CHAIN = "chain"     # the label of a chain holding no swipe
+TRANSITION_MPS = (0.15, 0.4)    # the hand's average speed between two gestures (minimum jerk: peak 1.9x)
+TRANSITION_MIN_S = 0.25
 
 
-def join(parts: list[Recording]) -> Recording:
+def transition(a: np.ndarray, b: np.ndarray, fps: float, speed: float) -> np.ndarray:
+    """The hand moving from sample ``a`` to sample ``b`` (palm, or palm and tip) on a minimum-jerk
+    path at ``speed`` m/s on average (the palm's), without a rest; the samples strictly between."""
+    dist = float(np.linalg.norm(points(b[None])[0][0] - points(a[None])[0][0]))
+    n = max(2, int(round(max(TRANSITION_MIN_S, dist / speed) * fps)))
+    tau = np.arange(1, n) / n
+    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+    return a + (b - a) * s.reshape((-1,) + (1,) * a.ndim)
+
+
+def join(parts: list[Recording], rng: np.random.Generator) -> Recording:
     """One chain (an augmented copy of its subject's recordings, never scored as one recording):
-    each recording translated so that its first palm point is the previous one's last; its span
-    is its swipe's part."""
+    each recording where it was recorded, the hand moving from one's last sample to the next one's
+    first (``transition``, average speed drawn from TRANSITION_MPS), never resting between them;
+    its span is its swipe's part."""
     fps = parts[0].fps
-    pieces, truth, t, end = [], [], 0.0, None
+    pieces, truth, t = [], [], 0.0
     for r in parts:
         if r.fps != fps:
             raise ValueError(f"a chain joins recordings of one rate: {r.fps} != {fps}")
         pos = np.asarray(r.pos, float)
-        pos = pos if end is None else pos + (end - points(pos)[0][0])
-        end = points(pos)[0][-1]
+        if pieces:
+            pieces.append(transition(pieces[-1][-1], pos[0], fps, rng.uniform(*TRANSITION_MPS)))
+            t += len(pieces[-1]) / fps
         pieces.append(pos)
         truth.append((r.label, t, t + (len(pos) - 1) / fps))
         t += len(pos) / fps
@@ -64,7 +81,7 @@ def subject_chains(recs: list[Recording], seed: int = 0) -> list[Recording]:
                 del others[-2:]
             else:
                 parts, others = others[-3:], others[:-3]
-            chains.append(join(parts))
+            chains.append(join(parts, rng))
     return chains
 
 

@@ -34,7 +34,7 @@ from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, NetMember, 
 
 SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 FOLDS = 5
-PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.7, p_fire_tip 0.9: >= the fuser's confidence floor)
+PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.7, p_fire_tip 0.9: >= the fuser's confidence floor 0.5)
 # Personal calibration (chosen by nested leave-one-subject-out cross-validation on SHREC'17,
 # docs/gestures.md): the person's strokes as templates, weight 8; fine-tuning the net did worse.
 FINE_TUNE_STEPS = 0
@@ -46,9 +46,8 @@ class Recording:
     """One segmented recording: path (m, sensor axes; (T, 3) palm or (T, 2, 3) palm and index tip,
     pipelines/evaluation/dynamic.py ``points``), fps, label, the swipe's span (s) if
     known, where it comes from, whose it is,
-    its trial number, and whether it is an augmented copy (never scored); a chain of recordings
-    (chains.py, scored in cross-validation, never learned from) has the (label, start s, end s)
-    of each of its ``parts``."""
+    its trial number, and whether it is an augmented copy (never scored as one recording); a chain
+    of recordings (chains.py) has the (label, start s, end s) of each of its ``parts``."""
     pos: np.ndarray
     fps: float
     label: str
@@ -318,12 +317,15 @@ def fold_of(recs: list[Recording], folds: int = FOLDS) -> np.ndarray:
 
 def learning_set(data, seed: int = 0, n_users: int = 12, reps: int = 2, n_augment: int = 3, progress: bool = True):
     """(recordings, their candidate rows): generated and operator recordings, the real recordings
-    learned from (when ``data`` holds them) and ``n_augment`` augmented copies of each."""
+    learned from (when ``data`` holds them), ``n_augment`` augmented copies of each and each real
+    subject's recordings joined into continuous motion (chains.py; scored as chains too)."""
+    from .chains import subject_chains
+
     recs = generated_recordings(seed, n_users, reps) + operator_recordings(range(1000 + seed, 1000 + seed + n_users))
     if data is not None and Path(data).is_dir():
         rng = np.random.default_rng(seed)
         real = real_recordings(data)
-        recs += real + [a for r in real for a in augment(r, rng, n_augment)]
+        recs += real + [a for r in real for a in augment(r, rng, n_augment)] + subject_chains(real, seed)
     return recs, extract(recs, progress)
 
 

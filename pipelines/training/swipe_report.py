@@ -15,7 +15,7 @@ import msgspec
 from services.dtw_classifier.model import save_model
 
 from . import dynamic as D
-from .chains import cross_validated_chains, subject_chains
+from .chains import cross_validated_chains
 
 def _line(name: str, r: dict) -> str:
     return (f"  {name:28s} BA {r['balanced_accuracy']:.3f}  BA+none {r['balanced_accuracy_with_none']:.3f}  "
@@ -62,8 +62,8 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
         report["thresholds"] = D.threshold_sweep(recs, rows, fold, nets)
         if any(r.source == "SHREC17" for r in recs):
             report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, nets)
-        chains = subject_chains(recs, seed)
-        chain_rows = D.extract(chains, progress, desc="chains")
+        chained = [i for i, r in enumerate(recs) if r.parts is not None]      # the learning set's chains
+        chains, chain_rows = [recs[i] for i in chained], [rows[i] for i in chained]
         report["chains"] = cross_validated_chains(recs, fold, chains, chain_rows, nets, D.PARAMS)
         report["chain_thresholds"] = {
             f"{palm} / {tip}": {src: r["all"] for src, r in cross_validated_chains(
