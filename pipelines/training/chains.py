@@ -1,17 +1,18 @@
 """Continuous motion from the learning data, by subject: each real subject's recordings joined back
 to back with no rest between them (the hand moves from where one ended to where the next began,
-as it does between a person's gestures). Cross-validation
-scores every subject's chains with the fold net that never saw the subject, by the Sequences' rule (pipelines/evaluation/sequences.py: a swipe
-is hit by a detection of its direction whose stroke starts from 1 s before the recording to its
-end, fired by 1.5 s after; every other detection is a false activation). SFINGE3D's Sequences
-stay the untouched test of real continuous motion.
+as it does between a person's gestures). The chains are learned from like augmented copies, and
+cross-validation scores every subject's chains with the fold net that never saw the subject, by
+the Sequences' rule (pipelines/evaluation/sequences.py: a swipe is hit by a detection of its
+direction whose stroke starts from 1 s before the recording to its end, fired by 1.5 s after;
+every other detection is a false activation). SFINGE3D's Sequences stay the untouched test of
+real continuous motion.
 
 A chain holds up to three recordings of one subject, at most one swipe (in the middle): other,
 swipe, other while the subject has both left, then three others. Segmented recordings end in the
 rest their recorder cut them at; a chain has no such rest between them, as a person who goes on
 gesturing has not. The moves between the recordings (a median 10-15 cm in these sets) are what a
-detector must not take for swipes: SFINGE3D's Sequences count a third of their false activations
-between gestures.
+detector must not take for swipes: on SFINGE3D's Sequences, 14 of v4.1's 34 false activations
+come between gestures.
 """
 from __future__ import annotations
 

@@ -202,16 +202,16 @@ def candidate_rows(rec: Recording, params: StrokeParams | None = None) -> Rows:
                 np.array([c.judged_at for c in cands]))
 
 
-def extract(recs: list, progress: bool = False, desc: str = "candidates", workers: int = 2, fn=candidate_rows) -> list:
-    """``fn`` (candidate rows) of every recording (``workers`` processes: the machine has two cores)."""
+def extract(recs: list[Recording], progress: bool = False, desc: str = "candidates", workers: int = 2) -> list[Rows]:
+    """Candidate rows of every recording (``workers`` processes: the machine has two cores)."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
 
     if workers <= 1 or len(recs) < 50:
-        return [fn(r) for r in tqdm(recs, desc=desc, disable=not progress, leave=False)]
+        return [candidate_rows(r) for r in tqdm(recs, desc=desc, disable=not progress, leave=False)]
     with ProcessPoolExecutor(workers) as pool:
-        return list(tqdm(pool.map(fn, recs, chunksize=16), total=len(recs), desc=desc,
+        return list(tqdm(pool.map(candidate_rows, recs, chunksize=16), total=len(recs), desc=desc,
                          disable=not progress, leave=False))
 
 
