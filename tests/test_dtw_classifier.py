@@ -41,10 +41,10 @@ def _generated(seed, users=6):
 def test_detects_generated_swipes_and_rejects_others():
     trajs, labels = _generated(777)
     r = evaluate(None, trajs, labels, 60.0)
-    # Measured with the shipped model (v4.1, users never seen in training): 0.858 balanced accuracy
-    # (up 0.93, down 0.97, left 0.77, right 0.77: it fires from p 0.7, chosen on real people), 0.017
-    # false activations (star 0.17; taps, grabs, rolls, shakes, circles, waves, pushes,
-    # rectangles, scratches 0). v4: 0.875 / 0.017; v3 (p 0.5): 0.942 / 0.050.
+    # Measured with the shipped model (v5, users never seen in training): 0.892 balanced accuracy
+    # (up 0.93, down 1.00, left 0.83, right 0.80: it fires from p 0.7, chosen on real people), 0.017
+    # false activations (star 0.17; every other motion 0). v4.1: 0.858 / 0.017; v4: 0.875 / 0.017;
+    # v3 (p 0.5): 0.942 / 0.050.
     assert r["balanced_accuracy"] >= 0.85, r["per_class_recall"]
     assert r["false_activation_rate"] <= 0.05, r["false_activations_by_motion"]
     fa = r["false_activations_by_motion"]
@@ -86,10 +86,10 @@ def test_the_operators_swipe_is_learned_from_its_own_stroke_not_the_hand_enterin
 @pytest.mark.parametrize("d, fired_in", [("left", 11), ("right", 11), ("up", 8), ("down", 11)])
 def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
     # The simulated operator first moves the hand half a stroke the other way (a wind-up), then
-    # swipes; Leap x is the user's right. Measured with the shipped model (v4.1) over seeds 0-11:
-    # the commanded swipe fires in 12 of 12 in every direction (v4: 12 / 11 / 8 / 12, its slowest up
-    # swipes judged below p 0.7), the wind-up fires first once (right), and no other direction
-    # ever fires.
+    # swipes; Leap x is the user's right. Measured with the shipped model (v5) over seeds 0-11:
+    # the commanded swipe fires in 11 of 12 in every direction (v4.1: 12 of 12; v4: 12 / 11 / 8 / 12,
+    # its slowest up swipes judged below p 0.7), the wind-up never fires first (v4.1: once, right),
+    # and no other direction ever fires.
     fired = _operator_swipes(d, range(12))
     assert sum(f"swipe_{d}" in f for f in fired) >= fired_in, fired
     assert sum(f[:1] == [f"swipe_{OPPOSITE[d]}"] for f in fired) <= 2, fired
@@ -98,7 +98,7 @@ def test_operator_swipe_direction_in_sensor_frame(d, fired_in):
 
 def test_model_file_is_versioned(tmp_path):
     model = load_model(default_model_path())
-    assert model.version == 4 and model.net
+    assert model.version == 5 and model.trees is not None
     bad = msgspec.json.decode(msgspec.json.encode(model))
     bad["version"] = 3                                      # the previous detector's files (54 features)
     (tmp_path / "v3.json").write_bytes(msgspec.json.encode(bad))
@@ -107,7 +107,22 @@ def test_model_file_is_versioned(tmp_path):
     (tmp_path / "other.json").write_bytes(b'{"format": "something else", "version": 3}')
     with pytest.raises(ModelError, match="is not 'gesturebot.swipe_detector'"):
         load_model(tmp_path / "other.json")
-    bad["version"], bad["features"] = 4, bad["features"][:-1]
+    bad["version"] = 4                                      # v4.1's files: a net, not trees
+    (tmp_path / "v4.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="version 4 is not supported"):
+        load_model(tmp_path / "v4.json")
+    bad["version"] = 5
+    bad["trees"]["feature"][0][0] = len(CONTEXT_FEATURES)   # a test of a feature the code does not compute
+    (tmp_path / "tree.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="tree.json: a tree tests a feature outside"):
+        load_model(tmp_path / "tree.json")
+    bad["trees"]["feature"][0][0] = 0
+    bad["trees"]["value"][3] = bad["trees"]["value"][3][:-1]
+    (tmp_path / "leaves.json").write_bytes(msgspec.json.encode(bad))
+    with pytest.raises(ModelError, match="leaves.json: a tree of depth"):
+        load_model(tmp_path / "leaves.json")
+    bad["trees"] = model.trees
+    bad["features"] = bad["features"][:-1]
     (tmp_path / "feat.json").write_bytes(msgspec.json.encode(bad))
     with pytest.raises(ModelError, match="other features"):
         load_model(tmp_path / "feat.json")
@@ -127,7 +142,7 @@ def test_node_records_what_it_judges():
     pos = demo_trajectory("swipe_left", rng, Style.sample(rng), fps=60.0)[1]
     node = swipe_node(extraction_model(), record_candidates=True)
     fired = [g.label for g in replay(node, pos, 60.0) if g.label != "none"]
-    assert fired == [] and node.candidates                  # no net: judged, never fired
+    assert fired == [] and node.candidates                  # no trees: judged, never fired
     assert any(c.label == "swipe_left" for c in node.candidates)
     assert all(c.probability == 0.0 and c.features.shape == (len(CONTEXT_FEATURES),) for c in node.candidates)
 
@@ -220,8 +235,9 @@ def test_real_swipes(shared_data):
     from pipelines.evaluation.datasets import real_trajectories
     # The shipped model on the Leap sets (docs/gestures.md). It learned from GestureMidAir and
     # SFINGE3D 1-18, so these guard against regressions; the figures on unseen people are the
-    # cross-validated ones of `gesturebot train dynamic --cv`. Measured (v4.1): GestureMidAir 0.929 /
-    # 0.000 false activations, SFINGE3D all 0.903 / 0.023, its held-out instances 19-36 0.806 / 0.037.
+    # cross-validated ones of `gesturebot train dynamic --cv`. Measured (v5): GestureMidAir 0.929 /
+    # 0.003 false activations, SFINGE3D all 0.972 / 0.019, its held-out instances 19-36 0.944 / 0.037
+    # (v4.1: 0.929 / 0.000, 0.903 / 0.023, 0.806 / 0.037).
     for name, ba, fa in (("GestureMidAir", 0.89, 0.04), ("SFINGE3D", 0.85, 0.08)):
         tr, lab, who, fps = real_trajectories(shared_data, name)
         r = evaluate(None, tr, lab, fps)
@@ -230,9 +246,9 @@ def test_real_swipes(shared_data):
 
 def test_real_sequences(shared_data):
     # SFINGE3D's unsegmented Sequences, online (never learned from; evaluated once per shipped
-    # model, frozen: v4.1 1.000 balanced accuracy, 34 false activations / 240 other gestures =
-    # 0.142, 1.5 a minute; v4 0.835 / 0.063; rule in pipelines/evaluation/sequences.py). A
-    # regression guard only.
+    # model, frozen: v5 0.967 balanced accuracy, 45 false activations / 240 other gestures =
+    # 0.188, 2.0 a minute; v4.1 1.000 / 0.142; v4 0.835 / 0.063; rule in
+    # pipelines/evaluation/sequences.py). A regression guard only.
     from pipelines.evaluation.datasets import sfinge_sequences
     from pipelines.evaluation.sequences import evaluate_sequences
     r = evaluate_sequences(None, sfinge_sequences(shared_data))
@@ -254,7 +270,7 @@ def test_sequence_scoring_rule():
 
 def test_calibration_keeps_the_demonstrated_strokes_as_templates():
     # a person's demonstrations: their swipe strokes become swipe templates, every other stroke an
-    # "other" template; the net stays as shipped unless fine-tuning is asked for
+    # "other" template; the trees stay as shipped
     from pipelines.training.dynamic import TEMPLATE_WEIGHT, Recording, first_trials, personalise
     base = load_model(default_model_path())
     rng = np.random.default_rng(11)
@@ -263,12 +279,10 @@ def test_calibration_keeps_the_demonstrated_strokes_as_templates():
              for k in ("swipe_left", "swipe_up", "shake") for i in range(2)]
     personal = personalise(base, demos)
     assert personal.meta["personalised"]["recordings"] == 6 and personal.meta["personalised"]["positives"] >= 3
-    assert personal.net == base.net and personal.params == base.params
+    assert personal.trees == base.trees and personal.params == base.params
     assert personal.template_weight == TEMPLATE_WEIGHT > 0
     swipes = {t.label for t in personal.templates if t.swipe}
     assert swipes == {"swipe_left", "swipe_up"} and any(not t.swipe for t in personal.templates)
-    tuned = personalise(base, demos, steps=20)
-    assert len(tuned.net) == len(base.net) and tuned.net != base.net
     with pytest.raises(ValueError, match="no swipe stroke"):
         personalise(base, [d for d in demos if d.label == "shake"])
     demo, rest = first_trials(demos, 1)
@@ -300,7 +314,7 @@ def test_profile_applies_to_its_sensor_only(tmp_path, caplog):
     base = load_model(default_model_path())
     with pytest.raises(ModelError, match="not a personal profile"):
         load_profile(default_model_path())
-    personal = msgspec.structs.replace(base, sensor="leap", net=base.net[:1])
+    personal = msgspec.structs.replace(base, sensor="leap", template_weight=1.0)
     save_model(personal, tmp_path / "me.json")
     node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
     with caplog.at_level("WARNING"):
@@ -367,14 +381,14 @@ def test_personal_templates_move_the_judgement():
     node = swipe_node(record_candidates=True)
     replay(node, demo_trajectory("swipe_up", rng, Style.sample(rng), fps=60.0)[1], 60.0)
     c = next(c for c in node.candidates if c.label == "swipe_up")
-    far = np.asarray(c.features) + 5.0 * np.asarray(base.net[0].sd)
-    net = Judge(base.net)("swipe_up", c.features)
-    as_swipe = Judge(base.net, [Template("swipe_up", True, list(c.features)), Template("shake", False, list(far))], 2.0)
-    as_other = Judge(base.net, [Template("swipe_up", True, list(far)), Template("shake", False, list(c.features))], 2.0)
+    far = np.asarray(c.features) + 5.0 * np.asarray(base.trees.sd)
+    net = Judge(base.trees)("swipe_up", c.features)
+    as_swipe = Judge(base.trees, [Template("swipe_up", True, list(c.features)), Template("shake", False, list(far))], 2.0)
+    as_other = Judge(base.trees, [Template("swipe_up", True, list(far)), Template("shake", False, list(c.features))], 2.0)
     assert as_swipe("swipe_up", c.features) > net > as_other("swipe_up", c.features)
-    assert abs(Judge(base.net, [Template("swipe_up", True, list(c.features))], 0.0)("swipe_up", c.features) - net) < 1e-12
+    assert abs(Judge(base.trees, [Template("swipe_up", True, list(c.features))], 0.0)("swipe_up", c.features) - net) < 1e-12
     # a class never demonstrated counts against the candidate
-    assert as_swipe("swipe_down", c.features) < Judge(base.net)("swipe_down", c.features)
+    assert as_swipe("swipe_down", c.features) < Judge(base.trees)("swipe_down", c.features)
 
 
 def test_trajectory_files_keep_the_tip(tmp_path):
@@ -525,11 +539,11 @@ def test_two_hands_decide_on_different_frames():
 def test_the_first_judged_stroke_compiles_nothing():
     # compile_kernels loads every signature the detector calls: a person's first swipe is judged
     # in its usual time, not after numba loads a kernel for a new array layout (about 20 ms)
-    from services.dtw_classifier import dtw, strokes
+    from services.dtw_classifier import dtw, strokes, trees
     from services.hand_source.node import HandSource, HandSourceConfig
     DtwClassifier()                                         # compiles the kernels, once per process
     kernels = [getattr(strokes, n) for n in dir(strokes) if hasattr(getattr(strokes, n), "signatures")]
-    kernels.append(dtw.dtw_distance)
+    kernels += [dtw.dtw_distance, trees.walk]
     ready = {k: list(k.signatures) for k in kernels}
     src = HandSource(HandSourceConfig(script="swipe left; wait 1", drop_rate=0.0, rate_hz=120))
     node = DtwClassifier(DtwClassifierConfig(record_candidates=True))

@@ -7,7 +7,8 @@ from people.motion import Style, demo_trajectory
 from pipelines.evaluation.dynamic import PAD_S
 from pipelines.training.chains import CHAIN, TRANSITION_MPS, cross_validated_chains, detections, join, subject_chains
 from pipelines.training.dynamic import PARAMS, Recording, Rows, candidate_rows
-from services.dtw_classifier.strokes import CONTEXT_FEATURES, NetMember
+from services.dtw_classifier.strokes import CONTEXT_FEATURES
+from services.dtw_classifier.trees import NEVER, BoostedTrees
 
 
 def _rec(label, subject="s1", source="SHREC17", n=30, start=(0.0, 0.0, 0.0), augmented=False):
@@ -80,19 +81,20 @@ def test_detections_fire_as_the_node_does():
     assert [(lab, round(t, 6), round(s, 6)) for lab, t, s in out] == [("swipe_left", 2.0, 1.0), ("swipe_up", 4.0, 3.0)]
 
 
-def _constant(p_logit):
+def _constant(log_odds):
     n = len(CONTEXT_FEATURES)
-    return [NetMember([0.0] * n, [1.0] * n, [[0.0]] * n, [0.0], [0.0], p_logit)]
+    return BoostedTrees(depth=1, base=log_odds, feature=[[0]], threshold=[[NEVER]], value=[[0.0, 0.0]],
+                        mu=[0.0] * n, sd=[1.0] * n)
 
 
-def test_each_chain_is_scored_by_the_fold_net_that_never_saw_its_subject():
+def test_each_chain_is_scored_by_the_fold_trees_that_never_saw_their_subject():
     recs = [_rec("grab", subject="s1"), _rec("grab", subject="s2")]
     chains = [join([_rec("grab", subject=w), _rec("swipe_up", subject=w)], np.random.default_rng(0)) for w in ("s1", "s2")]
     rows = [Rows(np.zeros((1, len(CONTEXT_FEATURES))), ["swipe_up"], np.zeros(1, bool),
                  np.array([(c.parts[1][1] + PAD_S, c.parts[1][2] + PAD_S)]), np.array([c.parts[1][2] + 0.7 + PAD_S]))
             for c in chains]
-    fold = np.array([1, 0])                                 # s1 is held out of fold 1's net, s2 of fold 0's
+    fold = np.array([1, 0])                                 # s1 is held out of fold 1's trees, s2 of fold 0's
     r = cross_validated_chains(recs, fold, chains, rows, [_constant(-9.0), _constant(9.0)], PARAMS)["SHREC17"]
-    assert r["subjects"]["s1"]["balanced_accuracy"] == 1.0      # fold 1's net fires on everything
+    assert r["subjects"]["s1"]["balanced_accuracy"] == 1.0      # fold 1's trees fire on everything
     assert r["subjects"]["s2"]["balanced_accuracy"] == 0.0      # fold 0's never does
     assert r["all"]["n_swipes"] == {"swipe_up": 2} and r["chains"] == 2 and r["all"]["n_other_gestures"] == 2

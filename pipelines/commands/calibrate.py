@@ -61,8 +61,6 @@ def register(sub) -> None:
     p.add_argument("--k", type=int, default=2, help="--live: takes of each swipe or static gesture")
     p.add_argument("--others", type=int, default=3, help="--live: takes of 'anything else'")
     p.add_argument("--take-s", type=float, default=3.0, help="--live: seconds per take")
-    p.add_argument("--fine-tune-steps", type=int, default=0,
-                   help="swipes: also fine-tune the net on the demonstrations (0: templates only, as measured best)")
     p.add_argument("--save-demos", help="--live: also write the takes to this file (swipes: trajectories .npz; static: X, y .npz)")
     p.set_defaults(func=run)
 
@@ -213,8 +211,7 @@ def run_swipes(args, prompter: Prompter) -> int:
     if not shown:
         return prompter.fail(f"no swipe demonstration (labels {sorted({d.label for d in demos})})", 2)
     try:
-        model = personalise(load_model(args.swipe_model or default_model_path()), demos,
-                            steps=args.fine_tune_steps)
+        model = personalise(load_model(args.swipe_model or default_model_path()), demos)
     except ValueError as exc:
         return prompter.fail(str(exc), 1)
     model.sensor = sensor

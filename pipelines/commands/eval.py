@@ -9,8 +9,8 @@
   gesturebot eval dynamic --trajectories FILE.npz [--swipe-model M] [--calibration DEMOS.npz] [--json]
       palm (concatenated, m), offsets (N+1), labels (N), fps; streamed through the dtw_classifier
       node: swipe recall, balanced accuracy, false activations on the other motions (and on drawn
-      shapes apart); --calibration: the model first fine-tuned on one person's demonstrations
-      (same format)
+      shapes apart); --calibration: the model first personalised with one person's
+      demonstrations as templates (same format)
   gesturebot eval datasets [--data ../shared/data] [--out out/eval]
       build those files from SFINGE3D, SHREC'17 and GestureMidAir (kept outside the repository)
 """

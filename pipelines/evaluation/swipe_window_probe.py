@@ -1,6 +1,6 @@
 """Would the detector's judge close the gap the ceiling probe found, if it read the raw window?
 
-``python -m pipelines.evaluation.swipe_window_probe [--data ../shared/data] [--epochs 20] [--judges mlp,conv,movement] [--json]``
+``python -m pipelines.evaluation.swipe_window_probe [--data ../shared/data] [--epochs 20] [--judges features,conv,movement] [--json]``
 
 The ceiling probe (swipe_ceiling.py) reaches 0.96 on SHREC'17 from the palm and the index tip with
 the gesture cut out for it; the shipped detector reaches 0.84. This probe keeps everything of the
@@ -8,7 +8,7 @@ detector but its judge: the same node, gates and candidates (every stroke past t
 SHREC'17's 1,960 recordings and of 3 augmented copies of each, ``augment``), the same positives,
 class weights, folds (``fold_of``) and first-firing outcome (``outcome``). It fits, per fold,
 
-- ``mlp``: the shipped judge's net (3 x MLP over the 127 CONTEXT_FEATURES) on these candidates only;
+- ``features``: the shipped judge (boosted trees over the 127 CONTEXT_FEATURES) on these candidates only;
 - ``conv``: a 1D convolution over the candidate's raw window (palm and tip from 1 s before the
   stroke to 0.7 s after it, 32 points, from the palm at the stroke's start, and velocities: the
   ceiling probe's input) joined with the 127 features in its last layer;
@@ -20,7 +20,7 @@ class weights, folds (``fold_of``) and first-firing outcome (``outcome``). It fi
 
 and scores the held subjects' original recordings by subject at the shipped thresholds and others.
 SHREC'17 only (a fast offline look, not a detector round: GestureMidAir, SFINGE3D and generated
-hands are not learned from here, so ``mlp`` is not the shipped model's figure).
+hands are not learned from here, so ``features`` is not the shipped model's figure).
 """
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ class ConvJudge(torch.nn.Module):
 
 
 def fit_conv(W, X, y, w, epochs: int, seed: int = 0):
-    """ConvJudge by Adam on the weighted logistic loss (each class half the weight, as fit_member)."""
+    """ConvJudge by Adam on the weighted logistic loss (each class half the weight, as the shipped trees)."""
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     mu, sd = X.mean(0), X.std(0) + 1e-6
@@ -154,9 +154,9 @@ def run_fold(job):
     recs, rows, wins, moves, weights, fold, f, epochs, judges = job
     keep = fold != f
     probs = {}
-    if "mlp" in judges:
-        mlp = Judge(D.fit_net(rows, weights, keep))
-        probs["mlp"] = lambda i: mlp.batch(rows[i].labels, rows[i].features)
+    if "features" in judges:
+        shipped = Judge(D.fit_judge(rows, weights, keep))
+        probs["features"] = lambda i: shipped.batch(rows[i].labels, rows[i].features)
     if "conv" in judges:
         X, y, w = D.stack(rows, weights, keep)
         W = np.concatenate([wins[i] for i in np.flatnonzero(keep) if len(rows[i].labels)])
@@ -182,7 +182,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pipelines.evaluation.swipe_window_probe")
     ap.add_argument("--data", default="../shared/data")
     ap.add_argument("--epochs", type=int, default=20)
-    ap.add_argument("--judges", default="mlp,conv,movement")
+    ap.add_argument("--judges", default="features,conv,movement")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     judges = args.judges.split(",")

@@ -1,7 +1,7 @@
 """Continuous motion from the learning data, by subject: each real subject's recordings joined back
 to back with no rest between them (the hand moves from where one ended to where the next began,
 as it does between a person's gestures). The chains are learned from like augmented copies, and
-cross-validation scores every subject's chains with the fold net that never saw the subject, by
+cross-validation scores every subject's chains with the fold trees that never saw the subject, by
 the Sequences' rule (pipelines/evaluation/sequences.py: a swipe is hit by a detection of its
 direction whose stroke starts from 1 s before the recording to its end, fired by 1.5 s after;
 every other detection is a false activation). SFINGE3D's Sequences stay the untouched test of
@@ -106,10 +106,10 @@ def _brief(r: dict) -> dict:
 
 
 def cross_validated_chains(recs: list[Recording], fold: np.ndarray, chains: list[Recording], rows: list[Rows],
-                           nets: list, params: StrokeParams) -> dict:
+                           fold_trees: list, params: StrokeParams) -> dict:
     """Per real source, and per subject: its chains (``rows``: their candidates) scored by the
-    fold net that never saw the subject (``fold``: of ``recs``, cross_validate's)."""
-    judges = [Judge(m) for m in nets]
+    fold trees that never saw the subject (``fold``: of ``recs``, cross_validate's)."""
+    judges = [Judge(t) for t in fold_trees]
     fold_of = {(r.source, r.subject): int(f) for r, f in zip(recs, fold)}
     outcomes = [(i, c.parts, detections(judges[fold_of[(c.source, c.subject)]], x, params), len(c.pos) / c.fps)
                 for i, (c, x) in enumerate(zip(chains, rows))]

@@ -3,7 +3,7 @@ subject.
 
 Every recording is streamed through the dtw_classifier node (pipelines/evaluation/dynamic.py
 replay) with an unfitted model: the strokes it judges (past the gates) are the candidates, with
-their CONTEXT_FEATURES. The features depend on the stroke parameters only, never on the net, so
+their CONTEXT_FEATURES. The features depend on the stroke parameters only, never on the judge, so
 the candidates are extracted once and every fit (cross-validation folds, the shipped model, a
 personal calibration) reuses them. A candidate is positive when it is the swipe of a swipe
 recording (its direction; for generated swipes inside the swipe's own span, for the simulated
@@ -30,14 +30,17 @@ import numpy as np
 from pipelines.evaluation.dynamic import points
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
 from services.dtw_classifier.model import SwipeModel
-from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, NetMember, StrokeParams, Template
+from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, StrokeParams, Template
+from services.dtw_classifier.trees import BoostedTrees
+
+from .boosting import BoostParams, fit_trees
 
 SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 FOLDS = 5
 PARAMS = StrokeParams()     # the shipped gates and thresholds (p_fire 0.7, p_fire_tip 0.9: >= the fuser's confidence floor 0.5)
+BOOST = BoostParams()       # the shipped trees (cross-validated by subject, docs/gestures.md round 6)
 # Personal calibration (chosen by nested leave-one-subject-out cross-validation on SHREC'17,
-# docs/gestures.md): the person's strokes as templates, weight 8; fine-tuning the net did worse.
-FINE_TUNE_STEPS = 0
+# docs/gestures.md): the person's strokes as templates, weight 8.
 TEMPLATE_WEIGHT = 8.0
 
 
@@ -182,7 +185,7 @@ def augment(rec: Recording, rng: np.random.Generator, n: int) -> list[Recording]
 # ----------------------------------------------------------------------------- candidates
 
 def extraction_model(params: StrokeParams | None = None) -> SwipeModel:
-    """A model with the stroke parameters and no net: the node judges every stroke past the
+    """A model with the stroke parameters and no trees: the node judges every stroke past the
     gates (probability 0, so it never fires) and records it."""
     return SwipeModel(params=params or StrokeParams())
 
@@ -217,47 +220,6 @@ def extract(recs: list[Recording], progress: bool = False, desc: str = "candidat
 
 # ----------------------------------------------------------------------------- fitting
 
-def fit_member(X, y, w, n_hidden: int = 16, weight_decay: float = 1e-3, steps: int = 1500, seed: int = 0,
-               lr: float = 0.01, start: Optional[NetMember] = None, anchor: float = 0.0) -> NetMember:
-    """A one-hidden-layer tanh MLP by full-batch Adam on the weighted logistic loss (each class
-    given equal total weight). ``start``: fine-tune that member instead (its standardisation
-    kept), pulled toward it with ``anchor`` x the squared weight change (personal calibration)."""
-    import torch
-
-    torch.set_num_threads(1)
-    torch.manual_seed(seed)
-    mu, sd = (np.asarray(start.mu), np.asarray(start.sd)) if start else (X.mean(0), X.std(0) + 1e-6)
-    Xt = torch.tensor((X - mu) / sd, dtype=torch.float32)
-    yt = torch.tensor(y, dtype=torch.float32)
-    wt = np.asarray(w, float).copy()
-    for c in (0.0, 1.0):
-        m = y == c
-        if m.any():
-            wt[m] *= 0.5 / wt[m].sum()
-    wt = torch.tensor(wt, dtype=torch.float32)
-    net = torch.nn.Sequential(torch.nn.Linear(X.shape[1], n_hidden if start is None else len(start.b1)),
-                              torch.nn.Tanh(), torch.nn.Linear(n_hidden if start is None else len(start.b1), 1))
-    if start is not None:
-        with torch.no_grad():
-            net[0].weight.copy_(torch.tensor(np.asarray(start.W1).T))
-            net[0].bias.copy_(torch.tensor(start.b1))
-            net[2].weight.copy_(torch.tensor([start.W2]))
-            net[2].bias.copy_(torch.tensor([start.b2]))
-    init = [p.detach().clone() for p in net.parameters()]
-    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=0.0 if start else weight_decay)
-    for _ in range(steps):
-        opt.zero_grad()
-        z = net(Xt).squeeze(1)
-        loss = (torch.nn.functional.binary_cross_entropy_with_logits(z, yt, reduction="none") * wt).sum()
-        if anchor:
-            loss = loss + anchor * sum(((p - q) ** 2).sum() for p, q in zip(net.parameters(), init))
-        loss.backward()
-        opt.step()
-    r = lambda a: np.round(np.asarray(a, float), 5).tolist()       # the shipped file stays small
-    return NetMember(mu=r(mu), sd=r(sd), W1=r(net[0].weight.detach().numpy().T), b1=r(net[0].bias.detach().numpy()),
-                     W2=r(net[2].weight.detach().numpy()[0]), b2=round(float(net[2].bias.detach().numpy()[0]), 5))
-
-
 def source_weights(recs: list[Recording], rows: list[Rows], real_weight: float = 1.0) -> np.ndarray:
     """A weight per recording: generated + operator candidates weigh 1 in total, each real set
     ``real_weight`` in total (SHREC'17's many candidates do not drown GestureMidAir's few)."""
@@ -280,9 +242,10 @@ def stack(rows: list[Rows], weights: np.ndarray, keep: np.ndarray):
     return X, y, w
 
 
-def fit_net(rows, weights, keep, n_members: int = 3, seed: int = 0, **kw) -> list[NetMember]:
+def fit_judge(rows, weights, keep, params: BoostParams = BOOST, progress=None) -> BoostedTrees:
+    """The detector's trees fitted on the candidates of the recordings ``keep`` selects."""
     X, y, w = stack(rows, weights, keep)
-    return [fit_member(X, y, w, seed=seed + m, **kw) for m in range(n_members)]
+    return fit_trees(X, y, w, params, progress)
 
 
 _FROM_TIP = CONTEXT_FEATURES.index("from_tip")
@@ -329,37 +292,39 @@ def learning_set(data, seed: int = 0, n_users: int = 12, reps: int = 2, n_augmen
     return recs, extract(recs, progress)
 
 
-def train(recs, rows, seed: int = 0, n_members: int = 3, log=print) -> SwipeModel:
-    """The shipped model: the net fitted on every recording."""
+def train(recs, rows, seed: int = 0, log=print, progress: bool = False) -> SwipeModel:
+    """The shipped model: the trees fitted on every recording."""
+    from tqdm import tqdm
+
     weights = source_weights(recs, rows)
-    net = fit_net(rows, weights, np.ones(len(recs), bool), n_members, seed)
+    with tqdm(total=BOOST.trees, desc="trees", disable=not progress, leave=False) as bar:
+        trees = fit_judge(rows, weights, np.ones(len(recs), bool), progress=lambda _: bar.update())
     sources = sorted({f"{r.source}: {len({q.subject for q in recs if q.source == r.source})} subjects" for r in recs})
     n_cand = sum(len(x.labels) for x in rows)
     n_pos = int(sum(x.positive.sum() for x in rows))
-    log(f"context net: {n_members} x MLP({len(CONTEXT_FEATURES)}-16-1) on {n_cand} candidates ({n_pos} swipes) "
+    log(f"boosted trees: {BOOST.trees} of depth {BOOST.depth} over {len(CONTEXT_FEATURES)} features on {n_cand} candidates ({n_pos} swipes) "
         f"from {len(recs)} recordings ({sum(r.augmented for r in recs)} augmented)")
-    return SwipeModel(params=copy.copy(PARAMS), net=net,
-                      meta=dict(seed=seed, sources=sources, candidates=n_cand, positives=n_pos,
+    return SwipeModel(params=copy.copy(PARAMS), trees=trees,
+                      meta=dict(seed=seed, sources=sources, candidates=n_cand, positives=n_pos, boosting=str(BOOST),
                                 augmentation=f"{SIZE_M} m, {PEAK_MPS} m/s peak, mirror, +-15 deg, 0-4 mm jitter"))
 
 
-def cross_validate(recs, rows, seed: int = 0, n_members: int = 3, folds: int = FOLDS, progress: bool = True):
-    """For every original (not augmented) recording: its fold and the outcome of the net fitted
-    without its subject's fold; the fold nets too (for personal calibration on unseen people)."""
+def cross_validate(recs, rows, folds: int = FOLDS, progress: bool = True):
+    """For every original (not augmented) recording: its fold and the outcome of the trees fitted
+    without its subject's fold; the fold trees too (for personal calibration on unseen people)."""
     from tqdm import tqdm
 
     weights = source_weights(recs, rows)
     fold = fold_of(recs, folds)
     preds = [None] * len(recs)
-    nets = []
+    fold_trees = []
     for f in tqdm(range(folds), desc="folds", disable=not progress, leave=False):
-        members = fit_net(rows, weights, fold != f, n_members, seed)
-        nets.append(members)
-        net = Judge(members)
+        fold_trees.append(fit_judge(rows, weights, fold != f))
+        judge = Judge(fold_trees[-1])
         for i in np.flatnonzero(fold == f):
             if not recs[i].augmented:
-                preds[i] = outcome(net, rows[i], PARAMS)
-    return fold, preds, nets
+                preds[i] = outcome(judge, rows[i], PARAMS)
+    return fold, preds, fold_trees
 
 
 def by_subject(recs, preds, sources=("SHREC17", "GestureMidAir", "SFINGE3D", "generated", "operator")) -> dict:
@@ -382,12 +347,12 @@ def by_subject(recs, preds, sources=("SHREC17", "GestureMidAir", "SFINGE3D", "ge
 THRESHOLDS = ((0.5, 0.5), (0.5, 0.9), (0.6, 0.9), (0.7, 0.9), (0.8, 0.9), (0.9, 0.9), (0.9, 0.95))
 
 
-def threshold_sweep(recs, rows, fold, nets, pairs=THRESHOLDS) -> dict:
+def threshold_sweep(recs, rows, fold, fold_trees, pairs=THRESHOLDS) -> dict:
     """Cross-validated scores of every source at other (palm, tip) firing thresholds, from the
-    same fold nets: how false activations trade against balanced accuracy."""
+    same fold trees: how false activations trade against balanced accuracy."""
     import msgspec
 
-    judges = [Judge(m) for m in nets]
+    judges = [Judge(t) for t in fold_trees]
     out = {}
     for palm, tip in pairs:
         params = msgspec.structs.replace(PARAMS, p_fire=palm, p_fire_tip=tip)
@@ -403,29 +368,24 @@ def personalise(model: SwipeModel, demos: list[Recording], **kw) -> SwipeModel:
     return personalise_rows(model, [candidate_rows(r, model.params) for r in demos], len(demos), **kw)
 
 
-def personalise_rows(model: SwipeModel, rows: list[Rows], n_recordings: int, steps: int = FINE_TUNE_STEPS,
-                     anchor: float = 0.02, lr: float = 0.005, template_weight: float = TEMPLATE_WEIGHT) -> SwipeModel:
-    """The model fitted to one person's candidates (the swipe strokes of their swipes positive,
-    every other stroke negative): each net member fine-tuned on them for ``steps`` (pulled toward
-    the model's weights), and the candidates kept as the person's templates (strokes.Judge)."""
-    keep = np.array([len(x.labels) > 0 for x in rows])
+def personalise_rows(model: SwipeModel, rows: list[Rows], n_recordings: int,
+                     template_weight: float = TEMPLATE_WEIGHT) -> SwipeModel:
+    """The model with one person's candidates as their templates (strokes.Judge: the swipe
+    strokes of their swipes, and every other stroke)."""
     if not any(x.positive.any() for x in rows):
         raise ValueError("calibration: the demonstrations hold no swipe stroke the detector judges")
-    X, y, w = stack(rows, np.ones(len(rows)), keep)
-    net = [fit_member(X, y, w, steps=steps, lr=lr, start=m, anchor=anchor, seed=i) for i, m in enumerate(model.net)] \
-        if steps else list(model.net)
     templates = [Template(lab, bool(pos), np.round(f, 5).tolist()) for x in rows
                  for lab, pos, f in zip(x.labels, x.positive, x.features)]
-    meta = dict(model.meta, personalised=dict(recordings=n_recordings, candidates=int(len(y)), positives=int(y.sum()),
-                                              fine_tune_steps=steps))
-    return SwipeModel(params=copy.copy(model.params), net=net, meta=meta, templates=templates,
+    meta = dict(model.meta, personalised=dict(recordings=n_recordings, candidates=len(templates),
+                                              positives=sum(t.swipe for t in templates)))
+    return SwipeModel(params=copy.copy(model.params), trees=model.trees, meta=meta, templates=templates,
                       template_weight=template_weight)
 
 
-def calibration_by_subject(recs, rows, fold, nets, ks=(1, 2, 3), source: str = "SHREC17", **kw) -> dict:
-    """For each subject of ``source`` and k: the fold net that never saw the subject, personalised
+def calibration_by_subject(recs, rows, fold, fold_trees, ks=(1, 2, 3), source: str = "SHREC17", **kw) -> dict:
+    """For each subject of ``source`` and k: the fold trees that never saw the subject, personalised
     (``kw``: personalise_rows) on the subject's first k trials of each class, scoring the subject's
-    other trials (``uncalibrated``: the fold net alone on the same trials)."""
+    other trials (``uncalibrated``: the fold trees alone on the same trials)."""
     from pipelines.evaluation.dynamic import scores
     from services.dtw_classifier.node import judge_of
 
@@ -435,7 +395,7 @@ def calibration_by_subject(recs, rows, fold, nets, ks=(1, 2, 3), source: str = "
         for w in sorted({r.subject for r in recs if r.source == source}):
             mine = [i for i, r in enumerate(recs) if r.source == source and r.subject == w and not r.augmented]
             demo, rest = first_trials([recs[i] for i in mine], k)
-            base = SwipeModel(params=copy.copy(PARAMS), net=nets[fold[mine[0]]])
+            base = SwipeModel(params=copy.copy(PARAMS), trees=fold_trees[fold[mine[0]]])
             personal = judge_of(personalise_rows(base, [rows[mine[j]] for j in demo], len(demo), **kw))
             preds = [outcome(personal, rows[mine[j]], PARAMS) for j in rest]
             labels = [recs[mine[j]].label for j in rest]

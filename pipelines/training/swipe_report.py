@@ -57,19 +57,19 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
                 pickle.dump((recs, rows), f)
     print(f"{len(recs)} recordings, {sum(len(x.labels) for x in rows)} candidates ({time.perf_counter() - t0:.0f} s)")
     if cv:
-        fold, preds, nets = D.cross_validate(recs, rows, seed, progress=progress)
+        fold, preds, fold_trees = D.cross_validate(recs, rows, progress=progress)
         report = dict(protocol=f"leave-subjects-out, {D.FOLDS} folds over every source", by_source=D.by_subject(recs, preds))
-        report["thresholds"] = D.threshold_sweep(recs, rows, fold, nets)
+        report["thresholds"] = D.threshold_sweep(recs, rows, fold, fold_trees)
         if any(r.source == "SHREC17" for r in recs):
-            report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, nets)
+            report["calibration_SHREC17"] = D.calibration_by_subject(recs, rows, fold, fold_trees)
         chained = [i for i, r in enumerate(recs) if r.parts is not None]      # the learning set's chains
         chains, chain_rows = [recs[i] for i in chained], [rows[i] for i in chained]
-        report["chains"] = cross_validated_chains(recs, fold, chains, chain_rows, nets, D.PARAMS)
+        report["chains"] = cross_validated_chains(recs, fold, chains, chain_rows, fold_trees, D.PARAMS)
         report["chain_thresholds"] = {
             f"{palm} / {tip}": {src: r["all"] for src, r in cross_validated_chains(
-                recs, fold, chains, chain_rows, nets, msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)).items()}
+                recs, fold, chains, chain_rows, fold_trees, msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)).items()}
             for palm, tip in D.THRESHOLDS}
-        print("cross-validated (subjects never seen by the net that scored them):")
+        print("cross-validated (subjects never seen by the trees that scored them):")
         for src, r in report["by_source"].items():
             print(_line(src, r["all"]))
             worst = sorted(r["subjects"].items(), key=lambda kv: kv[1]["balanced_accuracy"])[:3]
@@ -92,7 +92,7 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
         Path("out/swipe_cv.json").write_text(json.dumps(report, indent=1, sort_keys=True))
         Path("out/swipe_cv.md").write_text(markdown(report))
         print("wrote out/swipe_cv.json, out/swipe_cv.md")
-    model = D.train(recs, rows, seed)
+    model = D.train(recs, rows, seed, progress=progress)
     model.meta["trained_in_s"] = round(time.perf_counter() - t0, 1)
     save_model(model, out)
     print(f"wrote {out} ({Path(out).stat().st_size // 1024} KiB)")

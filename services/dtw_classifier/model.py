@@ -1,29 +1,31 @@
 """The swipe detector's model file: one JSON document, versioned.
 
-    {"format": "gesturebot.swipe_detector", "version": 4, "features": [...CONTEXT_FEATURES],
-     "params": {StrokeParams}, "net": [{NetMember}, ...], "meta": {...}}
+    {"format": "gesturebot.swipe_detector", "version": 5, "features": [...CONTEXT_FEATURES],
+     "params": {StrokeParams}, "trees": {BoostedTrees}, "meta": {...}}
 
-A file of another format, of an unknown version, with other feature names (a model trained on a
-different feature layout) or without a fitted net is refused with the reason and the path.
+A file of another format, of an unknown version (version 4 held a net, 5 holds boosted trees),
+with other feature names (a model trained on a different feature layout) or without fitted trees
+is refused with the reason and the path.
 
 A personal profile (``gesturebot calibrate swipes``) is the same document with ``sensor`` set: the
 HandFrame ``source`` its demonstrations came from; it applies to frames of that source only. Its
-``templates`` are the strokes of the user's demonstrations, which move the net's judgement with
+``templates`` are the strokes of the user's demonstrations, which move the trees' judgement with
 ``template_weight`` (strokes.Judge).
 """
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import msgspec
 
 from runtime.versioned import read_versioned, write_versioned
 
-from .strokes import CONTEXT_FEATURES, NetMember, StrokeParams, Template
+from .strokes import CONTEXT_FEATURES, StrokeParams, Template
+from .trees import BoostedTrees
 
 FORMAT = "gesturebot.swipe_detector"
-VERSION = 4              # 3: palm and index-tip tracks (TRACK_FEATURES); 4: + stroke profile and resampled window
+VERSION = 5              # 3: palm and index-tip tracks; 4: + stroke profile and resampled window; 5: boosted trees, not a net
 
 
 class ModelError(ValueError):
@@ -35,11 +37,11 @@ class SwipeModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     version: int = VERSION
     features: list[str] = msgspec.field(default_factory=lambda: list(CONTEXT_FEATURES))
     params: StrokeParams = msgspec.field(default_factory=StrokeParams)
-    net: list[NetMember] = []
+    trees: Optional[BoostedTrees] = None
     meta: dict[str, Any] = {}
     sensor: str = ""                    # a personal profile: the frame source it was calibrated on
     templates: list[Template] = []      # a personal profile: the user's demonstrated strokes ...
-    template_weight: float = 0.0        # ... and how far they move the net's logit (strokes.Judge)
+    template_weight: float = 0.0        # ... and how far they move the trees' log-odds (strokes.Judge)
 
 
 def default_model_path() -> Path:
@@ -53,13 +55,12 @@ def load_model(path: str | Path) -> SwipeModel:
     if tuple(model.features) != CONTEXT_FEATURES:
         raise ModelError(f"swipe model {path}: trained on other features ({len(model.features)}, this code computes "
                          f"{len(CONTEXT_FEATURES)}); retrain with 'gesturebot train dynamic'")
-    if not model.net:
-        raise ModelError(f"swipe model {path}: no fitted net")
+    if model.trees is None:
+        raise ModelError(f"swipe model {path}: no fitted trees")
     n = len(CONTEXT_FEATURES)
-    for m in model.net:
-        if len(m.mu) != n or len(m.sd) != n or len(m.W1) != n or any(len(r) != len(m.b1) for r in m.W1) \
-                or len(m.W2) != len(m.b1):
-            raise ModelError(f"swipe model {path}: a net member's arrays do not fit {n} features")
+    why = model.trees.check(n)
+    if why:
+        raise ModelError(f"swipe model {path}: {why}")
     if any(len(t.features) != n for t in model.templates) or model.template_weight < 0:
         raise ModelError(f"swipe model {path}: a template does not have {n} features, or the template weight is negative")
     return model

@@ -5,7 +5,7 @@ of frame time (10 Hz by default; the left hand half a period after the right, so
 carries at most one decision) its StrokeDetector (strokes.py) decides on it with the swipe model
 (data/models/swipe_detector.json). A decision is split over two frames so that no frame pays for
 both halves: the grid frame cuts the path into strokes, and when strokes are due the next frame
-of that hand judges them (their context features and the net) and carries the decision. One
+of that hand judges them (their context features and the trees) and carries the decision. One
 DynamicGesture per visible hand per decision; ``label`` is a swipe only on the decision that fires
 it. A hand that leaves the field has its queued strokes judged and its history dropped.
 """
@@ -46,8 +46,8 @@ class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=Tr
 
 
 def judge_of(model: SwipeModel) -> Judge:
-    """The model's net with its personal templates (none in the shipped model)."""
-    return Judge(model.net, model.templates, model.template_weight)
+    """The model's trees with its personal templates (none in the shipped model)."""
+    return Judge(model.trees, model.templates, model.template_weight)
 
 
 class DtwClassifier(Node):

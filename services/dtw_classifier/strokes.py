@@ -1,5 +1,5 @@
 """Swipe detection by stroke segmentation: every finished fast straight stroke of the palm or of the
-index fingertip, judged once with its context by the learned ContextNet.
+index fingertip, judged once with its context by learned boosted trees.
 
 A swipe command is one fast, straight, roughly axis-aligned stroke of the palm, possibly preceded
 by a wind-up or by the hand rising into place and followed by the hand swinging back. A drawn
@@ -14,7 +14,7 @@ chain of reversals. So the detector:
 3. judges each finished stroke once, ``wait_s`` after it ends, later (up to ``max_wait_s``) while
    strokes linked to it are still under way: a stroke that passes the gates (length, peak speed,
    duration, within ``max_axis_deg`` of a swipe axis in the sensor's x-y plane; Leap: x = the
-   user's right, y = up) gets the ContextNet's probability over CONTEXT_FEATURES (its own shape,
+   user's right, y = up) gets the trees' probability over CONTEXT_FEATURES (its own shape,
    the two strokes before and after it, pauses, path, speed and displacement around it, all
    relative to its own size and speed, and what the other track did meanwhile: a finger that
    moves while the palm stays is a tap or a pinch, not a swipe), moved by the user's own
@@ -37,6 +37,8 @@ import numpy as np
 
 from schemas.domain import domain
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
+
+from .trees import BoostedTrees, Forest, compile_walk
 
 from .dtw import dtw_distance
 
@@ -103,7 +105,7 @@ class Stroke:
 @dataclass(frozen=True, slots=True)
 class Candidate:
     """A stroke past the gates, judged: its nearest swipe class, CONTEXT_FEATURES, the
-    probability the ContextNet gave it and when it was judged (the decision's time)."""
+    probability the judge gave it and when it was judged (the decision's time)."""
     t0: float
     t1: float
     label: str
@@ -414,6 +416,7 @@ def compile_kernels() -> None:
     palm = np.concatenate([p, p], 1)[:, :3]     # the detector's palm: a strided view of palm + tip
     turning(seg, 0.001), wiggle(p[2:30]), wiggle(palm[2:30]), _resample(p[:, 0], 0, 39, SPEED_POINTS)
     dtw_distance(_IDEAL[_AX_NAMES[0]], _IDEAL[_AX_NAMES[1]], 6)
+    compile_walk()
 
 
 def _rest_run(rest: np.ndarray, start: int, step: int) -> int:
@@ -481,44 +484,6 @@ def context_features(k: int, track: Track, t: np.ndarray, prm: StrokeParams) -> 
     return label, dist, np.concatenate([np.array([float(f[name]) for name in _NAMED_FEATURES] + profile), tail])
 
 
-class NetMember(msgspec.Struct, forbid_unknown_fields=True):
-    """One member of the ContextNet ensemble: standardisation and a tanh hidden layer."""
-    mu: list[float]
-    sd: list[float]
-    W1: list[list[float]]
-    b1: list[float]
-    W2: list[float]
-    b2: float
-
-
-class ContextNet:
-    """The learned judgement: standardised CONTEXT_FEATURES -> tanh hidden layer -> probability
-    that the stroke is a swipe command, averaged over the ensemble (an empty ensemble, a model
-    not fitted yet, gives 0)."""
-
-    def __init__(self, members: list[NetMember]) -> None:
-        self.empty = not members
-        if self.empty:
-            return
-        self.mu = np.stack([np.asarray(m.mu, float) for m in members])[:, None, :]
-        self.sd = np.stack([np.asarray(m.sd, float) for m in members])[:, None, :]
-        self.W1 = np.stack([np.asarray(m.W1, float) for m in members])
-        self.b1 = np.stack([np.asarray(m.b1, float) for m in members])[:, None, :]
-        self.W2 = np.stack([np.asarray(m.W2, float) for m in members])[:, :, None]
-        self.b2 = np.array([m.b2 for m in members])[:, None, None]
-
-    def __call__(self, f: np.ndarray) -> float:
-        return float(self.batch(np.asarray(f, float)[None])[0])
-
-    def batch(self, X: np.ndarray) -> np.ndarray:
-        """Probabilities of many feature rows at once (training, cross-validation)."""
-        if self.empty:
-            return np.zeros(len(X))
-        h = np.tanh(((np.asarray(X, float)[None] - self.mu) / self.sd) @ self.W1 + self.b1)
-        z = np.clip(h @ self.W2 + self.b2, -40, 40)[..., 0]
-        return np.mean(1.0 / (1.0 + np.exp(-z)), axis=0)
-
-
 class Template(msgspec.Struct, forbid_unknown_fields=True):
     """One judged stroke of a user's own demonstrations (a personal profile): its class, whether it
     was the swipe demonstrated, its CONTEXT_FEATURES."""
@@ -528,17 +493,17 @@ class Template(msgspec.Struct, forbid_unknown_fields=True):
 
 
 class Judge:
-    """A candidate's probability: the ContextNet's, moved by the user's own templates when there
-    are any (a personal profile): its logit plus ``weight`` x (d_other - d_swipe) / (d_other +
-    d_swipe), the distances (features standardised as the net does) to the nearest demonstrated
-    swipe of the candidate's class and to the nearest other demonstrated stroke; a class never
-    demonstrated is FAR."""
+    """A candidate's probability: the boosted trees' (trees.py), moved by the user's own templates
+    when there are any (a personal profile): its log-odds plus ``weight`` x (d_other - d_swipe) /
+    (d_other + d_swipe), the distances (features standardised by the learning set's spread) to the
+    nearest demonstrated swipe of the candidate's class and to the nearest other demonstrated
+    stroke; a class never demonstrated is FAR. No trees (a model not fitted yet) gives 0."""
 
-    def __init__(self, members: list[NetMember], templates: list[Template] = (), weight: float = 0.0) -> None:
-        self.net = ContextNet(members)
-        self.weight = weight if templates and members else 0.0
+    def __init__(self, trees: Optional[BoostedTrees], templates: list[Template] = (), weight: float = 0.0) -> None:
+        self.forest = Forest(trees)
+        self.weight = weight if templates and trees is not None else 0.0
         if self.weight:
-            self.mu, self.sd = self.net.mu.mean(0)[0], self.net.sd.mean(0)[0]
+            self.mu, self.sd = self.forest.mu, self.forest.sd
             Z = (np.array([t.features for t in templates], float) - self.mu) / self.sd
             swipe = np.array([t.swipe for t in templates])
             self.others = Z[~swipe]
@@ -549,7 +514,7 @@ class Judge:
 
     def batch(self, labels: list[str], X: np.ndarray) -> np.ndarray:
         """Probabilities of many candidates at once (training, cross-validation)."""
-        p = self.net.batch(X)
+        p = self.forest.batch(X)
         if not self.weight or not len(X):
             return p
         Z = (np.asarray(X, float) - self.mu) / self.sd
