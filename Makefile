@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
-	$(BIN)/python -c 'from services.dtw_classifier.strokes import compile_kernels; compile_kernels()'  # numba's cache, once
+	$(BIN)/python -c 'from services.swipe_detector.strokes import compile_kernels; compile_kernels()'  # numba's cache, once
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -35,9 +35,9 @@ services:
     command: gesturebot service static_classifier --bus data/secure/bus/static_classifier.yaml
     depends_on: *behind_router
 
-  dtw_classifier:
+  swipe_detector:
     <<: *service
-    command: gesturebot service dtw_classifier --bus data/secure/bus/dtw_classifier.yaml
+    command: gesturebot service swipe_detector --bus data/secure/bus/swipe_detector.yaml
     depends_on: *behind_router
 
   intent_fuser:
@@ -46,7 +46,7 @@ services:
     depends_on:
       <<: *behind_router
       static_classifier: {condition: service_healthy}
-      dtw_classifier: {condition: service_healthy}
+      swipe_detector: {condition: service_healthy}
 
   bt_executor:
     <<: *service
@@ -82,7 +82,7 @@ services:
     depends_on: &hand_consumers
       <<: *behind_router
       static_classifier: {condition: service_healthy}
-      dtw_classifier: {condition: service_healthy}
+      swipe_detector: {condition: service_healthy}
       intent_fuser: {condition: service_healthy}
 
   # the webcam plays the hand source's part, with its credentials

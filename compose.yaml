@@ -34,7 +34,7 @@ services:
     depends_on: &hand_consumers
       <<: *recorded
       static_classifier: {condition: service_healthy}
-      dtw_classifier: {condition: service_healthy}
+      swipe_detector: {condition: service_healthy}
       intent_fuser: {condition: service_healthy}
 
   # hands from a webcam (first one by default), a video file or a stream URL, on the sim's clock
@@ -53,9 +53,9 @@ services:
     depends_on:
       <<: *recorded
 
-  dtw_classifier:
+  swipe_detector:
     <<: *service
-    command: gesturebot service dtw_classifier
+    command: gesturebot service swipe_detector
     depends_on:
       <<: *recorded
 
@@ -85,7 +85,7 @@ services:
     depends_on:
       <<: *recorded
       static_classifier: {condition: service_healthy}
-      dtw_classifier: {condition: service_healthy}
+      swipe_detector: {condition: service_healthy}
 
   bt_executor:
     <<: *service

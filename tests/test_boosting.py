@@ -2,7 +2,7 @@
 import numpy as np
 
 from pipelines.training.boosting import BoostParams, _tree, bin_edges, fit_trees
-from services.dtw_classifier.trees import NEVER, BoostedTrees, Forest
+from services.swipe_detector.trees import NEVER, BoostedTrees, Forest
 
 
 def _data(n=3000, seed=0):

@@ -25,7 +25,7 @@ def test_project_compose_file_is_valid_and_ordered():
     assert "recorder" not in c.select()
     assert c.select(profiles=["record"])[0] == "recorder"
     assert c.select(["recorder"]) == ["recorder"]
-    for name in ("hand_source", "static_classifier", "dtw_classifier", "sim_robot", "pose_source",
+    for name in ("hand_source", "static_classifier", "swipe_detector", "sim_robot", "pose_source",
                  "intent_fuser", "bt_executor", "recorder"):
         assert service_invocation(c.services[name].command)[0] == name
 

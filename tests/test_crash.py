@@ -51,7 +51,7 @@ pytestmark = pytest.mark.reliability
 SCRIPT = "grab; point can | pinch; point bowl"
 # service -> the topic that shows it works again after its restart
 VICTIMS = {"static_classifier": ("gesture/static",), "pose_source": ("scene/objects",),
-           "dtw_classifier": ("gesture/dynamic",),
+           "swipe_detector": ("gesture/dynamic",),
            "intent_fuser": ("sentence", "deixis", "feedback", "intent"), "bt_executor": ("bt/status",)}
 RESTART_LIMIT_S = 15.0
 SEED = 7
@@ -208,7 +208,7 @@ def test_sigkill_each_service_under_load(tmp_path, bus_config):
     with live_pipeline(compose, names, bus_config) as (runner, tap, log):
         # the executor is killed while it drives the robot (the case the abort exists for), at
         # a random moment into the first motion; the others at random moments of the run
-        order = ["static_classifier", "bt_executor", "dtw_classifier", "intent_fuser", "pose_source"]
+        order = ["static_classifier", "bt_executor", "swipe_detector", "intent_fuser", "pose_source"]
         for name in order:
             if name == "bt_executor":
                 assert wait_for(tap.executing, 60), "no intent ever ran:\n" + story(tap, log)

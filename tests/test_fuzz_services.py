@@ -302,7 +302,7 @@ def check_recovery(name, d: Dispatcher, valid, sink):
         assert [t for t, _ in out] == ["gesture/static"] and out[0][1].frame_seq == 424242
         probs = out[0][1].hands[0].probabilities
         assert abs(sum(probs.values()) - 1.0) < 1e-3
-    elif name == "dtw_classifier":
+    elif name == "swipe_detector":
         via.handle("hand/frame", after(valid["hand/frame"][1], hands=[]))  # the hand leaves
         out = via.handle("hand/frame", msgspec.structs.replace(valid["hand/frame"][1], stamp=AFTER + 1))
         assert [t for t, _ in out] == ["gesture/dynamic"] and out[0][1].side == "right"

@@ -27,7 +27,7 @@ from tests.test_crash import crash_compose, ended, live_pipeline
 
 pytestmark = pytest.mark.reliability
 
-SERVICES = ("static_classifier", "dtw_classifier", "intent_fuser", "bt_executor", "pose_source", "sim_robot",
+SERVICES = ("static_classifier", "swipe_detector", "intent_fuser", "bt_executor", "pose_source", "sim_robot",
             "hand_source", "recorder")
 
 

@@ -211,7 +211,7 @@ def compose_for(net: Netns, tmp: Path) -> str:
 
 # ----------------------------------------------------------------------------- the real services
 
-SERVICE_HOSTS = {"hand_source": "op", "static_classifier": "op", "dtw_classifier": "op",
+SERVICE_HOSTS = {"hand_source": "op", "static_classifier": "op", "swipe_detector": "op",
                  "intent_fuser": "brain", "bt_executor": "brain", "sim_robot": "robot", "pose_source": "robot"}
 SCENARIO = "put_into_bowl"
 

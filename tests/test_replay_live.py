@@ -109,7 +109,7 @@ def test_a_live_session_replays_exactly(tmp_path, bus_config):
         log = live.stop()
     r = check(out)
     assert r.returncode == 0, r.stdout + r.stderr + log[-3000:]
-    for service in ("hand_source", "static_classifier", "dtw_classifier", "intent_fuser", "bt_executor",
+    for service in ("hand_source", "static_classifier", "swipe_detector", "intent_fuser", "bt_executor",
                     "pose_source"):
         assert re.search(rf"{service}\s+ok\s+1 lifetime", r.stdout), r.stdout
     assert int(re.search(r"(\d+) intent\b", r.stdout).group(1)) >= 2, r.stdout

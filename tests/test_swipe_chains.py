@@ -7,8 +7,8 @@ from people.motion import Style, demo_trajectory
 from pipelines.evaluation.dynamic import PAD_S
 from pipelines.training.chains import CHAIN, TRANSITION_MPS, cross_validated_chains, detections, join, subject_chains
 from pipelines.training.dynamic import PARAMS, Recording, Rows, candidate_rows
-from services.dtw_classifier.strokes import CONTEXT_FEATURES
-from services.dtw_classifier.trees import NEVER, BoostedTrees
+from services.swipe_detector.strokes import CONTEXT_FEATURES
+from services.swipe_detector.trees import NEVER, BoostedTrees
 
 
 def _rec(label, subject="s1", source="SHREC17", n=30, start=(0.0, 0.0, 0.0), augmented=False):

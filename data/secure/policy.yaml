@@ -12,7 +12,7 @@ read: ["**"]
 principals:
   hand_source:       {publish: [hand/frame, camera/image]}  # the hand source (operator or camera), and only it
   static_classifier: {publish: [gesture/static]}
-  dtw_classifier:    {publish: [gesture/dynamic]}
+  swipe_detector:    {publish: [gesture/dynamic]}
   intent_fuser:      {publish: [deixis, sentence, intent, feedback, robot/teleop]}
   bt_executor:       {publish: [robot/cmd, bt/status, robot/stop]}  # the only one that may command the robot
   sim_robot:         {publish: [robot/state, sim/state, sim/geometry, sim/links]}

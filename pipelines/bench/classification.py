@@ -59,7 +59,7 @@ def euclidean_detector(traj: np.ndarray, fps: float, window_s: float = 1.0, reje
     """First swipe whose normalised 1 s window of the palm path is within ``reject`` (RMS) of a
     straight stroke."""
     from pipelines.evaluation.dynamic import points
-    from services.dtw_classifier.strokes import ideal_template
+    from services.swipe_detector.strokes import ideal_template
 
     traj = points(traj)[0]
     templates = {k: ideal_template(v) for k, v in domain().swipe_directions.items()}
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     from pipelines.commands.eval import static_metrics
     from pipelines.evaluation import datasets as DS
     from pipelines.evaluation.dynamic import evaluate
-    from services.dtw_classifier.model import default_model_path as swipe_model_path, load_model as load_swipe_model
+    from services.swipe_detector.model import default_model_path as swipe_model_path, load_model as load_swipe_model
     from services.static_classifier.model import StaticModel, default_model_path
 
     t0 = time.perf_counter()

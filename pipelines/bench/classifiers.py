@@ -1,5 +1,5 @@
 """``gesturebot bench classifiers [--json] [--seconds S] [--data DIR]``: per-frame latency of the
-static classifier and the swipe detector (dtw_classifier node) (node.handle on decoded frames, one core), throughput with two hands
+static classifier and the swipe detector (swipe_detector node) (node.handle on decoded frames, one core), throughput with two hands
 at 120 Hz, and, with real data present, the accuracy tables (SFINGE3D static; SHREC'17, GestureMidAir and
 SFINGE3D swipes with the shipped model: figures on unseen people are the cross-validated ones of
 ``gesturebot train dynamic --cv``, docs/gestures.md)."""
@@ -58,13 +58,13 @@ def main(argv=None) -> int:
         torch.set_num_threads(1)
     except ImportError:
         pass
-    from services.dtw_classifier.node import DtwClassifier
+    from services.swipe_detector.node import SwipeDetector
     from services.static_classifier.node import StaticClassifier
 
     rows, result = [], {"latency_ms": {}, "throughput": {}}
     for hands in (1, 2):
         frames = _frames(args.seconds, 120.0, hands == 2)
-        for name, node in (("static_classifier", StaticClassifier()), ("dtw_classifier", DtwClassifier())):
+        for name, node in (("static_classifier", StaticClassifier()), ("swipe_detector", SwipeDetector())):
             _warm(node, frames)
             lat = _latency(node, frames)
             key = f"{name}_{hands}hand"
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
                                              p99=float(np.percentile(lat, 99)), max=float(lat.max()))
             rows.append([name, hands, len(frames), lat.mean(), np.median(lat), np.percentile(lat, 99), lat.max()])
     frames = _frames(args.seconds, 120.0, True)
-    s, d = StaticClassifier(), DtwClassifier()
+    s, d = StaticClassifier(), SwipeDetector()
     _warm(d, frames)
     t0 = time.perf_counter()
     worst = 0.0

@@ -63,7 +63,7 @@ def wait_healthy(bus: Bus, names, timeout: float = 90.0) -> None:
 
 def load_phase(seconds: float, rate: float) -> dict:
     bus_cfg = load_bus_config(namespace=f"benchlat{os.getpid()}", port=21000 + os.getpid() % 5000)
-    names = ["static_classifier", "dtw_classifier", "intent_fuser"]
+    names = ["static_classifier", "swipe_detector", "intent_fuser"]
     runner, thread = start(names, bus_cfg)
     sent: dict[int, float] = {}
     got: dict[int, float] = {}

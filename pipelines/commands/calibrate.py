@@ -8,7 +8,7 @@ gives the camera's pose, printed as hand_source settings (and written to ``--out
 swipe profile from one person's demonstrations (a trajectories file: palm, offsets, labels, fps,
 optionally tip; k of each swipe plus a few other motions): the shipped swipe model with the
 person's strokes as templates (pipelines/training/dynamic.py personalise). ``SOURCE`` is the
-HandFrame source the demonstrations came from (leap, camera, ...): the dtw_classifier applies the
+HandFrame source the demonstrations came from (leap, camera, ...): the swipe_detector applies the
 profile (``--set profile=FILE``) to frames of that source only.
 
 ``calibrate swipes --live SOURCE [--source-set KEY=VALUE ...] [--k 2] [--others 3]``: the same
@@ -192,7 +192,7 @@ def run_swipes(args, prompter: Prompter) -> int:
 
     from pipelines.training.dynamic import Recording, personalise
     from schemas.gesture import DYNAMIC_GESTURES
-    from services.dtw_classifier.model import default_model_path, load_model, save_model
+    from services.swipe_detector.model import default_model_path, load_model, save_model
 
     if args.live:
         got = checked_live(args, prompter, lambda: live_demos(args, prompter))
@@ -219,7 +219,7 @@ def run_swipes(args, prompter: Prompter) -> int:
     save_model(model, out)
     return prompter.done(f"wrote {out}: {len(demos)} demonstrations ({', '.join(shown)} and "
                          f"{sum(d.label not in DYNAMIC_GESTURES for d in demos)} other motions), sensor {sensor!r}; "
-                         f"use it with: gesturebot service dtw_classifier --set profile={out}", str(out))
+                         f"use it with: gesturebot service swipe_detector --set profile={out}", str(out))
 
 
 def checked_live(args, prompter: Prompter, collect):

@@ -7,7 +7,7 @@
       --calibration: with a personal profile fitted on one person's demonstrations (same format,
       label 8 = none for other hand shapes; services/static_classifier/profile.py)
   gesturebot eval dynamic --trajectories FILE.npz [--swipe-model M] [--calibration DEMOS.npz] [--json]
-      palm (concatenated, m), offsets (N+1), labels (N), fps; streamed through the dtw_classifier
+      palm (concatenated, m), offsets (N+1), labels (N), fps; streamed through the swipe_detector
       node: swipe recall, balanced accuracy, false activations on the other motions (and on drawn
       shapes apart); --calibration: the model first personalised with one person's
       demonstrations as templates (same format)
@@ -111,7 +111,7 @@ def load_groups(path: str, n: int) -> np.ndarray | None:
 def eval_dynamic(path: str, model_path: str | None = None, calibration: str | None = None) -> dict:
     from pipelines.evaluation.datasets import read_trajectories
     from pipelines.evaluation.dynamic import evaluate
-    from services.dtw_classifier.model import default_model_path, load_model
+    from services.swipe_detector.model import default_model_path, load_model
 
     trajs, labels, fps = read_trajectories(path)
     model = load_model(model_path or default_model_path())

@@ -1,4 +1,4 @@
-"""Evaluating the swipe detector: trajectories are streamed through the dtw_classifier node itself.
+"""Evaluating the swipe detector: trajectories are streamed through the swipe_detector node itself.
 
 A trajectory is (T, 3): the palm, or (T, 2, 3): the palm and the index fingertip (``POINTS``).
 ``replay`` turns a trajectory into HandFrames at its fps (padded with ``pad_s`` of the hand
@@ -16,8 +16,8 @@ import numpy as np
 
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE, DynamicGesture
 from schemas.hand import Bone, Finger, Hand, HandFrame
-from services.dtw_classifier.model import SwipeModel
-from services.dtw_classifier.node import DtwClassifier, DtwClassifierConfig
+from services.swipe_detector.model import SwipeModel
+from services.swipe_detector.node import SwipeDetector, SwipeDetectorConfig
 
 _BONE = Bone(prev_joint=(0.0, 0.0, 0.0), next_joint=(0.0, 0.0, 0.01))
 _HAND = Hand(side="right", palm_position=(0.0, 0.0, 0.0), palm_normal=(0.0, -1.0, 0.0), direction=(0.0, 0.0, -1.0),
@@ -43,12 +43,12 @@ def _hand(palm, tip) -> Hand:
     return msgspec.structs.replace(_HAND, palm_position=tuple(map(float, palm)), fingers=fingers)
 
 
-def swipe_node(model: SwipeModel | None = None, record_candidates: bool = False) -> DtwClassifier:
+def swipe_node(model: SwipeModel | None = None, record_candidates: bool = False) -> SwipeDetector:
     """A fresh node (the shipped model unless ``model``)."""
-    return DtwClassifier(DtwClassifierConfig(record_candidates=record_candidates), model=model)
+    return SwipeDetector(SwipeDetectorConfig(record_candidates=record_candidates), model=model)
 
 
-def replay(node: DtwClassifier, pos: np.ndarray, fps: float, pad_s: float = PAD_S,
+def replay(node: SwipeDetector, pos: np.ndarray, fps: float, pad_s: float = PAD_S,
            pad_after_s: float = 1.0) -> list[DynamicGesture]:
     """Every gesture/dynamic the node publishes while one trajectory (m, sensor axes; ``points``)
     streams through it; stamps and window starts in the recording's own clock (padding removed)."""
@@ -63,7 +63,7 @@ def replay(node: DtwClassifier, pos: np.ndarray, fps: float, pad_s: float = PAD_
     return out
 
 
-def first_swipe(node: DtwClassifier, pos: np.ndarray, fps: float) -> str:
+def first_swipe(node: SwipeDetector, pos: np.ndarray, fps: float) -> str:
     return next((g.label for g in replay(node, pos, fps) if g.label != NO_GESTURE), NO_GESTURE)
 
 

@@ -3,7 +3,7 @@ detector fires while a whole recording streams through it, scored against the an
 
 The rule (fixed before any result was seen; docs/gestures.md "Untouched test"):
 * each sequence (palm = the wrist joint, m, Leap axes, 20 fps) is padded with 0.5 s of the hand
-  held still before and 1 s after and streamed through the dtw_classifier node (evaluation/dynamic.py replay),
+  held still before and 1 s after and streamed through the swipe_detector node (evaluation/dynamic.py replay),
   deciding every 0.1 s; every fired swipe is a detection (direction, decision time, stroke start);
 * a detection of direction D **hits** an annotated swipe of direction D when its stroke starts
   within the annotated interval [start, end], or up to 1.0 s (SFINGE's 20-frame margin) before

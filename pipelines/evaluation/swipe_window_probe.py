@@ -36,7 +36,7 @@ import torch
 from pipelines.bench._report import emit, table
 from pipelines.evaluation.dynamic import PAD_S, points
 from pipelines.training import dynamic as D
-from services.dtw_classifier.strokes import AFTER_S, BEFORE_S, Judge
+from services.swipe_detector.strokes import AFTER_S, BEFORE_S, Judge
 
 WINDOW = 32
 REST_S = 0.3   # a movement ends where both points stay under the detector's v_rest this long

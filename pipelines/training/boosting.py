@@ -1,4 +1,4 @@
-"""Gradient-boosted trees for the swipe detector (services/dtw_classifier/trees.py), fitted on the
+"""Gradient-boosted trees for the swipe detector (services/swipe_detector/trees.py), fitted on the
 weighted logistic loss: each feature cut into at most ``BINS`` quantile bins, every tree grown
 level by level to ``depth`` from the gradient and hessian histograms of its nodes (Newton steps,
 L2-regularised leaves, at least ``min_leaf`` candidates on each side of a split)."""
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from services.dtw_classifier.trees import NEVER, BoostedTrees
+from services.swipe_detector.trees import NEVER, BoostedTrees
 
 BINS = 255
 

@@ -22,7 +22,7 @@ from pipelines.evaluation.datasets import REAL_SETS
 from pipelines.evaluation.dynamic import PAD_S, points
 from pipelines.evaluation.sequences import tally
 from schemas.gesture import DYNAMIC_GESTURES
-from services.dtw_classifier.strokes import Judge, StrokeParams
+from services.swipe_detector.strokes import Judge, StrokeParams
 
 from .dynamic import Recording, Rows, firing_floor
 

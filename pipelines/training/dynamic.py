@@ -1,7 +1,7 @@
-"""Learning the swipe detector (services/dtw_classifier: strokes.py, model.py) and measuring it by
+"""Learning the swipe detector (services/swipe_detector: strokes.py, model.py) and measuring it by
 subject.
 
-Every recording is streamed through the dtw_classifier node (pipelines/evaluation/dynamic.py
+Every recording is streamed through the swipe_detector node (pipelines/evaluation/dynamic.py
 replay) with an unfitted model: the strokes it judges (past the gates) are the candidates, with
 their CONTEXT_FEATURES. The features depend on the stroke parameters only, never on the judge, so
 the candidates are extracted once and every fit (cross-validation folds, the shipped model, a
@@ -29,9 +29,9 @@ import numpy as np
 
 from pipelines.evaluation.dynamic import points
 from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
-from services.dtw_classifier.model import SwipeModel
-from services.dtw_classifier.strokes import CONTEXT_FEATURES, Judge, StrokeParams, Template
-from services.dtw_classifier.trees import BoostedTrees
+from services.swipe_detector.model import SwipeModel
+from services.swipe_detector.strokes import CONTEXT_FEATURES, Judge, StrokeParams, Template
+from services.swipe_detector.trees import BoostedTrees
 
 from .boosting import BoostParams, fit_trees
 
@@ -387,7 +387,7 @@ def calibration_by_subject(recs, rows, fold, fold_trees, ks=(1, 2, 3), source: s
     (``kw``: personalise_rows) on the subject's first k trials of each class, scoring the subject's
     other trials (``uncalibrated``: the fold trees alone on the same trials)."""
     from pipelines.evaluation.dynamic import scores
-    from services.dtw_classifier.node import judge_of
+    from services.swipe_detector.node import judge_of
 
     out: dict = {}
     for k in ks:

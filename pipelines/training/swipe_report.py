@@ -12,7 +12,7 @@ from pathlib import Path
 
 import msgspec
 
-from services.dtw_classifier.model import save_model
+from services.swipe_detector.model import save_model
 
 from . import dynamic as D
 from .chains import cross_validated_chains

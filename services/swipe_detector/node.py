@@ -1,4 +1,4 @@
-"""dtw_classifier: hand/frame -> gesture/dynamic, swipe decisions per visible hand.
+"""swipe_detector: hand/frame -> gesture/dynamic, swipe decisions per visible hand.
 
 Keeps the palm and index fingertip trajectories of each hand (by side); every ``1 / decide_hz`` s
 of frame time (10 Hz by default; the left hand half a period after the right, so that a frame
@@ -24,7 +24,7 @@ from schemas.hand import FINGER_NAMES, HandFrame
 from .model import SwipeModel, default_model_path, load_model, load_profile
 from .strokes import Candidate, Judge, StrokeDetector, compile_kernels
 
-log = logging.getLogger("gesturebot.dtw_classifier")
+log = logging.getLogger("gesturebot.swipe_detector")
 INDEX = FINGER_NAMES.index("index")
 PHASE = {"right": 0.0, "left": 0.5}     # of a decision period: two hands never decide on the same frame
 
@@ -34,7 +34,7 @@ def _grid_point(t: float, period: float, phase: float) -> float:
     return (np.ceil(t / period - phase - 1e-6) + phase) * period
 
 
-class DtwClassifierConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+class SwipeDetectorConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     model: Optional[str] = None         # swipe model .json; default: the shipped one
     profile: Optional[str] = None       # a personal profile (gesturebot calibrate swipes), for frames of its sensor
     decide_hz: float = 10.0
@@ -50,13 +50,13 @@ def judge_of(model: SwipeModel) -> Judge:
     return Judge(model.trees, model.templates, model.template_weight)
 
 
-class DtwClassifier(Node):
-    name = "dtw_classifier"
+class SwipeDetector(Node):
+    name = "swipe_detector"
     publishes = ("gesture/dynamic",)
 
-    def __init__(self, config: DtwClassifierConfig | None = None, model: SwipeModel | None = None) -> None:
+    def __init__(self, config: SwipeDetectorConfig | None = None, model: SwipeModel | None = None) -> None:
         """``model``: an in-memory model (training, evaluation) instead of the file in the config."""
-        self.config = config or DtwClassifierConfig()
+        self.config = config or SwipeDetectorConfig()
         self.model = model or load_model(self.config.model or default_model_path())
         self.judge = judge_of(self.model)
         compile_kernels()
@@ -81,7 +81,7 @@ class DtwClassifier(Node):
             return self.profile.params, self.profile_judge
         if source not in self.refused_sources:
             self.refused_sources.add(source)
-            log.warning("dtw_classifier: profile %s was calibrated on sensor %r; frames from %r use the shipped model",
+            log.warning("swipe_detector: profile %s was calibrated on sensor %r; frames from %r use the shipped model",
                         self.config.profile, self.profile.sensor, source)
         return self.model.params, self.judge
 
@@ -118,5 +118,5 @@ def _message(stamp: float, side: str, d) -> tuple:
         window_start=float(d.window_start), distance=float(min(d.distance, 1e6))))
 
 
-NODE = DtwClassifier
-CONFIG = DtwClassifierConfig
+NODE = SwipeDetector
+CONFIG = SwipeDetectorConfig

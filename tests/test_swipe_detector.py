@@ -6,10 +6,10 @@ import msgspec
 import pytest
 
 from pipelines.evaluation.dynamic import evaluate, replay, swipe_node
-from services.dtw_classifier.dtw import dtw_distance
-from services.dtw_classifier.model import ModelError, default_model_path, load_model, save_model
-from services.dtw_classifier.node import DtwClassifier, DtwClassifierConfig
-from services.dtw_classifier.strokes import CONTEXT_FEATURES
+from services.swipe_detector.dtw import dtw_distance
+from services.swipe_detector.model import ModelError, default_model_path, load_model, save_model
+from services.swipe_detector.node import SwipeDetector, SwipeDetectorConfig
+from services.swipe_detector.strokes import CONTEXT_FEATURES
 from people.motion import SWIPE_DIRS, SWIPE_VARIANTS, Style, demo_trajectory
 
 
@@ -151,7 +151,7 @@ def test_node_rate_and_empty_frames():
     from runtime.node import Dispatcher
     from services.hand_source.node import HandSource, HandSourceConfig
     src = HandSource(HandSourceConfig(script="swipe right; wait 1", drop_rate=0.0, rate_hz=120))
-    node = DtwClassifier()
+    node = SwipeDetector()
     outs, frames, t = [], [], 0.0
     while t < 6.0:
         for _, f in src.tick(t):
@@ -168,7 +168,7 @@ def test_node_rate_and_empty_frames():
 
 
 def test_stroke_shape_features():
-    from services.dtw_classifier.strokes import speed_dip, wiggle
+    from services.swipe_detector.strokes import speed_dip, wiggle
     s = np.linspace(0, 1, 30)
     m = s ** 3 * (10 - 15 * s + 6 * s * s)                   # minimum-jerk timing: one bell
     line = np.stack([0.2 * m, 0 * m, 0 * m], 1)
@@ -183,7 +183,7 @@ def test_stroke_shape_features():
 def test_stroke_profile_features():
     # turning: 0 along a line, about pi for a stroke and its return, about 2 pi around a circle;
     # the stroke frame is orthonormal with its first row the stroke's direction
-    from services.dtw_classifier.strokes import stroke_frame, turning
+    from services.swipe_detector.strokes import stroke_frame, turning
     s = np.linspace(0, 1, 16)[:, None]
     line = s * np.array([0.2, 0.0, 0.0])
     back = np.concatenate([line, line[::-1][1:] + np.array([0.0, 0.01, 0.0])])
@@ -307,8 +307,8 @@ def test_shrec17_reader(shared_data):
 
 
 def test_profile_applies_to_its_sensor_only(tmp_path, caplog):
-    from services.dtw_classifier.model import load_profile
-    from services.dtw_classifier.node import DtwClassifierConfig
+    from services.swipe_detector.model import load_profile
+    from services.swipe_detector.node import SwipeDetectorConfig
     from schemas.hand import HandFrame
     from pipelines.evaluation.dynamic import _HAND
     base = load_model(default_model_path())
@@ -316,11 +316,11 @@ def test_profile_applies_to_its_sensor_only(tmp_path, caplog):
         load_profile(default_model_path())
     personal = msgspec.structs.replace(base, sensor="leap", template_weight=1.0)
     save_model(personal, tmp_path / "me.json")
-    node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
+    node = SwipeDetector(SwipeDetectorConfig(profile=str(tmp_path / "me.json")))
     with caplog.at_level("WARNING"):
         node.handle("hand/frame", HandFrame(stamp=0.0, seq=0, hands=[_HAND], source="sim"))
     assert node.detectors["right"].judge is node.judge and "calibrated on sensor 'leap'" in caplog.text
-    node = DtwClassifier(DtwClassifierConfig(profile=str(tmp_path / "me.json")))
+    node = SwipeDetector(SwipeDetectorConfig(profile=str(tmp_path / "me.json")))
     node.handle("hand/frame", HandFrame(stamp=0.0, seq=0, hands=[_HAND], source="leap"))
     assert node.detectors["right"].judge is node.profile_judge
 
@@ -341,7 +341,7 @@ def _one_finger_swipe(rng, tip_move=(-0.12, 0.0, 0.0), palm_share=0.1, fps=60.0)
 
 def test_a_swipe_made_with_one_finger_is_a_candidate_of_the_tip_track():
     from pipelines.training.dynamic import extraction_model
-    from services.dtw_classifier.strokes import TRACK_FEATURES
+    from services.swipe_detector.strokes import TRACK_FEATURES
     from_tip = CONTEXT_FEATURES.index("from_tip")
     along = CONTEXT_FEATURES.index("other_along")
     rng = np.random.default_rng(2)
@@ -375,7 +375,7 @@ def test_a_tip_moving_with_the_palm_is_not_followed_and_a_swipe_fires_once():
 
 
 def test_personal_templates_move_the_judgement():
-    from services.dtw_classifier.strokes import Judge, Template
+    from services.swipe_detector.strokes import Judge, Template
     base = load_model(default_model_path())
     rng = np.random.default_rng(6)
     node = swipe_node(record_candidates=True)
@@ -510,7 +510,7 @@ def test_a_live_calibration_that_fails_says_why_on_the_bus_too(capsys):
 
 
 def test_history_keeps_the_recent_samples_in_order():
-    from services.dtw_classifier.strokes import History
+    from services.swipe_detector.strokes import History
     h = History(keep_s=1.0, capacity=16)
     for i in range(500):                                   # 120 Hz for 4 s: the buffer compacts and grows
         h.push(i / 120, (i, 0, 0, 0, 0, i))
@@ -539,14 +539,14 @@ def test_two_hands_decide_on_different_frames():
 def test_the_first_judged_stroke_compiles_nothing():
     # compile_kernels loads every signature the detector calls: a person's first swipe is judged
     # in its usual time, not after numba loads a kernel for a new array layout (about 20 ms)
-    from services.dtw_classifier import dtw, strokes, trees
+    from services.swipe_detector import dtw, strokes, trees
     from services.hand_source.node import HandSource, HandSourceConfig
-    DtwClassifier()                                         # compiles the kernels, once per process
+    SwipeDetector()                                         # compiles the kernels, once per process
     kernels = [getattr(strokes, n) for n in dir(strokes) if hasattr(getattr(strokes, n), "signatures")]
     kernels += [dtw.dtw_distance, trees.walk]
     ready = {k: list(k.signatures) for k in kernels}
     src = HandSource(HandSourceConfig(script="swipe left; wait 1", drop_rate=0.0, rate_hz=120))
-    node = DtwClassifier(DtwClassifierConfig(record_candidates=True))
+    node = SwipeDetector(SwipeDetectorConfig(record_candidates=True))
     t = 0.0
     while t < 5.0:
         for _, f in src.tick(t):
@@ -562,7 +562,7 @@ def test_a_decision_is_split_over_two_frames():
     # that hand carries the decision, so one DynamicGesture per decision still
     from services.hand_source.node import HandSource, HandSourceConfig
     src = HandSource(HandSourceConfig(script="swipe right; wait 1", drop_rate=0.0, rate_hz=120))
-    node = DtwClassifier(DtwClassifierConfig(record_candidates=True))
+    node = SwipeDetector(SwipeDetectorConfig(record_candidates=True))
     by_frame, t = [], 0.0
     while t < 6.0:
         for _, f in src.tick(t):
