@@ -3,9 +3,9 @@ pipelines/training/boosting.py).
 
 Every tree is complete to ``depth``: node ``i``'s children are ``2i + 1`` (feature <= threshold)
 and ``2i + 2``; the last ``2**depth`` nodes are leaves. A node that was not worth splitting sends
-every row left (threshold NEVER), so one vectorised walk of ``depth`` steps judges any number of
-strokes by every tree (compiled: ``walk``). The probability is the logistic of ``base`` plus the leaves'
-values.
+every row left (threshold NEVER), so a stroke is judged by ``depth`` steps down each tree, with
+no branching on the tree's shape (compiled: ``walk``). The probability is the logistic of
+``base`` plus the leaves' values.
 """
 from __future__ import annotations
 
