@@ -382,11 +382,11 @@ def test_personal_templates_move_the_judgement():
     replay(node, demo_trajectory("swipe_up", rng, Style.sample(rng), fps=60.0)[1], 60.0)
     c = next(c for c in node.candidates if c.label == "swipe_up")
     far = np.asarray(c.features) + 5.0 * np.asarray(base.trees.sd)
-    net = Judge(base.trees)("swipe_up", c.features)
+    plain = Judge(base.trees)("swipe_up", c.features)
     as_swipe = Judge(base.trees, [Template("swipe_up", True, list(c.features)), Template("shake", False, list(far))], 2.0)
     as_other = Judge(base.trees, [Template("swipe_up", True, list(far)), Template("shake", False, list(c.features))], 2.0)
-    assert as_swipe("swipe_up", c.features) > net > as_other("swipe_up", c.features)
-    assert abs(Judge(base.trees, [Template("swipe_up", True, list(c.features))], 0.0)("swipe_up", c.features) - net) < 1e-12
+    assert as_swipe("swipe_up", c.features) > plain > as_other("swipe_up", c.features)
+    assert abs(Judge(base.trees, [Template("swipe_up", True, list(c.features))], 0.0)("swipe_up", c.features) - plain) < 1e-12
     # a class never demonstrated counts against the candidate
     assert as_swipe("swipe_down", c.features) < Judge(base.trees)("swipe_down", c.features)
 
