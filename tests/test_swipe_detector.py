@@ -314,6 +314,11 @@ def test_profile_applies_to_its_sensor_only(tmp_path, caplog):
     base = load_model(default_model_path())
     with pytest.raises(ModelError, match="not a personal profile"):
         load_profile(default_model_path())
+    old = msgspec.json.decode(msgspec.json.encode(msgspec.structs.replace(base, sensor="leap")))
+    old["version"] = 4                                      # a profile of v4.1's net: calibrate again
+    (tmp_path / "old.json").write_bytes(msgspec.json.encode(old))
+    with pytest.raises(ModelError, match="swipe profile .*old.json: version 4 .*'gesturebot calibrate swipes'"):
+        load_profile(tmp_path / "old.json")
     personal = msgspec.structs.replace(base, sensor="leap", template_weight=1.0)
     save_model(personal, tmp_path / "me.json")
     node = SwipeDetector(SwipeDetectorConfig(profile=str(tmp_path / "me.json")))

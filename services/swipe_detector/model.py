@@ -50,25 +50,27 @@ def default_model_path() -> Path:
     return data_dir() / "models" / "swipe_detector.json"
 
 
-def load_model(path: str | Path) -> SwipeModel:
-    model = read_versioned(path, SwipeModel, FORMAT, VERSION, "swipe model", "gesturebot train dynamic", ModelError)
+def load_model(path: str | Path, what: str = "swipe model", writer: str = "gesturebot train dynamic") -> SwipeModel:
+    """The model at ``path``; a refusal names ``what`` it is and ``writer``, the command that makes a new one."""
+    model = read_versioned(path, SwipeModel, FORMAT, VERSION, what, writer, ModelError)
     if tuple(model.features) != CONTEXT_FEATURES:
-        raise ModelError(f"swipe model {path}: trained on other features ({len(model.features)}, this code computes "
-                         f"{len(CONTEXT_FEATURES)}); retrain with 'gesturebot train dynamic'")
+        raise ModelError(f"{what} {path}: trained on other features ({len(model.features)}, this code computes "
+                         f"{len(CONTEXT_FEATURES)}); make a new one with '{writer}'")
     if model.trees is None:
-        raise ModelError(f"swipe model {path}: no fitted trees")
+        raise ModelError(f"{what} {path}: no fitted trees")
     n = len(CONTEXT_FEATURES)
     why = model.trees.check(n)
     if why:
-        raise ModelError(f"swipe model {path}: {why}")
+        raise ModelError(f"{what} {path}: {why}")
     if any(len(t.features) != n for t in model.templates) or model.template_weight < 0:
-        raise ModelError(f"swipe model {path}: a template does not have {n} features, or the template weight is negative")
+        raise ModelError(f"{what} {path}: a template does not have {n} features, or the template weight is negative")
     return model
 
 
 def load_profile(path: str | Path) -> SwipeModel:
-    """A personal profile: a model file calibrated on one sensor (``sensor`` set)."""
-    model = load_model(path)
+    """A personal profile: a model file calibrated on one sensor (``sensor`` set). A profile made for
+    an older model version is refused with the command that makes a new one (calibrating again)."""
+    model = load_model(path, "swipe profile", "gesturebot calibrate swipes")
     if not model.sensor:
         raise ModelError(f"swipe profile {path}: not a personal profile (no sensor; written by 'gesturebot calibrate swipes')")
     return model
