@@ -31,15 +31,13 @@ def bin_edges(X: np.ndarray) -> list[np.ndarray]:
 
 @numba.njit(cache=True)
 def _level_histograms(Xb, g, h, node, n_nodes, n_bins):
-    """Gradient, hessian and count histograms of every node of one level (rows of node -1 skipped)."""
+    """Gradient, hessian and count histograms of every node of one level."""
     F = Xb.shape[1]
     G = np.zeros((n_nodes, F, n_bins))
     H = np.zeros((n_nodes, F, n_bins))
     C = np.zeros((n_nodes, F, n_bins))
     for r in range(Xb.shape[0]):
         k = node[r]
-        if k < 0:
-            continue
         for f in range(F):
             b = Xb[r, f]
             G[k, f, b] += g[r]
@@ -50,7 +48,7 @@ def _level_histograms(Xb, g, h, node, n_nodes, n_bins):
 
 @numba.njit(cache=True)
 def _best_splits(G, H, C, n_edges, l2, min_leaf):
-    """Per node: (feature, bin, gain) of the best split, bin -1 when none gains."""
+    """Per node: (feature, bin) of the best split, bin -1 when none gains."""
     n_nodes, F, _ = G.shape
     best_f = np.zeros(n_nodes, np.int64)
     best_b = -np.ones(n_nodes, np.int64)
@@ -73,7 +71,7 @@ def _best_splits(G, H, C, n_edges, l2, min_leaf):
                 gain = gl * gl / (hl + l2) + (Gt - gl) ** 2 / (Ht - hl + l2) - parent
                 if gain > best_gain[k] + 1e-12:
                     best_gain[k], best_f[k], best_b[k] = gain, f, b
-    return best_f, best_b, best_gain
+    return best_f, best_b
 
 
 def _tree(Xb, g, h, edges, n_edges, prm: BoostParams):
@@ -84,14 +82,10 @@ def _tree(Xb, g, h, edges, n_edges, prm: BoostParams):
     for d in range(prm.depth):
         n_nodes = 2 ** d
         G, H, C = _level_histograms(Xb, g, h, node, n_nodes, BINS)
-        f, b, _ = _best_splits(G, H, C, n_edges, prm.l2, prm.min_leaf)
-        first = n_nodes - 1                            # this level's first node in the tree
-        right = np.zeros(len(Xb), bool)
-        for k in range(n_nodes):
-            if b[k] >= 0:
-                feature[first + k], threshold[first + k] = f[k], edges[f[k]][b[k]]
-                mine = node == k
-                right[mine] = Xb[mine, f[k]] > b[k]
+        f, b = _best_splits(G, H, C, n_edges, prm.l2, prm.min_leaf)
+        for k in np.flatnonzero(b >= 0):               # this level's first node in the tree is n_nodes - 1
+            feature[n_nodes - 1 + k], threshold[n_nodes - 1 + k] = f[k], edges[f[k]][b[k]]
+        right = (b[node] >= 0) & (Xb[np.arange(len(Xb)), f[node]] > b[node])
         node = 2 * node + right
     leaves = 2 ** prm.depth
     G = np.bincount(node, g, leaves)

@@ -220,18 +220,14 @@ def extract(recs: list[Recording], progress: bool = False, desc: str = "candidat
 
 # ----------------------------------------------------------------------------- fitting
 
-def source_weights(recs: list[Recording], rows: list[Rows], real_weight: float = 1.0) -> np.ndarray:
-    """A weight per recording: generated + operator candidates weigh 1 in total, each real set
-    ``real_weight`` in total (SHREC'17's many candidates do not drown GestureMidAir's few)."""
+def source_weights(recs: list[Recording], rows: list[Rows]) -> np.ndarray:
+    """A weight per recording: generated + operator candidates weigh 1 in total, and so does each
+    real set (SHREC'17's many candidates do not drown GestureMidAir's few)."""
+    key = ["generated" if r.source in ("generated", "operator") else r.source for r in recs]
     count: dict[str, int] = {}
-    for r, x in zip(recs, rows):
-        key = "generated" if r.source in ("generated", "operator") else r.source
-        count[key] = count.get(key, 0) + len(x.labels)
-    w = []
-    for r in recs:
-        key = "generated" if r.source in ("generated", "operator") else r.source
-        w.append((1.0 if key == "generated" else real_weight) / max(count[key], 1))
-    return np.array(w)
+    for k, x in zip(key, rows):
+        count[k] = count.get(k, 0) + len(x.labels)
+    return np.array([1.0 / max(count[k], 1) for k in key])
 
 
 def stack(rows: list[Rows], weights: np.ndarray, keep: np.ndarray):
