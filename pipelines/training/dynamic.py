@@ -288,6 +288,21 @@ def learning_set(data, seed: int = 0, n_users: int = 12, reps: int = 2, n_augmen
     return recs, extract(recs, progress)
 
 
+def cached_learning_set(data, cache: str | None, seed: int = 0, n_augment: int = 3, progress: bool = True):
+    """learning_set, read from the pickle ``cache`` when it exists and written to it when not (only
+    for re-fitting with the same data and stroke parameters)."""
+    import pickle
+
+    if cache and Path(cache).is_file():
+        with open(cache, "rb") as f:
+            return pickle.load(f)
+    recs, rows = learning_set(data, seed, n_augment=n_augment, progress=progress)
+    if cache:
+        with open(cache, "wb") as f:
+            pickle.dump((recs, rows), f)
+    return recs, rows
+
+
 def train(recs, rows, seed: int = 0, log=print, progress: bool = False) -> SwipeModel:
     """The shipped model: the trees fitted on every recording."""
     from tqdm import tqdm

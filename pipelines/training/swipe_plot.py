@@ -48,6 +48,13 @@ def plot(reports: list[dict], labels: list[str], out: Path) -> Path:
     axes[0].set_ylabel("balanced accuracy (swipes found)")
     axes[0].legend(title=f"star: {SHIPPED}", loc="lower right")
     fig.suptitle("Swipes cross-validated by subject: every palm / tip firing threshold of the sweep")
+    return save(fig, out)
+
+
+def save(fig, out: Path) -> Path:
+    """The figure laid out and written to ``out`` (its folder made), then closed."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import time
 from pathlib import Path
 
@@ -47,14 +46,7 @@ def train_dynamic(data, out, seed: int = 0, n_augment: int = 3, cv: bool = False
     only for re-fitting with the same data and stroke parameters)."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.perf_counter()
-    if cache and Path(cache).is_file():
-        with open(cache, "rb") as f:
-            recs, rows = pickle.load(f)
-    else:
-        recs, rows = D.learning_set(data, seed, n_augment=n_augment, progress=progress)
-        if cache:
-            with open(cache, "wb") as f:
-                pickle.dump((recs, rows), f)
+    recs, rows = D.cached_learning_set(data, cache, seed, n_augment, progress)
     print(f"{len(recs)} recordings, {sum(len(x.labels) for x in rows)} candidates ({time.perf_counter() - t0:.0f} s)")
     if cv:
         fold, preds, fold_trees = D.cross_validate(recs, rows, progress=progress)
