@@ -257,7 +257,12 @@ def outcome(judge: Judge, rows: Rows, params: StrokeParams) -> str:
     p >= p_fire_tip), or none."""
     if not rows.labels:
         return NO_GESTURE
-    p = judge.batch(rows.labels, rows.features)
+    return first_firing(rows, judge.batch(rows.labels, rows.features), params)
+
+
+def first_firing(rows: Rows, p: np.ndarray, params: StrokeParams) -> str:
+    """The verdict from the candidates' probabilities ``p``: the first at or above its firing
+    floor, or none."""
     return next((lab for lab, q, f in zip(rows.labels, p, firing_floor(rows.features, params)) if q >= f), NO_GESTURE)
 
 

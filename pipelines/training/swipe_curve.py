@@ -11,8 +11,8 @@ trees and leave-subjects-out folds; ``--cache`` is the same pickle):
   subjects (drawn at random, seeded by k; every other source whole) score the fold's held
   SHREC'17 subjects, for every k of ``--sizes`` (16 = all of them: the cross-validated figure);
 - **in-sample**: the shipped trees' recipe fitted on every recording scores SHREC'17's own
-  recordings: what the detector's candidates and features give a learner that has already seen
-  these very people (an upper bound for people it has not);
+  recordings: how far the recipe fits people it has already seen (on the whole learning set it
+  does not learn them by heart; on SHREC'17 alone it does, to the candidate ceiling);
 - **candidates**: the share of each swipe class whose recording has a candidate of its direction
   at all (no judge can fire the rest).
 
@@ -91,11 +91,7 @@ def sweep(recs, rows, index: list[int], judge_of) -> list[dict]:
     out = []
     for palm, tip in CURVE_THRESHOLDS:
         params = msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)
-        preds = []
-        for i in index:
-            x = rows[i]
-            fire = [lab for lab, q, floor in zip(x.labels, p.get(i, ()), D.firing_floor(x.features, params)) if q >= floor]
-            preds.append(fire[0] if fire else NO_GESTURE)
+        preds = [D.first_firing(rows[i], p[i], params) if i in p else NO_GESTURE for i in index]
         s = D.by_subject([recs[i] for i in index], preds, sources=(SOURCE,))[SOURCE]["all"]
         out.append(dict(thresholds=f"{palm} / {tip}", balanced_accuracy=round(s["balanced_accuracy"], 4),
                         false_activation_rate_other=round(s["false_activation_rate_other"], 4),
@@ -122,6 +118,7 @@ def candidate_ceiling(recs, rows) -> dict:
 
 
 def measure(recs, rows, sizes=SIZES, workers: int = 2, progress: bool = True) -> dict:
+    """The report: the learning curve over ``sizes``, the in-sample sweep and the candidate ceiling."""
     fold = D.fold_of(recs)
     index = scored(recs)
     rngs = {k: np.random.default_rng(k) for k in sizes}            # one draw per fold, in fold order
