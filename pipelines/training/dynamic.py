@@ -343,7 +343,10 @@ def cross_validate(recs, rows, folds: int = FOLDS, progress: bool = True):
     return fold, preds, fold_trees
 
 
-def by_subject(recs, preds, sources=("SHREC17", "GestureMidAir", "SFINGE3D", "generated", "operator")) -> dict:
+SOURCES = ("SHREC17", "GestureMidAir", "SFINGE3D", "generated", "operator")
+
+
+def by_subject(recs, preds, sources=SOURCES) -> dict:
     """Scores per source and per subject of the recordings that have a prediction."""
     from pipelines.evaluation.dynamic import scores
 
@@ -366,14 +369,23 @@ THRESHOLDS = ((0.5, 0.5), (0.5, 0.9), (0.6, 0.9), (0.7, 0.9), (0.8, 0.9), (0.9, 
 def threshold_sweep(recs, rows, fold, fold_trees, pairs=THRESHOLDS) -> dict:
     """Cross-validated scores of every source at other (palm, tip) firing thresholds, from the
     same fold trees: how false activations trade against balanced accuracy."""
+    judges = [Judge(t) for t in fold_trees]
+    probs = {i: judges[fold[i]].batch(x.labels, x.features) for i, (r, x) in enumerate(zip(recs, rows))
+             if not r.augmented and x.labels}
+    return scores_at(recs, rows, probs, pairs)
+
+
+def scores_at(recs, rows, probs: dict, pairs, sources=SOURCES) -> dict:
+    """Per (palm, tip) pair and source: the scores of the original recordings, each judged by its
+    candidates' probabilities ``probs[i]`` (none when absent) with first_firing at that pair."""
     import msgspec
 
-    judges = [Judge(t) for t in fold_trees]
     out = {}
     for palm, tip in pairs:
         params = msgspec.structs.replace(PARAMS, p_fire=palm, p_fire_tip=tip)
-        preds = [None if r.augmented else outcome(judges[fold[i]], rows[i], params) for i, r in enumerate(recs)]
-        out[f"{palm} / {tip}"] = {src: v["all"] for src, v in by_subject(recs, preds).items()}
+        preds = [None if r.augmented else first_firing(rows[i], probs[i], params) if i in probs else NO_GESTURE
+                 for i, r in enumerate(recs)]
+        out[f"{palm} / {tip}"] = {src: v["all"] for src, v in by_subject(recs, preds, sources).items()}
     return out
 
 

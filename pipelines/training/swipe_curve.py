@@ -31,7 +31,7 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
-from schemas.gesture import DYNAMIC_GESTURES, NO_GESTURE
+from schemas.gesture import DYNAMIC_GESTURES
 from services.swipe_detector.strokes import Judge
 
 from . import dynamic as D
@@ -42,6 +42,7 @@ SIZES = (0, 4, 8, 12, 16)
 CURVE_THRESHOLDS = tuple((p, max(p, 0.9)) for p in (0.5, 0.6, 0.7, 0.8, 0.85, 0.9)) + \
     ((0.9, 0.95), (0.95, 0.97), (0.97, 0.98), (0.98, 0.99))
 FA_TARGET = 0.03
+RATES = ("balanced_accuracy", "false_activation_rate_other", "false_activation_rate_drawn")
 _LEARNING: tuple = ()     # (recs, rows) for the fitting processes (inherited when they fork)
 
 
@@ -81,22 +82,16 @@ def fit_all(recs, rows, masks: list, workers: int = 2, progress: bool = True) ->
 
 
 def scored(recs) -> list[int]:
-    """SOURCE's original segmented recordings: what every figure here scores."""
-    return [i for i, r in enumerate(recs) if r.source == SOURCE and not r.augmented and r.parts is None]
+    """SOURCE's original segmented recordings (chains are augmented copies): what every figure here scores."""
+    return [i for i, r in enumerate(recs) if r.source == SOURCE and not r.augmented]
 
 
 def sweep(recs, rows, index: list[int], judge_of) -> list[dict]:
     """SOURCE's scores at every CURVE_THRESHOLDS pair, each recording judged by ``judge_of(i)``."""
-    p = {i: judge_of(i).batch(rows[i].labels, rows[i].features) for i in index if rows[i].labels}
-    out = []
-    for palm, tip in CURVE_THRESHOLDS:
-        params = msgspec.structs.replace(D.PARAMS, p_fire=palm, p_fire_tip=tip)
-        preds = [D.first_firing(rows[i], p[i], params) if i in p else NO_GESTURE for i in index]
-        s = D.by_subject([recs[i] for i in index], preds, sources=(SOURCE,))[SOURCE]["all"]
-        out.append(dict(thresholds=f"{palm} / {tip}", balanced_accuracy=round(s["balanced_accuracy"], 4),
-                        false_activation_rate_other=round(s["false_activation_rate_other"], 4),
-                        false_activation_rate_drawn=round(s["false_activation_rate_drawn"], 4)))
-    return out
+    probs = {i: judge_of(i).batch(rows[i].labels, rows[i].features) for i in index if rows[i].labels}
+    by_pair = D.scores_at([recs[i] for i in index], [rows[i] for i in index],
+                          {n: probs[i] for n, i in enumerate(index) if i in probs}, CURVE_THRESHOLDS, (SOURCE,))
+    return [dict(thresholds=pair, **{k: round(s[SOURCE][k], 4) for k in RATES}) for pair, s in by_pair.items()]
 
 
 def at_target(points: list[dict], fa: float = FA_TARGET) -> dict | None:
