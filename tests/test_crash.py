@@ -353,7 +353,6 @@ def test_sigkill_the_simulator_while_it_carries(tmp_path, bus_config):
     back = fault["killed_at"] + 0.2          # messages the old process had in flight are in by then
     before = [m for t, m in tap.sims if t <= fault["killed_at"]][-1]
     after = next(m for t, m in tap.sims if t > back)
-    robot_before = [m for t, m in tap.robots if t <= fault["killed_at"]][-1]
     robot_after = next(m for t, m in tap.robots if t > back)
     can = lambda st: next(b.pose.position for b in st.bodies if b.name == "can")  # noqa: E731
     jump = float(sum((a - b) ** 2 for a, b in zip(can(after), can(before))) ** 0.5)
@@ -365,10 +364,15 @@ def test_sigkill_the_simulator_while_it_carries(tmp_path, bus_config):
     # between the two states (a sim restarted from scratch would have it back on the table, not grasped)
     allowed = 0.03 + SimRobotConfig().max_ee_speed * abs(after.stamp - before.stamp)
     assert after.grasped == "can" and jump < allowed, (after.grasped, jump, allowed, before.stamp, after.stamp)
-    cmd = robot_before.command
-    if cmd.state in ("accepted", "running"):
-        assert (robot_after.command.id, robot_after.command.state) == (cmd.id, "failed")
-        assert robot_after.command.reason == f"robot restarted during {cmd.id}: interrupted"
+    # in flight when it died: sent before the kill and not seen finished (the newest one may have been
+    # accepted a moment before the kill with its state still on the way, so the last state seen is not it)
+    finished = {m.command.id for t, m in tap.robots
+                if t <= fault["killed_at"] and m.command and m.command.state not in ("accepted", "running")}
+    in_flight = [c.id for t, c in tap.commands if t <= fault["killed_at"] and c.id not in finished]
+    if in_flight:
+        cmd = robot_after.command
+        assert cmd.state == "failed" and cmd.id in in_flight, (cmd, in_flight)
+        assert cmd.reason == f"robot restarted during {cmd.id}: interrupted"
     by_intent = commands_by_intent(tap)
     assert len(tap.intents) == 1 and list(by_intent) == [tap.intents[0].id], [i.id for i in tap.intents]
     iid = tap.intents[0].id
